@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(bevforge VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+add_compile_options(-Wall -Wextra)
+
+option(BEV_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+if(BEV_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(GEOS REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(simdjson REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)
+pkg_check_modules(ARCHIVE REQUIRED IMPORTED_TARGET libarchive)
+# Debian splits OpenCV into per-module -dev packages; only libopencv-dev ships the
+# CMake config, and it drags in every module. We need core + imgproc only.
+find_library(OPENCV_CORE_LIB opencv_core REQUIRED)
+find_library(OPENCV_IMGPROC_LIB opencv_imgproc REQUIRED)
+add_library(bev_opencv INTERFACE)
+target_include_directories(bev_opencv SYSTEM INTERFACE /usr/include/opencv4)
+target_link_libraries(bev_opencv INTERFACE ${OPENCV_IMGPROC_LIB} ${OPENCV_CORE_LIB})
+
+enable_testing()
+include(GoogleTest)
+
+# Real dataset files live outside the repository; tests skip when they are absent.
+set(BEV_FIXTURES_DIR "${CMAKE_SOURCE_DIR}/../shared/fixtures" CACHE PATH "Real-data fixtures")
+set(BEV_VERSION "${PROJECT_VERSION}")
+
+add_subdirectory(lib)
+add_subdirectory(tools)
+add_subdirectory(tests)

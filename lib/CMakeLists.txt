@@ -1,0 +1,60 @@
+# One target per module. The DEPS lists below are the architecture diagram:
+# a module may include headers only from itself and from what it depends on
+# (tests/include_rules_test.py checks this against the same table).
+#
+# bev_module(name [DEPS public...] [PRIVATE_DEPS private...])
+#   library bev_<name> from <name>/**/*.cc minus *_test.cc / *_benchmark.cc,
+#   test binary bev_<name>_test from <name>/**/*_test.cc (registered with CTest),
+#   benchmark binary bev_<name>_benchmark from <name>/**/*_benchmark.cc.
+function(bev_module name)
+  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  file(GLOB_RECURSE all_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cc)
+  set(lib_sources)
+  set(test_sources)
+  set(bench_sources)
+  foreach(src IN LISTS all_sources)
+    if(src MATCHES "_test\\.cc$")
+      list(APPEND test_sources ${src})
+    elseif(src MATCHES "_benchmark\\.cc$")
+      list(APPEND bench_sources ${src})
+    else()
+      list(APPEND lib_sources ${src})
+    endif()
+  endforeach()
+  if(lib_sources)
+    add_library(bev_${name} STATIC ${lib_sources})
+    target_include_directories(bev_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(bev_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  else()
+    add_library(bev_${name} INTERFACE)
+    target_include_directories(bev_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(bev_${name} INTERFACE ${ARG_DEPS})
+  endif()
+  if(test_sources)
+    add_executable(bev_${name}_test ${test_sources})
+    target_link_libraries(bev_${name}_test PRIVATE bev_${name} ${ARG_PRIVATE_DEPS} bev_testing GTest::gtest_main)
+    gtest_discover_tests(bev_${name}_test DISCOVERY_TIMEOUT 60
+                         PROPERTIES ENVIRONMENT "BEV_FIXTURES_DIR=${BEV_FIXTURES_DIR}")
+  endif()
+  if(bench_sources)
+    add_executable(bev_${name}_benchmark ${bench_sources})
+    target_link_libraries(bev_${name}_benchmark PRIVATE bev_${name} ${ARG_PRIVATE_DEPS} bev_testing benchmark::benchmark)
+  endif()
+endfunction()
+
+# Test-only helpers (fixture lookup, temp dirs). Not linked into the product.
+add_library(bev_testing STATIC testing/testing.cc)
+target_include_directories(bev_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(bev_testing PUBLIC GTest::gtest)
+
+bev_module(core)
+bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
+bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::JPEG)
+bev_module(scene      DEPS bev_core bev_geom)
+bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)
+bev_module(visibility DEPS bev_core bev_geom)
+bev_module(dataset    DEPS bev_scene bev_imageio PRIVATE_DEPS simdjson::simdjson nlohmann_json::nlohmann_json)
+bev_module(synth      DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS nlohmann_json::nlohmann_json)
+bev_module(labels     DEPS bev_scene bev_raster bev_visibility)
+bev_module(records    DEPS bev_core bev_imageio PRIVATE_DEPS PkgConfig::ARCHIVE nlohmann_json::nlohmann_json)
+bev_module(pipeline   DEPS bev_dataset bev_labels bev_records Threads::Threads PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -1,0 +1,79 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "core/class_list.h"
+#include "core/files.h"
+#include "core/grid.h"
+#include "core/input_error.h"
+#include "core/rounding.h"
+#include "testing/testing.h"
+
+namespace bev {
+namespace {
+
+TEST(GridSpecTest, DefaultIsThePapersGrid) {
+  const GridSpec spec;
+  EXPECT_EQ(spec.cols, 200);
+  EXPECT_EQ(spec.rows, 196);
+  EXPECT_DOUBLE_EQ(spec.x_max_m(), 25.0);
+  EXPECT_DOUBLE_EQ(spec.z_max_m(), 50.0);
+}
+
+TEST(GridSpecTest, CellAtIsHalfOpen) {
+  const GridSpec spec;
+  EXPECT_EQ(spec.CellAt(-25.0, 1.0), (CellIndex{0, 0}));
+  EXPECT_EQ(spec.CellAt(-24.75, 1.25), (CellIndex{1, 1}));
+  EXPECT_EQ(spec.CellAt(24.999, 49.999), (CellIndex{195, 199}));
+  EXPECT_FALSE(spec.CellAt(25.0, 10.0).has_value());
+  EXPECT_FALSE(spec.CellAt(0.0, 0.999).has_value());
+  EXPECT_FALSE(spec.CellAt(std::nan(""), 3.0).has_value());
+}
+
+TEST(RoundingTest, HalfGoesToEvenLikeNumpy) {
+  EXPECT_EQ(RoundHalfEven(0.5), 0.0);
+  EXPECT_EQ(RoundHalfEven(1.5), 2.0);
+  EXPECT_EQ(RoundHalfEven(2.5), 2.0);
+  EXPECT_EQ(RoundHalfEven(-0.5), -0.0);
+  EXPECT_EQ(RoundHalfEven(-1.5), -2.0);
+  EXPECT_EQ(RoundHalfEven(2.5000001), 3.0);
+}
+
+TEST(ClassListTest, InvalidBitFollowsTheClasses) {
+  EXPECT_EQ(kNuScenesClasses.invalid_bit(), 14);
+  EXPECT_EQ(kArgoverseClasses.invalid_bit(), 8);
+  EXPECT_EQ(kNuScenesClasses.IndexOf("barrier"), 13);
+  EXPECT_EQ(kArgoverseClasses.IndexOf("motorcycle"), 7);
+  EXPECT_EQ(kArgoverseClasses.IndexOf("car"), -1);
+}
+
+TEST(InputErrorTest, MessageNamesFileRecordAndField) {
+  const InputError error("/d/ego_pose.json", 12, "rotation", "expected 4 numbers");
+  EXPECT_STREQ(error.what(), "/d/ego_pose.json: record 12: field 'rotation': expected 4 numbers");
+}
+
+TEST(FilesTest, AtomicWriteReplacesAndLeavesNoTemp) {
+  const std::filesystem::path dir = testing::MakeTempDir("files");
+  const std::filesystem::path file = dir / "sub" / "a.txt";
+  WriteFileAtomic(file, std::string_view("first"));
+  WriteFileAtomic(file, std::string_view("second"));
+  EXPECT_EQ(ReadFileText(file), "second");
+  int entries = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(file.parent_path())) {
+    ++entries;
+    EXPECT_FALSE(IsAtomicTempName(entry.path()));
+  }
+  EXPECT_EQ(entries, 1);
+}
+
+TEST(FilesTest, MissingFileIsAnInputErrorNamingIt) {
+  try {
+    ReadFileBytes("/nonexistent/x.bin");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/x.bin"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace bev

@@ -1,0 +1,32 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace bev::imageio {
+
+// A decoded greyscale or RGB image, row-major, 8 or 16 bits per sample.
+struct Image {
+  int width = 0;
+  int height = 0;
+  int channels = 1;        // 1 grey, 3 RGB
+  int bit_depth = 8;       // 8 or 16
+  std::vector<std::uint16_t> samples;  // width*height*channels, any depth
+};
+
+// Encodes a single-channel 16-bit PNG (the label format the paper's trainer
+// reads). Deterministic: fixed zlib level and no timestamp chunk.
+std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int width,
+                                      int height);
+// Encodes an 8-bit RGB PNG (figures).
+std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int width, int height);
+
+// Decodes any PNG into Image without changing its depth or channels (palette
+// and grey+alpha are expanded to RGB/grey). Throws InputError naming `source`.
+Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source);
+Image ReadPng(const std::filesystem::path& path);
+
+}  // namespace bev::imageio

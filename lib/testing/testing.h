@@ -1,0 +1,21 @@
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+namespace bev::testing {
+
+// ../shared/fixtures (or $BEV_FIXTURES_DIR) when it holds `relative`, else nullopt.
+// Tests call GTEST_SKIP() on nullopt so a checkout without the real data passes.
+std::optional<std::filesystem::path> FixturePath(const std::string& relative);
+
+// A fresh, empty directory under the system temp dir, unique per call.
+std::filesystem::path MakeTempDir(const std::string& prefix);
+
+}  // namespace bev::testing
+
+#define BEV_REQUIRE_FIXTURE(var, relative)                                          \
+  const auto var##_opt = ::bev::testing::FixturePath(relative);                    \
+  if (!var##_opt) GTEST_SKIP() << "fixture " << (relative) << " absent; skipping"; \
+  const std::filesystem::path var = *var##_opt

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages bevforge builds and tests with, only those missing.
+# Runs as root (or via sudo when available); a no-op when everything is present.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev        # poses, frame chains
+  libgeos-dev          # polygon validity, clipping, STRtree
+  nlohmann-json3-dev   # small JSON (map expansion, calibration, outputs)
+  libsimdjson-dev      # the >1 GB nuScenes tables, parsed on demand
+  libcli11-dev         # the command line
+  libopencv-imgproc-dev  # cv::fillConvexPoly, for pixel-exact reference compatibility
+  libpng-dev           # 16-bit label PNGs
+  libjpeg62-turbo-dev  # camera JPEGs (synthetic data, viewer)
+  libarchive-dev       # tar shards
+  libgtest-dev libgmock-dev libbenchmark-dev
+  python3-numpy python3-pil python3-jsonschema python3-pytest
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

@@ -1,0 +1,7 @@
+# The CLI: one thin file per subcommand, each registering itself in main.cc.
+file(GLOB tool_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+add_executable(bevforge ${tool_sources})
+target_compile_definitions(bevforge PRIVATE BEV_VERSION="${BEV_VERSION}")
+target_include_directories(bevforge PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(bevforge PRIVATE bev_pipeline bev_synth bev_dataset bev_records bev_labels
+                      CLI11::CLI11 nlohmann_json::nlohmann_json)

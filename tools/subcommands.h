@@ -1,0 +1,14 @@
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace bev::tools {
+
+// Each subcommand adds itself to `app` and stores the action to run when it is
+// chosen; the action returns the process exit code (0 ok, 2 bad input, 3 some
+// items failed, 1 usage/internal).
+using Action = std::function<int()>;
+void RegisterClasses(CLI::App& app, Action* action);
+
+}  // namespace bev::tools
