@@ -1,0 +1,83 @@
+#include "records/label_png.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "core/input_error.h"
+#include "imageio/png.h"
+#include "testing/testing.h"
+
+namespace bev::records {
+namespace {
+
+TEST(LabelPngTest, RoundTripKeepsBitsAndOrientation) {
+  const GridSpec grid;
+  LabelBits label(grid);
+  label.at(0, 0) = 1 << 0;              // nearest row, leftmost column
+  label.at(195, 199) = (1 << 4) | (1 << 14);
+  const std::filesystem::path path = testing::MakeTempDir("labelpng") / "a.png";
+  WriteLabelPng(path, label);
+  const imageio::Image raw = imageio::ReadPng(path);
+  ASSERT_EQ(raw.width, 200);
+  ASSERT_EQ(raw.height, 196);
+  EXPECT_EQ(raw.samples[0], 1);                    // PNG row 0 = nearest depth
+  EXPECT_EQ(raw.samples[195 * 200 + 199], 16400);  // 2^4 + 2^14
+  EXPECT_EQ(ReadLabelPng(path, grid), label);
+  EXPECT_TRUE(IsCompleteLabelPng(path, grid));
+}
+
+TEST(LabelPngTest, TruncatedOrForeignFilesAreNotComplete) {
+  const GridSpec grid;
+  const std::filesystem::path dir = testing::MakeTempDir("labelpng");
+  const std::vector<std::uint8_t> bytes = EncodeLabelPng(LabelBits(grid));
+  {
+    std::ofstream out(dir / "half.png", std::ios::binary);
+    out.write(reinterpret_cast<const char*>(bytes.data()), bytes.size() / 2);
+  }
+  EXPECT_FALSE(IsCompleteLabelPng(dir / "half.png", grid));
+  EXPECT_FALSE(IsCompleteLabelPng(dir / "missing.png", grid));
+  const std::vector<std::uint8_t> rgb(4 * 4 * 3, 9);
+  {
+    const auto png = imageio::EncodePngRgb8(rgb, 4, 4);
+    std::ofstream out(dir / "rgb.png", std::ios::binary);
+    out.write(reinterpret_cast<const char*>(png.data()), png.size());
+  }
+  try {
+    ReadLabelPng(dir / "rgb.png", grid);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("8-bit with 3 channel"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace bev::records
+
+#include <nlohmann/json.hpp>
+
+#include "records/labels_json.h"
+
+namespace bev::records {
+namespace {
+
+TEST(LabelsJsonTest, DescribesGridClassesAndBits) {
+  LabelSetDescription d;
+  d.dataset = "nuscenes";
+  d.dataset_version = "v1.0-mini";
+  d.semantics = "roddick";
+  d.classes = kNuScenesClasses;
+  d.cameras = {"CAM_FRONT"};
+  const nlohmann::json j = nlohmann::json::parse(LabelSetJson(d));
+  EXPECT_EQ(j["grid"]["rows"], 196);
+  EXPECT_EQ(j["grid"]["cols"], 200);
+  EXPECT_DOUBLE_EQ(j["grid"]["z_max_m"].get<double>(), 50.0);
+  EXPECT_EQ(j["classes"].size(), 14u);
+  EXPECT_EQ(j["classes"][13]["name"], "barrier");
+  EXPECT_EQ(j["classes"][13]["bit"], 13);
+  EXPECT_EQ(j["invalid_bit"], 14);
+  EXPECT_EQ(j["semantics"], "roddick");
+}
+
+}  // namespace
+}  // namespace bev::records
