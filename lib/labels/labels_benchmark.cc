@@ -1,0 +1,130 @@
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "labels/label_camera.h"
+
+namespace bev::labels {
+namespace {
+
+// A realistic sample: a nuScenes-like rig (6 cameras, 1600 px wide, fu 1266)
+// at world (500, 300), a 32-beam sweep of ~34.7 k returns (ground and walls
+// 15..45 m away), 50 boxes within 40 m, and a map of a 400 m x 400 m block
+// area: 600 concave (lobed) drivable / walkway polygons of 40..400 vertices,
+// of which the 6 camera windows meet a few hundred in all.
+struct Scene {
+  scene::Sample sample;
+  std::vector<scene::MapPolygon> polygons;
+  std::unique_ptr<geom::PolygonIndex> index;
+};
+
+Scene MakeScene() {
+  Scene s;
+  std::mt19937 rng(42);
+  const Eigen::Vector3d ego(500, 300, 0);
+  const double ego_yaw = 0.3;
+  const Eigen::Matrix3d world_from_ego =
+      Eigen::AngleAxisd(ego_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const double yaws_deg[6] = {0, 55, -55, 110, -110, 180};
+  for (double yaw_deg : yaws_deg) {
+    scene::Camera camera;
+    camera.width_px = 1600;
+    camera.height_px = 900;
+    camera.intrinsics << 1266, 0, 816, 0, 1266, 491, 0, 0, 1;
+    Eigen::Matrix3d optical;  // camera axes in the ego frame, looking along ego +x
+    optical << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+    const Eigen::Matrix3d ego_from_camera =
+        Eigen::AngleAxisd(yaw_deg * std::numbers::pi / 180, Eigen::Vector3d::UnitZ())
+            .toRotationMatrix() *
+        optical;
+    camera.world_from_camera.linear() = world_from_ego * ego_from_camera;
+    camera.world_from_camera.translation() = ego + world_from_ego * Eigen::Vector3d(1.0, 0, 1.5);
+    s.sample.cameras.push_back(camera);
+  }
+  // Sweep in the LiDAR frame, LiDAR 1.84 m above the ego origin.
+  std::uniform_real_distribution<double> wall(15, 45);
+  constexpr int kAzimuths = 1085;
+  for (int a = 0; a < kAzimuths; ++a) {
+    const double az = 2 * std::numbers::pi * a / kAzimuths;
+    const double wall_range = wall(rng);
+    for (int b = 0; b < 32; ++b) {
+      const double el = (-30.0 + 40.0 * b / 31) * std::numbers::pi / 180;
+      const double range = el < 0 ? std::min(wall_range, 1.84 / std::tan(-el)) : wall_range;
+      s.sample.sweep.points.emplace_back(static_cast<float>(range * std::cos(az)),
+                                         static_cast<float>(range * std::sin(az)),
+                                         static_cast<float>(range * std::tan(el)));
+    }
+  }
+  s.sample.sweep.world_from_points.linear() = world_from_ego;
+  s.sample.sweep.world_from_points.translation() = ego + Eigen::Vector3d(0, 0, 1.84);
+  std::uniform_real_distribution<double> unit(0, 1);
+  for (int i = 0; i < 50; ++i) {
+    scene::Box box;
+    const double r = 3 + 37 * unit(rng), a = 2 * std::numbers::pi * unit(rng);
+    box.center_world = ego + Eigen::Vector3d(r * std::cos(a), r * std::sin(a), 0.8);
+    box.world_from_box_rotation =
+        Eigen::AngleAxisd(2 * std::numbers::pi * unit(rng), Eigen::Vector3d::UnitZ())
+            .toRotationMatrix();
+    box.length_m = 4.5;
+    box.width_m = 1.9;
+    box.height_m = 1.6;
+    box.class_index = i % 10 == 9 ? -1 : 4 + i % 10;
+    s.sample.boxes.push_back(box);
+  }
+  // Star-shaped concave polygons with many vertices over the block area.
+  for (int i = 0; i < 600; ++i) {
+    scene::MapPolygon p;
+    p.class_index = i % 3 == 0 ? 2 : 0;
+    const Eigen::Vector2d centre(300 + 400 * unit(rng), 100 + 400 * unit(rng));
+    const double radius = 10 + 30 * unit(rng);
+    const int n = 40 + static_cast<int>(360 * unit(rng));
+    // Smooth lobes (real outlines are smooth at the vertex scale), concave.
+    const double phase = 2 * std::numbers::pi * unit(rng);
+    const int lobes = 3 + static_cast<int>(5 * unit(rng));
+    for (int k = 0; k < n; ++k) {
+      const double a = 2 * std::numbers::pi * k / n;
+      const double rr =
+          radius * (0.75 + 0.25 * std::sin(lobes * a + phase)) * (0.98 + 0.02 * unit(rng));
+      p.world.exterior.emplace_back(centre.x() + rr * std::cos(a), centre.y() + rr * std::sin(a));
+    }
+    s.polygons.push_back(std::move(p));
+  }
+  s.index = BuildMapIndex(s.polygons);
+  return s;
+}
+
+void BM_LabelSample(benchmark::State& state, Semantics semantics) {
+  const Scene s = MakeScene();
+  LabelContext context;
+  context.semantics = semantics;
+  context.map_index = s.index.get();
+  LabelStats stats;
+  for (auto _ : state) {
+    std::vector<LabelBits> labels = LabelSample(s.sample, context, &stats);
+    benchmark::DoNotOptimize(labels.data());
+  }
+  state.counters["labels/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations() * s.sample.cameras.size()),
+                         benchmark::Counter::kIsRate);
+  // Map polygons met by the 6 windows of one sample.
+  int met = 0;
+  for (const scene::Camera& camera : s.sample.cameras) {
+    const geom::Affine2 world_from_bev = geom::WorldFromBevAffine(camera.world_from_camera);
+    const GridSpec g;
+    const geom::Quad window = {
+        world_from_bev({g.x_max_m(), g.z_min_m}), world_from_bev({g.x_max_m(), g.z_max_m()}),
+        world_from_bev({g.x_min_m, g.z_max_m()}), world_from_bev({g.x_min_m, g.z_min_m})};
+    for (int c = 0; c < 3; ++c) met += static_cast<int>(s.index->Query(c, window).ids.size());
+  }
+  state.counters["polygons/sample"] = met;
+}
+BENCHMARK_CAPTURE(BM_LabelSample, default, Semantics::kDefault)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_LabelSample, roddick, Semantics::kRoddick)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace bev::labels
+
+BENCHMARK_MAIN();

@@ -1,0 +1,473 @@
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "labels/label_camera.h"
+
+namespace bev::labels {
+namespace {
+
+using geom::Point2;
+using geom::Polygon2;
+using geom::Ring;
+
+constexpr int kDrivable = 0, kWalkway = 2, kCar = 4, kPedestrian = 9;
+constexpr int kInvalidBit = 14;  // nuScenes: 14 classes
+constexpr std::uint16_t kClassBits = (1u << kInvalidBit) - 1;
+
+// A 10 m x 10 m grid of 0.5 m cells: camera x in [-5, 5), z in [1, 11).
+const GridSpec kGrid{.x_min_m = -5, .z_min_m = 1, .resolution_m = 0.5, .rows = 20, .cols = 20};
+
+// A level camera at world (0, 0, 1.5) looking along world +x: camera x
+// (right) = world -y, y (down) = world -z, z (forward) = world +x. So BEV
+// (x, z) is world (z, -x), exactly (the rotation is a permutation).
+geom::Rigid3 LevelCamera() {
+  geom::Rigid3 pose = geom::Rigid3::Identity();
+  pose.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  pose.translation() = Eigen::Vector3d(0, 0, 1.5);
+  return pose;
+}
+
+Point2 WorldOfBev(double x, double z) { return Point2(z, -x); }
+
+scene::Camera MakeCamera(const geom::Rigid3& world_from_camera) {
+  scene::Camera camera;
+  camera.channel = "CAM_FRONT";
+  camera.width_px = 800;
+  camera.height_px = 600;
+  // fu = 200, cu = 400: visible iff -2 <= x / z < 2.
+  camera.intrinsics << 200, 0, 400, 0, 200, 300, 0, 0, 1;
+  camera.world_from_camera = world_from_camera;
+  return camera;
+}
+
+// Ground returns every 0.25 m over world x in [0, 14], y in [-9, 9]: every
+// cell in the grid is crossed by some ray from the LiDAR at (0, 0, 1.8).
+std::vector<Eigen::Vector3f> GroundLattice() {
+  std::vector<Eigen::Vector3f> points;
+  for (double x = 0.125; x < 14; x += 0.25)
+    for (double y = -9; y <= 9; y += 0.25)
+      points.emplace_back(static_cast<float>(x), static_cast<float>(y), 0.0f);
+  return points;
+}
+
+scene::Sample MakeSample() {
+  scene::Sample sample;
+  sample.dataset = "nuscenes";
+  sample.token = "t";
+  sample.cameras.push_back(MakeCamera(LevelCamera()));
+  sample.sweep.points = GroundLattice();
+  sample.sweep.origin_in_points = Eigen::Vector3d(0, 0, 1.8);
+  return sample;
+}
+
+scene::Box MakeBox(double x, double y, double yaw_rad, double length, double width,
+                   int class_index) {
+  scene::Box box;
+  box.center_world = Eigen::Vector3d(x, y, 0.8);
+  box.world_from_box_rotation =
+      Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  box.length_m = length;
+  box.width_m = width;
+  box.height_m = 1.6;
+  box.class_index = class_index;
+  return box;
+}
+
+// The test's own point-in-polygon (crossing number towards +x).
+bool InRing(const Ring& ring, const Point2& p) {
+  bool inside = false;
+  for (std::size_t i = 0, j = ring.size() - 1; i < ring.size(); j = i++) {
+    const Point2& a = ring[i];
+    const Point2& b = ring[j];
+    if ((a.y() > p.y()) != (b.y() > p.y()) &&
+        p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
+      inside = !inside;
+  }
+  return inside;
+}
+
+bool InPolygon(const Polygon2& polygon, const Point2& p) {
+  if (!InRing(polygon.exterior, p)) return false;
+  for (const Ring& h : polygon.holes)
+    if (InRing(h, p)) return false;
+  return true;
+}
+
+bool InBox(const scene::Box& box, const Point2& p) {
+  const Eigen::Vector3d local = box.world_from_box_rotation.transpose() *
+                                (Eigen::Vector3d(p.x(), p.y(), 0.8) - box.center_world);
+  return std::abs(local.x()) < box.length_m / 2 && std::abs(local.y()) < box.width_m / 2;
+}
+
+struct MapFixture {
+  std::vector<scene::MapPolygon> polygons;
+  std::unique_ptr<geom::PolygonIndex> index;
+};
+
+// World polygons with edges off the cell lattice (centres sit at world x =
+// 1.25 + k/2, y = -4.75 + k/2).
+const Polygon2 kLShape = {
+    {{2.1, -4.3}, {9.6, -4.3}, {9.6, -2.1}, {4.4, -2.1}, {4.4, 3.3}, {2.1, 3.3}}, {}};
+const Polygon2 kHoled = {{{6.3, -1.1}, {10.4, -0.4}, {10.2, 4.6}, {5.9, 4.1}},
+                         {{{7.1, 0.4}, {9.3, 0.9}, {8.2, 3.2}}}};
+
+MapFixture MakeMap(std::vector<scene::MapPolygon> polygons) {
+  MapFixture f;
+  f.polygons = std::move(polygons);
+  f.index = BuildMapIndex(f.polygons);
+  return f;
+}
+
+TEST(LabelCameraTest, MapPolygonsFillExactCellSets) {
+  const MapFixture map = MakeMap({{kDrivable, kLShape, true}, {kWalkway, kHoled, true}});
+  scene::Sample sample = MakeSample();
+  LabelContext context;
+  context.grid = kGrid;
+  context.map_index = map.index.get();
+  const LabelBits label = LabelCamera(sample, 0, context);
+  int drivable = 0, walkway = 0;
+  for (int r = 0; r < kGrid.rows; ++r)
+    for (int c = 0; c < kGrid.cols; ++c) {
+      const Point2 w = WorldOfBev(kGrid.CenterX(c), kGrid.CenterZ(r));
+      std::uint16_t expected = 0;
+      if (InPolygon(kLShape, w)) expected |= 1u << kDrivable;
+      if (InPolygon(kHoled, w)) expected |= 1u << kWalkway;
+      EXPECT_EQ(label.at(r, c) & kClassBits, expected) << r << "," << c;
+      drivable += (expected >> kDrivable) & 1;
+      walkway += (expected >> kWalkway) & 1;
+    }
+  // Cell centres sit at world x = 1.25 + r/2, y = 4.75 - c/2. The L's foot
+  // holds x 2.25..9.25 (15) by y -4.25..-2.25 (5), its leg x 2.25..4.25 (5)
+  // by y -1.75..3.25 (11).
+  EXPECT_EQ(drivable, 15 * 5 + 5 * 11);
+  EXPECT_GT(walkway, 50);
+}
+
+TEST(LabelCameraTest, RotatedBoxFillsCellsWhoseCentreIsInside) {
+  scene::Sample sample = MakeSample();
+  sample.boxes.push_back(MakeBox(6.1, 0.7, std::numbers::pi / 6, 4.2, 1.9, kCar));
+  LabelContext context;
+  context.grid = kGrid;
+  LabelStats stats;
+  const LabelBits label = LabelCamera(sample, 0, context, &stats);
+  EXPECT_EQ(stats.boxes_drawn, 1);
+  int set = 0;
+  for (int r = 0; r < kGrid.rows; ++r)
+    for (int c = 0; c < kGrid.cols; ++c) {
+      const bool inside = InBox(sample.boxes[0], WorldOfBev(kGrid.CenterX(c), kGrid.CenterZ(r)));
+      EXPECT_EQ((label.at(r, c) >> kCar) & 1, inside ? 1 : 0) << r << "," << c;
+      set += inside;
+    }
+  // 4.2 m x 1.9 m = 8 m^2, about 32 cells of 0.25 m^2.
+  EXPECT_NEAR(set, 32, 6);
+}
+
+TEST(LabelCameraTest, FieldOfViewEdgesAreInvalid) {
+  scene::Sample sample = MakeSample();
+  LabelContext context;
+  context.grid = kGrid;
+  const LabelBits label = LabelCamera(sample, 0, context);
+  // Visible iff -2 <= x / z < 2. Row 0 centre z = 1.25: |x| < 2.5, centres
+  // x = -5 + (c + 0.5) / 2: c = 14 (x 2.25) in, 15 (2.75) out, 5 (-2.25) in,
+  // 4 (-2.75) out. Every cell is reached by a ground ray.
+  EXPECT_EQ((label.at(0, 14) >> kInvalidBit) & 1, 0);
+  EXPECT_EQ((label.at(0, 15) >> kInvalidBit) & 1, 1);
+  EXPECT_EQ((label.at(0, 5) >> kInvalidBit) & 1, 0);
+  EXPECT_EQ((label.at(0, 4) >> kInvalidBit) & 1, 1);
+  // From row 2 (z 2.25, |x| < 4.5) on, all but the outer columns are in view.
+  for (int r = 4; r < kGrid.rows; ++r)
+    for (int c = 0; c < kGrid.cols; ++c)
+      EXPECT_EQ((label.at(r, c) >> kInvalidBit) & 1, 0) << r << "," << c;
+}
+
+TEST(LabelCameraTest, UnmappedObjectIsInvalidUnlessDropped) {
+  scene::Sample sample = MakeSample();
+  sample.boxes.push_back(MakeBox(7.3, -0.4, 0.2, 2.1, 1.3, -1));
+  LabelContext context;
+  context.grid = kGrid;
+  LabelStats stats;
+  const LabelBits as_invalid = LabelCamera(sample, 0, context, &stats);
+  EXPECT_EQ(stats.boxes_unmapped, 1);
+  context.unmapped = UnmappedPolicy::kDrop;
+  const LabelBits dropped = LabelCamera(sample, 0, context);
+  int footprint = 0;
+  for (int r = 4; r < kGrid.rows; ++r)  // rows fully in view and observed
+    for (int c = 0; c < kGrid.cols; ++c) {
+      const bool inside = InBox(sample.boxes[0], WorldOfBev(kGrid.CenterX(c), kGrid.CenterZ(r)));
+      EXPECT_EQ(as_invalid.at(r, c), inside ? 1u << kInvalidBit : 0u) << r << "," << c;
+      EXPECT_EQ(dropped.at(r, c), 0u);
+      footprint += inside;
+    }
+  EXPECT_GT(footprint, 5);
+}
+
+TEST(LabelCameraTest, MinLidarPointsDropsSparseBoxesAndKeepsUnknownCounts) {
+  scene::Sample sample = MakeSample();
+  sample.boxes.push_back(MakeBox(6, 0, 0, 2, 2, kCar));
+  sample.boxes.back().num_lidar_points = 0;
+  sample.boxes.push_back(MakeBox(9, 2, 0, 1, 1, kPedestrian));  // count unknown (-1)
+  LabelContext context;
+  context.grid = kGrid;
+  context.min_lidar_points = 1;
+  LabelStats stats;
+  const LabelBits label = LabelCamera(sample, 0, context, &stats);
+  EXPECT_EQ(stats.boxes_dropped_few_points, 1);
+  EXPECT_EQ(stats.boxes_drawn, 1);
+  // World (6, 0) is BEV (0, 6): row 10, column 10 (centre (0.25, 6.25)).
+  EXPECT_EQ((label.at(10, 10) >> kCar) & 1, 0);
+  // World (9, 2) is BEV (-2, 9): centre (-1.75, 9.25) is row 16, column 6.
+  EXPECT_EQ((label.at(16, 6) >> kPedestrian) & 1, 1);
+}
+
+TEST(LabelCameraTest, WallHidesTheGroundBehindIt) {
+  scene::Sample sample = MakeSample();
+  // Remove ground returns behind a wall at world x = 6 (|y| < 1.5) and put
+  // the wall's returns there instead.
+  std::vector<Eigen::Vector3f> points;
+  for (const Eigen::Vector3f& p : sample.sweep.points) {
+    // The ray from (0, 0) to p crosses x = 6 at y = 6 p.y / p.x.
+    const bool behind = p.x() > 6 && std::abs(6 * p.y() / p.x()) < 1.5;
+    if (!behind) points.push_back(p);
+  }
+  for (double y = -1.45; y < 1.5; y += 0.1)
+    for (double h : {0.2, 0.5, 1.5, 2.5})
+      points.emplace_back(6.0f, static_cast<float>(y), static_cast<float>(h));
+  sample.sweep.points = points;
+  LabelContext context;
+  context.grid = kGrid;
+  const LabelBits label = LabelCamera(sample, 0, context);
+  // BEV column 10 (x 0.25) is world y -0.25. Row r centre z = 1.25 + r / 2.
+  EXPECT_EQ((label.at(8, 10) >> kInvalidBit) & 1, 0);  // world x 5.25, before the wall
+  EXPECT_EQ((label.at(9, 10) >> kInvalidBit) & 1, 0);  // x 5.75
+  for (int r = 11; r < kGrid.rows; ++r)                // x >= 6.75: hidden
+    EXPECT_EQ((label.at(r, 10) >> kInvalidBit) & 1, 1) << r;
+  EXPECT_EQ((label.at(16, 2) >> kInvalidBit) & 1, 0);  // x 9.25, y 3.75: beside it
+}
+
+TEST(LabelCameraTest, PreviousSweepsFillWhatTheCurrentOneMissed) {
+  scene::Sample sample = MakeSample();
+  // The current sweep only sees world x < 6; an older one, taken 2 m behind
+  // (world x = -2, same world frame), sees everything.
+  scene::Sweep older = sample.sweep;
+  older.world_from_points.translation() = Eigen::Vector3d(-2, 0, 0);
+  for (Eigen::Vector3f& p : older.points) p.x() += 2;  // same world points
+  std::erase_if(sample.sweep.points, [](const Eigen::Vector3f& p) { return p.x() >= 6; });
+  sample.previous_sweeps.push_back(older);
+  LabelContext context;
+  context.grid = kGrid;
+  const LabelBits current_only = LabelCamera(sample, 0, context);
+  context.num_previous_sweeps = 1;
+  const LabelBits accumulated = LabelCamera(sample, 0, context);
+  // Column 10, row 16: world (9.25, -0.25), beyond the current sweep's reach.
+  EXPECT_EQ((current_only.at(16, 10) >> kInvalidBit) & 1, 1);
+  EXPECT_EQ((accumulated.at(16, 10) >> kInvalidBit) & 1, 0);
+  EXPECT_EQ((current_only.at(6, 10) >> kInvalidBit) & 1, 0);  // world x 4.25: seen by both
+  EXPECT_EQ((accumulated.at(6, 10) >> kInvalidBit) & 1, 0);
+}
+
+TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
+  const MapFixture map = MakeMap({{kDrivable, kLShape, true}, {kWalkway, kHoled, true}});
+  scene::Sample sample = MakeSample();
+  geom::Rigid3 yawed = geom::Rigid3::Identity();
+  yawed.linear() =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitZ()).toRotationMatrix() * LevelCamera().linear();
+  yawed.translation() = Eigen::Vector3d(0.3, 0.1, 1.5);
+  sample.cameras.push_back(MakeCamera(yawed));
+  sample.boxes.push_back(MakeBox(6.1, 0.7, 0.5, 4.2, 1.9, kCar));
+  for (Semantics semantics : {Semantics::kDefault, Semantics::kRoddick}) {
+    LabelContext context;
+    context.grid = kGrid;
+    context.semantics = semantics;
+    context.map_index = map.index.get();
+    const std::vector<LabelBits> labels = LabelSample(sample, context);
+    ASSERT_EQ(labels.size(), 2u);
+    EXPECT_TRUE(labels[0] == LabelCamera(sample, 0, context));
+    EXPECT_TRUE(labels[1] == LabelCamera(sample, 1, context));
+    EXPECT_FALSE(labels[0] == labels[1]);
+  }
+}
+
+TEST(LabelCameraTest, InvalidMapPolygonsAreSkippedAndCounted) {
+  const Polygon2 bowtie = {{{3, -2}, {8, 2}, {8, -2}, {3, 2}}, {}};
+  const MapFixture map = MakeMap({{kDrivable, bowtie, true}, {kDrivable, kLShape, false}});
+  EXPECT_EQ(map.index->num_invalid(), 2);
+  scene::Sample sample = MakeSample();
+  LabelContext context;
+  context.grid = kGrid;
+  context.map_index = map.index.get();
+  LabelStats stats;
+  const LabelBits label = LabelCamera(sample, 0, context, &stats);
+  EXPECT_EQ(stats.polygons_skipped_invalid, 2);
+  for (std::size_t i = 0; i < label.size(); ++i) EXPECT_EQ(label.data()[i] & kClassBits, 0);
+}
+
+// ---- Reference ("roddick") semantics against the test's own implementation
+// of the documented rules. Shapes are axis-aligned in grid units, where every
+// convex scan conversion fills the lattice points of the closed polygon.
+
+double BankersRound(double v) {
+  const double f = std::floor(v);
+  const double d = v - f;
+  if (d < 0.5) return f;
+  if (d > 0.5) return f + 1;
+  return std::fmod(f, 2.0) == 0 ? f : f + 1;
+}
+
+struct GridRect {
+  int c0, r0, c1, r1;
+};  // closed, in grid units
+
+// A world rectangle [x0, x1] x [y0, y1] in the level camera's BEV, clipped to
+// the window, vertices rounded half to even.
+GridRect ToGrid(double wx0, double wy0, double wx1, double wy1) {
+  const double bx0 = std::max(-wy1, kGrid.x_min_m), bx1 = std::min(-wy0, kGrid.x_max_m());
+  const double bz0 = std::max(wx0, kGrid.z_min_m), bz1 = std::min(wx1, kGrid.z_max_m());
+  const double res = kGrid.resolution_m;
+  return {static_cast<int>(BankersRound((bx0 - kGrid.x_min_m) / res)),
+          static_cast<int>(BankersRound((bz0 - kGrid.z_min_m) / res)),
+          static_cast<int>(BankersRound((bx1 - kGrid.x_min_m) / res)),
+          static_cast<int>(BankersRound((bz1 - kGrid.z_min_m) / res))};
+}
+
+bool InRect(const GridRect& g, int r, int c) {
+  return c >= g.c0 && c <= g.c1 && r >= g.r0 && r <= g.r1;
+}
+
+Polygon2 WorldRect(double x0, double y0, double x1, double y1) {
+  return {{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}, {}};
+}
+
+TEST(RoddickSemanticsTest, MatchesIndependentReferenceImplementation) {
+  // Drivable: a rectangle reaching past the window's far and right edges
+  // (clipped), whose bottom edge world x = 2.25 is grid z 2.5 -> 2 (even) and
+  // left edge y = 3.25 -> BEV x -3.25 -> grid 3.5 -> 4. Walkway: a rectangle
+  // with a hole, whose (closed) convex fill is cleared with 0.
+  Polygon2 walk = WorldRect(3.0, -2.0, 8.0, 2.0);
+  walk.holes.push_back({{4.75, -1.25}, {6.25, -1.25}, {6.25, 0.75}, {4.75, 0.75}});
+  const MapFixture map =
+      MakeMap({{kDrivable, WorldRect(2.25, -9.0, 14.0, 3.25), true}, {kWalkway, walk, true}});
+  scene::Sample sample = MakeSample();
+  sample.boxes.push_back(MakeBox(9.0, 1.0, 0, 2.0, 1.0, kCar));  // x 8..10, y 0.5..1.5
+  sample.boxes.push_back(
+      MakeBox(4.0, 3.0, std::numbers::pi / 2, 1.0, 2.0, -1));  // unmapped, rotated 90
+  // A few returns, in the world = LiDAR frame.
+  sample.sweep.points = {{5.0f, 0.0f, 0.0f},
+                         {9.5f, -2.0f, 0.3f},
+                         {3.0f, 1.0f, -1.0f},
+                         {9.0f, -0.2f, 0.0f},
+                         {-4.0f, 0.0f, 0.0f}};
+  LabelContext context;
+  context.grid = kGrid;
+  context.semantics = Semantics::kRoddick;
+  context.map_index = map.index.get();
+  const LabelBits label = LabelCamera(sample, 0, context);
+
+  const GridRect drivable = ToGrid(2.25, -9.0, 14.0, 3.25);
+  EXPECT_EQ(drivable.r0, 2);
+  EXPECT_EQ(drivable.c0, 4);
+  const GridRect walk_outer = ToGrid(3.0, -2.0, 8.0, 2.0);
+  const GridRect walk_hole = ToGrid(4.75, -1.25, 6.25, 0.75);
+  const GridRect car = ToGrid(8.0, 0.5, 10.0, 1.5);
+  const GridRect unmapped = ToGrid(3.0, 2.5, 5.0, 3.5);  // yaw 90: length along y
+  // Bins: camera (x, z) = (-y, x) for the level camera at the origin.
+  const double w = kGrid.resolution_m / kGrid.z_max_m();
+  const int num_rays = static_cast<int>(std::lround((kGrid.x_max_m() - kGrid.x_min_m) / w));
+  std::vector<double> depth(num_rays, 0.0);
+  for (const Eigen::Vector3f& p : sample.sweep.points) {
+    const double x = -p.y(), z = p.x();
+    if (z <= 0) continue;
+    const double ray = BankersRound(x / z / w - kGrid.x_min_m / w);
+    if (ray > 0 && ray < num_rays)
+      depth[static_cast<int>(ray)] = std::max(depth[static_cast<int>(ray)], z);
+  }
+  int visible = 0;
+  for (int r = 0; r < kGrid.rows; ++r)
+    for (int c = 0; c < kGrid.cols; ++c) {
+      const double x = kGrid.x_min_m + c * kGrid.resolution_m,
+                   z = kGrid.z_min_m + r * kGrid.resolution_m;
+      std::uint16_t expected = 0;
+      if (InRect(drivable, r, c)) expected |= 1u << kDrivable;
+      if (InRect(walk_outer, r, c) && !InRect(walk_hole, r, c)) expected |= 1u << kWalkway;
+      if (InRect(car, r, c)) expected |= 1u << kCar;
+      const double u = x / z * 200 + 400;
+      const bool in_fov = u >= 0 && u < 800;
+      const int ray = static_cast<int>(BankersRound(x / z / w - kGrid.x_min_m / w));
+      const bool occluded = depth[ray] < z;
+      if (InRect(unmapped, r, c) || !in_fov || occluded) expected |= 1u << kInvalidBit;
+      visible += in_fov && !occluded;
+      EXPECT_EQ(label.at(r, c), expected) << r << "," << c;
+    }
+  EXPECT_GT(visible, 3);  // some cells are visible, so the bins are exercised
+}
+
+TEST(RoddickSemanticsTest, ConcaveMapPolygonDiffersFromDefault) {
+  // A U opening away from the camera: the reference's fillConvexPoly fills
+  // the bay between the arms; the exact fill does not.
+  const Polygon2 bay_u = {{{2.1, -4.1},
+                           {9.9, -4.1},
+                           {9.9, -1.9},
+                           {4.1, -1.9},
+                           {4.1, 1.9},
+                           {9.9, 1.9},
+                           {9.9, 4.1},
+                           {2.1, 4.1}},
+                          {}};
+  const MapFixture map = MakeMap({{kDrivable, bay_u, true}});
+  scene::Sample sample = MakeSample();
+  LabelContext context;
+  context.grid = kGrid;
+  context.map_index = map.index.get();
+  const LabelBits exact = LabelCamera(sample, 0, context);
+  context.semantics = Semantics::kRoddick;
+  const LabelBits compat = LabelCamera(sample, 0, context);
+  // The bay is world x in (4.1, 9.9), |y| < 1.9: BEV |x| < 1.9, z in (4.1, 9.9).
+  int differ = 0;
+  for (int r = 8; r <= 16; ++r)      // centre z 5.25 .. 9.25, corner z 5 .. 9
+    for (int c = 7; c <= 12; ++c) {  // centre x -1.25 .. 1.25, corner x -1.5 .. 1
+      EXPECT_EQ((exact.at(r, c) >> kDrivable) & 1, 0) << r << "," << c;
+      EXPECT_EQ((compat.at(r, c) >> kDrivable) & 1, 1) << r << "," << c;
+      ++differ;
+    }
+  EXPECT_EQ(differ, 9 * 6);
+}
+
+TEST(RoddickSemanticsTest, TopCornersThroughExtrinsicSeeCameraPitch) {
+  // Pitched down by 0.35 rad: the affine ignores height, the extrinsic rule
+  // moves the 3-D top corners into the camera frame.
+  const double theta = 0.35;
+  geom::Rigid3 pitched = LevelCamera();
+  pitched.linear() =
+      pitched.linear() * Eigen::AngleAxisd(-theta, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  scene::Sample sample = MakeSample();
+  sample.cameras[0] = MakeCamera(pitched);
+  const scene::Box box = MakeBox(8.0, 0.0, 0, 2.0, 2.0, kCar);  // x 7..9, |y| < 1, top z 1.6
+  sample.boxes.push_back(box);
+  LabelContext context;
+  context.grid = kGrid;
+  context.semantics = Semantics::kRoddick;
+  context.box_corners = BoxCornerRule::kTopThroughExtrinsic;
+  const LabelBits top = LabelCamera(sample, 0, context);
+  context.box_corners = BoxCornerRule::kBottomThroughBevAffine;
+  const LabelBits bottom = LabelCamera(sample, 0, context);
+  // The camera's forward axis in the world is f = (cos t, 0, -sin t), its x
+  // axis stays world -y. Top corners (world x 7 | 9, y +-1, z 1.6):
+  // z_cam = f . (p - (0, 0, 1.5)) = x cos t - 0.1 sin t. The affine keeps rows
+  // x, y of f, so bottom corners map to z = x / cos t. Both give x = -y.
+  const double c = std::cos(theta), s = std::sin(theta);
+  const auto grid_row = [](double z) { return static_cast<int>(BankersRound((z - 1.0) / 0.5)); };
+  const int top_r0 = grid_row(7 * c - 0.1 * s), top_r1 = grid_row(9 * c - 0.1 * s);
+  const int bot_r0 = grid_row(7 / c), bot_r1 = grid_row(9 / c);
+  ASSERT_NE(top_r0, bot_r0);
+  for (int r = 0; r < kGrid.rows; ++r) {
+    // Column 10 is BEV x = 0 at its corner, inside |x| < 1 for both rules.
+    EXPECT_EQ((top.at(r, 10) >> kCar) & 1, (r >= top_r0 && r <= top_r1) ? 1 : 0) << r;
+    EXPECT_EQ((bottom.at(r, 10) >> kCar) & 1, (r >= bot_r0 && r <= bot_r1) ? 1 : 0) << r;
+  }
+}
+
+}  // namespace
+}  // namespace bev::labels

@@ -1,0 +1,151 @@
+#include "raster/fill_polygon.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <utility>
+
+#include "core/rounding.h"
+
+namespace bev::raster {
+namespace {
+
+// First row whose centre z is >= z, clamped to [0, rows]. The floating
+// estimate is corrected against CenterZ itself so that the result agrees with
+// the predicate used for crossings, bit for bit.
+int FirstRowAtOrAfter(const GridSpec& spec, double z) {
+  const double estimate = std::ceil((z - spec.z_min_m) / spec.resolution_m - 0.5);
+  if (!(estimate > 0)) return 0;  // also NaN
+  if (estimate >= spec.rows) return spec.rows;
+  int row = static_cast<int>(estimate);
+  while (row > 0 && spec.CenterZ(row - 1) >= z) --row;
+  while (row < spec.rows && spec.CenterZ(row) < z) ++row;
+  return row;
+}
+
+int FirstColAtOrAfter(const GridSpec& spec, double x) {
+  const double estimate = std::ceil((x - spec.x_min_m) / spec.resolution_m - 0.5);
+  if (!(estimate > 0)) return 0;
+  if (estimate >= spec.cols) return spec.cols;
+  int col = static_cast<int>(estimate);
+  while (col > 0 && spec.CenterX(col - 1) >= x) --col;
+  while (col < spec.cols && spec.CenterX(col) < x) ++col;
+  return col;
+}
+
+void AddRingCrossings(const geom::Ring& ring, const GridSpec& spec,
+                      std::vector<std::pair<int, double>>* crossings) {
+  const std::size_t n = ring.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const geom::Point2& a = ring[i];
+    const geom::Point2& b = ring[(i + 1) % n];
+    if (a.y() == b.y()) continue;  // horizontal: never crosses a half-open scanline
+    const double z_lo = std::min(a.y(), b.y());
+    const double z_hi = std::max(a.y(), b.y());
+    // Scanlines z with z_lo <= z < z_hi, i.e. (a.z <= z) != (b.z <= z).
+    const int row_end = FirstRowAtOrAfter(spec, z_hi);
+    const double dx_dz = (b.x() - a.x()) / (b.y() - a.y());
+    for (int row = FirstRowAtOrAfter(spec, z_lo); row < row_end; ++row) {
+      const double z = spec.CenterZ(row);
+      crossings->emplace_back(row, a.x() + (z - a.y()) * dx_dz);
+    }
+  }
+}
+
+bool AllFinite(const geom::Ring& ring) {
+  return std::all_of(ring.begin(), ring.end(), [](const geom::Point2& p) { return p.allFinite(); });
+}
+
+bool AllFinite(const geom::Polygon2& polygon) {
+  return AllFinite(polygon.exterior) &&
+         std::all_of(polygon.holes.begin(), polygon.holes.end(),
+                     [](const geom::Ring& h) { return AllFinite(h); });
+}
+
+}  // namespace
+
+void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vector<Span>* spans) {
+  thread_local std::vector<std::pair<int, double>> crossings;
+  thread_local std::vector<int> row_start;
+  thread_local std::vector<double> xs;
+  // A NaN vertex (bad data) has no inside; skipping it also keeps the
+  // crossing count of every scanline even.
+  if (!AllFinite(polygon)) return;
+  crossings.clear();
+  AddRingCrossings(polygon.exterior, spec, &crossings);
+  for (const geom::Ring& hole : polygon.holes) AddRingCrossings(hole, spec, &crossings);
+  if (crossings.empty()) return;
+  // Bucket by row (counting sort), then sort each row's few crossings: a
+  // global sort of (row, x) pairs dominated the cost on large map polygons.
+  row_start.assign(static_cast<std::size_t>(spec.rows) + 1, 0);
+  for (const auto& [row, x] : crossings) ++row_start[row + 1];
+  for (int r = 0; r < spec.rows; ++r) row_start[r + 1] += row_start[r];
+  xs.resize(crossings.size());
+  for (const auto& [row, x] : crossings) xs[row_start[row]++] = x;
+  // row_start[r] now holds the end of row r; row r begins where r - 1 ends.
+  int begin = 0;
+  for (int row = 0; row < spec.rows; ++row) {
+    const int end = row_start[row];
+    std::sort(xs.begin() + begin, xs.begin() + end);
+    // Every closed ring crosses a scanline an even number of times, so pairs
+    // within one row are (enter, exit) by the even-odd rule.
+    BEV_CHECK((end - begin) % 2 == 0);
+    for (int i = begin; i + 1 < end; i += 2) {
+      const int col_begin = FirstColAtOrAfter(spec, xs[i]);
+      const int col_end = FirstColAtOrAfter(spec, xs[i + 1]);
+      if (col_begin < col_end) spans->push_back({row, col_begin, col_end});
+    }
+    begin = end;
+  }
+}
+
+void FillPolygon(const geom::Polygon2& polygon, std::uint8_t value, Mask* mask) {
+  thread_local std::vector<Span> spans;
+  spans.clear();
+  PolygonSpans(polygon, mask->spec(), &spans);
+  for (const Span& s : spans)
+    std::fill(mask->row_data(s.row) + s.col_begin, mask->row_data(s.row) + s.col_end, value);
+}
+
+void OrPolygon(const geom::Polygon2& polygon, std::uint16_t bits, LabelBits* label) {
+  thread_local std::vector<Span> spans;
+  spans.clear();
+  PolygonSpans(polygon, label->spec(), &spans);
+  for (const Span& s : spans) {
+    std::uint16_t* row = label->row_data(s.row);
+    for (int col = s.col_begin; col < s.col_end; ++col) row[col] |= bits;
+  }
+}
+
+void FillConvexPolyRoddick(const geom::Ring& ring, std::uint8_t value, Mask* mask) {
+  if (ring.empty()) return;      // the reference returns early on an empty polygon
+  if (!AllFinite(ring)) return;  // NaN has no grid cell (and no int32 value)
+  const GridSpec& spec = mask->spec();
+  std::vector<cv::Point> points;
+  points.reserve(ring.size());
+  for (const geom::Point2& p : ring) {
+    const double gx = RoundHalfEven((p.x() - spec.x_min_m) / spec.resolution_m);
+    const double gy = RoundHalfEven((p.y() - spec.z_min_m) / spec.resolution_m);
+    // np.astype(np.int32) of an out-of-range value is undefined; keep far
+    // vertices far but representable (OpenCV clips to the image anyway).
+    constexpr double kLimit = 1 << 24;
+    points.emplace_back(static_cast<int>(std::clamp(gx, -kLimit, kLimit)),
+                        static_cast<int>(std::clamp(gy, -kLimit, kLimit)));
+  }
+  cv::Mat image(spec.rows, spec.cols, CV_8UC1, mask->data());
+  cv::fillConvexPoly(image, points, cv::Scalar(value));
+}
+
+void FillPolygonRoddick(const geom::Polygon2& polygon, Mask* mask) {
+  // Shapely's ring coords repeat the first vertex at the end, and the
+  // reference hands them to OpenCV as they are; do the same.
+  const auto closed = [](const geom::Ring& ring) {
+    geom::Ring out = ring;
+    if (!out.empty()) out.push_back(out.front());
+    return out;
+  };
+  FillConvexPolyRoddick(closed(polygon.exterior), 1, mask);
+  for (const geom::Ring& hole : polygon.holes) FillConvexPolyRoddick(closed(hole), 0, mask);
+}
+
+}  // namespace bev::raster

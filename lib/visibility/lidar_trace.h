@@ -1,0 +1,141 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <span>
+#include <vector>
+
+#include "core/grid.h"
+#include "core/grid_spec.h"
+#include "geom/bev_frame.h"
+#include "geom/pose.h"
+#include "visibility/field_of_view.h"
+
+namespace bev::visibility {
+
+// A square horizontal grid in WORLD (x, y), axis-aligned, row-major:
+// cell (r, c) covers x in [x_min + c*res, ...), y in [y_min + r*res, ...).
+// 1 = observed by some LiDAR ray (crossed as free space, or holding a return).
+struct ObservationGrid {
+  double x_min_m = 0;
+  double y_min_m = 0;
+  double resolution_m = 0.25;
+  int size = 0;  // cells per side
+  std::vector<std::uint8_t> observed;
+
+  // Observed at world (x, y); false outside the grid.
+  bool ObservedAt(double x_m, double y_m) const {
+    const double c = std::floor((x_m - x_min_m) / resolution_m);
+    const double r = std::floor((y_m - y_min_m) / resolution_m);
+    if (!(r >= 0 && r < size && c >= 0 && c < size)) return false;
+    return observed[static_cast<std::size_t>(r) * size + static_cast<std::size_t>(c)] != 0;
+  }
+};
+
+// One sweep as the tracer sees it: points in their own frame, the map to the
+// world, and the sensor's optical centre in the points' frame.
+struct SweepView {
+  std::span<const Eigen::Vector3f> points;
+  geom::Rigid3 world_from_points = geom::Rigid3::Identity();
+  Eigen::Vector3d origin_in_points = Eigen::Vector3d::Zero();
+};
+
+struct TraceOptions {
+  // The grid is centred on the first sweep's origin; 60 m covers the default
+  // 50 m x 49 m camera grids of cameras mounted up to ~3 m from the LiDAR.
+  double half_extent_m = 60.0;
+  double resolution_m = 0.25;
+  // Only returns at most this high above the local ground are traced (see
+  // TraceObservations).
+  double max_height_above_ground_m = 0.7;
+  // The local ground height is the lowest return within ground_radius_cells
+  // coarse cells (of ground_cell_m) around a return: 5 x 5 cells of 4 m.
+  double ground_cell_m = 4.0;
+  int ground_radius_cells = 2;
+};
+
+struct TraceStats {
+  int num_points = 0;  // returns seen
+  int num_traced = 0;  // returns within the ground band, traced
+};
+
+// Which BEV cells could the LiDAR see the GROUND in?
+//
+// Rule: every return is moved to the world frame. The local ground height at
+// a return is the lowest return in the coarse cells (ground_cell_m) within
+// ground_radius_cells of its own (a 20 m square by default, so that the ground
+// beside a vehicle's shadow counts for the shadow). Only returns at most
+// max_height_above_ground_m above that ground are traced: ground hits and the
+// lower parts of objects and walls. Returns outside the trace grid are not
+// traced (their ground is unknown). Each traced return is a 2-D ray from its
+// sweep's origin (projected on world x, y) to the return; the cells it crosses
+// (2-D Amanatides & Woo) are observed free space and the return's cell is
+// observed. A ray that passes over a car roof to a building is not traced (its
+// return is high), so the ground hidden behind the car stays unobserved; the
+// car's own lower sides are observed.
+//
+// Limitations: on a slope the band is measured from the lowest return of the
+// neighbourhood (a 3 % slope over 10 m uses 0.3 m of the band); a spurious
+// return far below the ground lowers the local ground around it; a shadow
+// wider than the neighbourhood takes its lowest object return as ground.
+// Cells beyond the last return of a beam are unobserved, so sparse far beams
+// leave gaps. Cost: O(points + cells crossed), one trace per sample for all
+// cameras.
+ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
+                                  TraceStats* stats = nullptr);
+
+// Calls visit(row, col) for the cells of a `size` x `size` grid (unit cells,
+// coordinates in cells) crossed by the segment from `from` to `to`, in order,
+// `from`'s cell first and `to`'s last, stopping where the segment leaves the
+// grid; nothing when `from` is outside or `to` is NaN. 2-D Amanatides & Woo;
+// at an exact corner it steps in x first.
+template <typename Visit>
+void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, Visit&& visit);
+
+// 1 where the camera BEV cell's point (centre or lower corner), mapped to the
+// world through world_from_bev, is observed in `grid`.
+Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
+                  const geom::Affine2& world_from_bev, CellPoint point);
+
+template <typename Visit>
+void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, Visit&& visit) {
+  int col = static_cast<int>(std::floor(from_x));
+  int row = static_cast<int>(std::floor(from_y));
+  if (!(from_x >= 0 && from_x < size && from_y >= 0 && from_y < size)) return;
+  if (std::isnan(to_x) || std::isnan(to_y)) return;
+  // The walk stops at the grid edge, so a far (or infinite) end only needs a
+  // cell count that fits an int.
+  const double kFar = 4.0 * size + 4;
+  const int end_col = static_cast<int>(std::floor(std::clamp(to_x, -kFar, kFar)));
+  const int end_row = static_cast<int>(std::floor(std::clamp(to_y, -kFar, kFar)));
+  const double dx = to_x - from_x;
+  const double dy = to_y - from_y;
+  const int step_col = dx > 0 ? 1 : -1;
+  const int step_row = dy > 0 ? 1 : -1;
+  constexpr double kInf = 1e300;
+  // Parameter t in [0, 1] along the segment at the next vertical / horizontal
+  // cell border, and its increment per cell.
+  const double t_delta_x = dx != 0 ? std::abs(1.0 / dx) : kInf;
+  const double t_delta_y = dy != 0 ? std::abs(1.0 / dy) : kInf;
+  double t_max_x = dx != 0 ? ((dx > 0 ? col + 1 - from_x : from_x - col) * t_delta_x) : kInf;
+  double t_max_y = dy != 0 ? ((dy > 0 ? row + 1 - from_y : from_y - row) * t_delta_y) : kInf;
+  // The segment crosses exactly |d col| + |d row| borders.
+  int steps = std::abs(end_col - col) + std::abs(end_row - row);
+  while (true) {
+    if (row < 0 || row >= size || col < 0 || col >= size) return;
+    visit(row, col);
+    if (steps-- == 0) return;
+    if (t_max_x <= t_max_y) {
+      col += step_col;
+      t_max_x += t_delta_x;
+    } else {
+      row += step_row;
+      t_max_y += t_delta_y;
+    }
+  }
+}
+
+}  // namespace bev::visibility

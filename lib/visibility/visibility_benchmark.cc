@@ -1,0 +1,87 @@
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "visibility/field_of_view.h"
+#include "visibility/lidar_trace.h"
+#include "visibility/roddick_occlusion.h"
+
+namespace bev::visibility {
+namespace {
+
+// A nuScenes-like sweep in the LiDAR frame (sensor 1.84 m above flat ground):
+// 32 beams from -30 to +10 degrees elevation, ~1085 azimuth steps (~34.7 k
+// returns); downward beams hit the ground, the rest hit walls 15..45 m away.
+std::vector<Eigen::Vector3f> NuScenesLikeSweep() {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> wall(15, 45);
+  std::vector<Eigen::Vector3f> points;
+  constexpr int kAzimuths = 1085;
+  for (int a = 0; a < kAzimuths; ++a) {
+    const double az = 2 * std::numbers::pi * a / kAzimuths;
+    const double wall_range = wall(rng);
+    for (int b = 0; b < 32; ++b) {
+      const double el = (-30.0 + 40.0 * b / 31) * std::numbers::pi / 180;
+      double range = wall_range;
+      if (el < 0) range = std::min(wall_range, 1.84 / std::tan(-el));
+      const double h = range * std::tan(el);
+      points.emplace_back(static_cast<float>(range * std::cos(az)),
+                          static_cast<float>(range * std::sin(az)), static_cast<float>(h));
+    }
+  }
+  return points;
+}
+
+void BM_TraceObservations(benchmark::State& state) {
+  const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  TraceStats stats;
+  for (auto _ : state) {
+    ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+    benchmark::DoNotOptimize(grid.observed.data());
+  }
+  state.counters["points"] = stats.num_points;
+  state.counters["traced"] = stats.num_traced;
+  state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_TraceObservations)->Unit(benchmark::kMillisecond);
+
+// Per camera after the shared trace: sample the observed grid and the FoV.
+void BM_ObservedMaskPerCamera(benchmark::State& state) {
+  const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  geom::Rigid3 world_from_camera = geom::Rigid3::Identity();
+  world_from_camera.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  const geom::Affine2 world_from_bev = geom::WorldFromBevAffine(world_from_camera);
+  const GridSpec spec;
+  for (auto _ : state) {
+    Mask observed = ObservedMask(grid, spec, world_from_bev, CellPoint::kCenter);
+    Mask fov = FieldOfViewMask(spec, 1266, 816, 1600, CellPoint::kCenter);
+    benchmark::DoNotOptimize(observed.data());
+    benchmark::DoNotOptimize(fov.data());
+  }
+  state.counters["cameras/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_ObservedMaskPerCamera)->Unit(benchmark::kMicrosecond);
+
+void BM_RoddickOcclusionPerCamera(benchmark::State& state) {
+  const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
+  geom::Rigid3 camera_from_lidar = geom::Rigid3::Identity();
+  camera_from_lidar.linear() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  const GridSpec spec;
+  for (auto _ : state) {
+    Mask occluded = RoddickOcclusionMask(spec, points, camera_from_lidar);
+    benchmark::DoNotOptimize(occluded.data());
+  }
+  state.counters["cameras/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_RoddickOcclusionPerCamera)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace bev::visibility
+
+BENCHMARK_MAIN();

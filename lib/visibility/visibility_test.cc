@@ -1,0 +1,262 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <utility>
+#include <vector>
+
+#include "visibility/field_of_view.h"
+#include "visibility/lidar_trace.h"
+#include "visibility/roddick_occlusion.h"
+
+namespace bev::visibility {
+namespace {
+
+std::vector<std::pair<int, int>> Trace(double x0, double y0, double x1, double y1, int size) {
+  std::vector<std::pair<int, int>> cells;
+  TraceRay(x0, y0, x1, y1, size, [&](int row, int col) { cells.emplace_back(row, col); });
+  return cells;
+}
+
+TEST(TraceRayTest, VisitsCrossedCellsInOrder) {
+  // x = 0.2 + 3.5 t, y = 0.3 + 1.8 t crosses x = 1 (t .229), y = 1 (.389),
+  // x = 2 (.514), x = 3 (.800), y = 2 (.944).
+  const std::vector<std::pair<int, int>> expected = {{0, 0}, {0, 1}, {1, 1},
+                                                     {1, 2}, {1, 3}, {2, 3}};
+  EXPECT_EQ(Trace(0.2, 0.3, 3.7, 2.1, 8), expected);
+  std::vector<std::pair<int, int>> reversed(expected.rbegin(), expected.rend());
+  EXPECT_EQ(Trace(3.7, 2.1, 0.2, 0.3, 8), reversed);
+}
+
+TEST(TraceRayTest, StopsAtTheGridEdge) {
+  const std::vector<std::pair<int, int>> expected = {{2, 1}, {2, 2}, {2, 3}};
+  EXPECT_EQ(Trace(1.5, 2.5, 100.5, 2.5, 4), expected);
+  EXPECT_TRUE(Trace(-1.5, 2.5, 3.5, 2.5, 4).empty());  // starts outside
+}
+
+TEST(TraceRayTest, SinglePointVisitsItsCell) {
+  const std::vector<std::pair<int, int>> expected = {{3, 2}};
+  EXPECT_EQ(Trace(2.5, 3.5, 2.5, 3.5, 8), expected);
+}
+
+// The run-based mask must equal testing every cell by the formula.
+TEST(FieldOfViewTest, EqualsPerCellTestForManyCameras) {
+  const GridSpec spec;
+  for (double fu : {300.0, 1266.0, 2000.0})
+    for (double cu : {-100.0, 0.0, 816.0, 1600.0})
+      for (CellPoint point : {CellPoint::kCenter, CellPoint::kCorner}) {
+        const Mask mask = FieldOfViewMask(spec, fu, cu, 1600, point);
+        const double off = point == CellPoint::kCenter ? 0.5 : 0.0;
+        for (int r = 0; r < spec.rows; ++r)
+          for (int c = 0; c < spec.cols; ++c) {
+            const double x = -25 + (c + off) * 0.25, z = 1 + (r + off) * 0.25;
+            const double u = x / z * fu + cu;
+            ASSERT_EQ(mask.at(r, c), (u >= 0 && u < 1600) ? 1 : 0)
+                << fu << " " << cu << " " << r << "," << c;
+          }
+      }
+}
+
+TEST(FieldOfViewTest, EdgesAtKnownFocalLength) {
+  // fu = 500, cu = 400, width 800: visible iff -0.8 <= x / z < 0.8.
+  const GridSpec spec;
+  const Mask centre = FieldOfViewMask(spec, 500, 400, 800, CellPoint::kCenter);
+  // Row 15: centre z = 1 + 15.5 * 0.25 = 4.875, half width 3.9 m. Column
+  // centres x = -25 + (c + 0.5) * 0.25: c = 115 -> 3.875 in, 116 -> 4.125
+  // out; c = 84 -> -3.875 in, 83 -> -4.125 out.
+  EXPECT_EQ(centre.at(15, 115), 1);
+  EXPECT_EQ(centre.at(15, 116), 0);
+  EXPECT_EQ(centre.at(15, 84), 1);
+  EXPECT_EQ(centre.at(15, 83), 0);
+  // Corners: z = 4.75, half width 3.8; x = -25 + c * 0.25: c = 115 -> 3.75
+  // in, 116 -> 4.0 out, 85 -> -3.75 in, 84 -> -4.0 out.
+  const Mask corner = FieldOfViewMask(spec, 500, 400, 800, CellPoint::kCorner);
+  EXPECT_EQ(corner.at(15, 115), 1);
+  EXPECT_EQ(corner.at(15, 116), 0);
+  EXPECT_EQ(corner.at(15, 85), 1);
+  EXPECT_EQ(corner.at(15, 84), 0);
+  // Half-open in u: with cu = 0 the corner x = 0 (u = 0) is in and, with
+  // width = cu, the column x = 0 (u = width) is out.
+  EXPECT_EQ(FieldOfViewMask(spec, 500, 0, 800, CellPoint::kCorner).at(20, 100), 1);
+  EXPECT_EQ(FieldOfViewMask(spec, 500, 400, 400, CellPoint::kCorner).at(20, 100), 0);
+}
+
+// The test's own version of the reference bins: banker's rounding by hand.
+double BankersRound(double v) {
+  const double f = std::floor(v);
+  const double d = v - f;
+  if (d < 0.5) return f;
+  if (d > 0.5) return f + 1;
+  return std::fmod(f, 2.0) == 0 ? f : f + 1;
+}
+
+Mask OracleOcclusion(const GridSpec& spec, const std::vector<Eigen::Vector3d>& camera_points) {
+  const double w = spec.resolution_m / spec.z_max_m();
+  const int num_rays = 10000;  // default grid: 50 m / 0.005
+  std::vector<double> depth(num_rays, 0.0);
+  for (const auto& p : camera_points) {
+    if (p.z() <= 0) continue;
+    const double ray = BankersRound(p.x() / p.z() / w - spec.x_min_m / w);
+    if (ray <= 0 || ray >= num_rays) continue;
+    depth[static_cast<int>(ray)] = std::max(depth[static_cast<int>(ray)], p.z());
+  }
+  Mask occluded(spec, 0);
+  for (int r = 0; r < spec.rows; ++r)
+    for (int c = 0; c < spec.cols; ++c) {
+      const double x = spec.x_min_m + c * spec.resolution_m,
+                   z = spec.z_min_m + r * spec.resolution_m;
+      const int ray = static_cast<int>(BankersRound(x / z / w - spec.x_min_m / w));
+      occluded.at(r, c) = depth[ray] < z;
+    }
+  return occluded;
+}
+
+TEST(RoddickOcclusionTest, OnePointClearsItsRayUpToItsDepth) {
+  const GridSpec spec;
+  const std::vector<Eigen::Vector3f> points = {{0.0f, 0.3f, 10.0f}};
+  const Mask occluded = RoddickOcclusionMask(spec, points, geom::Rigid3::Identity());
+  // x / z = 0 is ray 5000, which only column 100 (corner x = 0) maps to.
+  // Corner z = 1 + r / 4: row 36 is z = 10 (10 < 10 is false: visible), 37 is
+  // occluded.
+  EXPECT_EQ(occluded.at(0, 100), 0);
+  EXPECT_EQ(occluded.at(36, 100), 0);
+  EXPECT_EQ(occluded.at(37, 100), 1);
+  EXPECT_EQ(occluded.at(10, 101), 1);
+  EXPECT_EQ(occluded.at(10, 99), 1);
+}
+
+TEST(RoddickOcclusionTest, RayZeroIsNeverFilled) {
+  // x / z = -25 gives ray 0, which the reference drops: corner (0, 0)
+  // (x = -25, z = 1) stays occluded.
+  const GridSpec spec;
+  const std::vector<Eigen::Vector3f> points = {{-125.0f, 0.0f, 5.0f}};
+  EXPECT_EQ(RoddickOcclusionMask(spec, points, geom::Rigid3::Identity()).at(0, 0), 1);
+}
+
+TEST(RoddickOcclusionTest, MatchesIndependentBinsOnRandomCloud) {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> angle(-std::numbers::pi, std::numbers::pi);
+  std::uniform_real_distribution<double> range(1.0, 70.0);
+  std::uniform_real_distribution<double> height(-1.8, 2.0);
+  // Points in a LiDAR frame (x forward, y left, z up), camera 0.5 m ahead
+  // looking forward: camera x = -lidar y, y = -lidar z, z = lidar x - 0.5.
+  geom::Rigid3 camera_from_lidar = geom::Rigid3::Identity();
+  camera_from_lidar.linear() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  camera_from_lidar.translation() = Eigen::Vector3d(0, 0, -0.5);
+  std::vector<Eigen::Vector3f> points;
+  std::vector<Eigen::Vector3d> in_camera;
+  for (int i = 0; i < 30000; ++i) {
+    const double a = angle(rng), r = range(rng);
+    points.emplace_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)),
+                        static_cast<float>(height(rng)));
+    const Eigen::Vector3d p = points.back().cast<double>();
+    in_camera.emplace_back(-p.y(), -p.z(), p.x() - 0.5);
+  }
+  const GridSpec spec;
+  const Mask occluded = RoddickOcclusionMask(spec, points, camera_from_lidar);
+  const Mask expected = OracleOcclusion(spec, in_camera);
+  int visible = 0;
+  for (std::size_t i = 0; i < occluded.size(); ++i) {
+    EXPECT_EQ(occluded.data()[i], expected.data()[i]) << i;
+    visible += expected.data()[i] == 0;
+  }
+  EXPECT_GT(visible, 1000);  // the cloud clears part of the grid, so the test bites
+}
+
+// A hand-made sweep in the world frame: LiDAR at (0, 0, 1.8), flat ground at
+// z = 0, and a wall at x = 10 spanning |y| < 2 from z = 0 to 3 m. Ground
+// returns on rays every 0.25 degrees in azimuth over +-60 degrees, every
+// 0.5 m of range out to 40 m, except where the wall stops the ray; the wall
+// returns at heights 0.1, 0.4, 1, 2 and 2.8 m.
+std::vector<Eigen::Vector3f> WallScene() {
+  std::vector<Eigen::Vector3f> points;
+  for (double deg = -60; deg <= 60; deg += 0.25) {
+    const double a = deg * std::numbers::pi / 180;
+    const double wall_range = 10 / std::cos(a);
+    const bool hits_wall = std::abs(10 * std::tan(a)) < 2;
+    for (double r = 2; r <= 40; r += 0.5) {
+      if (hits_wall && r >= wall_range) break;
+      points.emplace_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)),
+                          0.0f);
+    }
+    if (hits_wall)
+      for (double h : {0.1, 0.4, 1.0, 2.0, 2.8})
+        points.emplace_back(10.0f, static_cast<float>(10 * std::tan(a)), static_cast<float>(h));
+  }
+  return points;
+}
+
+TEST(TraceObservationsTest, WallHidesTheGroundBehindIt) {
+  const std::vector<Eigen::Vector3f> points = WallScene();
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceStats stats;
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+  EXPECT_EQ(stats.num_points, static_cast<int>(points.size()));
+  EXPECT_LT(stats.num_traced, stats.num_points);  // the wall's upper returns are not traced
+  for (double x = 2.1; x < 9.9; x += 0.5)
+    EXPECT_TRUE(grid.ObservedAt(x, 0.1)) << x;  // before the wall
+  EXPECT_TRUE(grid.ObservedAt(10.05, 0.1));     // the wall's own (lower-return) cell
+  for (double x = 10.6; x < 30; x += 0.5) {
+    EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;  // in the wall's shadow
+    EXPECT_FALSE(grid.ObservedAt(x, -0.6)) << x;
+  }
+  for (double x = 12; x < 30; x += 1) EXPECT_TRUE(grid.ObservedAt(x, 0.4 * x)) << x;  // beside it
+  EXPECT_FALSE(grid.ObservedAt(-5, 0));  // behind the LiDAR: no returns there
+}
+
+TEST(TraceObservationsTest, RayOverCarRoofDoesNotValidateGroundBehindCar) {
+  // A car (x 8..12, |y| < 1, 1.5 m high) whose face and roof return; a
+  // building at x = 30 returns only above 1.5 m over the car's shadow (the
+  // LiDAR sees it over the roof). Ground all around except in the shadow.
+  std::vector<Eigen::Vector3f> points;
+  for (double deg = -45; deg <= 45; deg += 0.25) {
+    const double a = deg * std::numbers::pi / 180;
+    const double y_at_car = 8 * std::tan(a);
+    const bool shadowed = std::abs(y_at_car) < 1;
+    for (double r = 2; r <= 29; r += 0.5) {
+      if (shadowed && r * std::cos(a) >= 8) break;
+      points.emplace_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)),
+                          0.0f);
+    }
+    if (shadowed) {
+      for (double h : {0.2, 0.6, 1.0, 1.4})
+        points.emplace_back(8.0f, static_cast<float>(y_at_car), static_cast<float>(h));
+      points.emplace_back(10.0f, static_cast<float>(10 * std::tan(a)), 1.5f);  // roof
+    }
+    for (double h : {1.6, 3.0, 6.0})  // building
+      points.emplace_back(30.0f, static_cast<float>(30 * std::tan(a)), static_cast<float>(h));
+  }
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  EXPECT_TRUE(grid.ObservedAt(7.5, 0.1));
+  EXPECT_TRUE(grid.ObservedAt(8.05, 0.1));  // the car's lower face
+  for (double x = 8.6; x < 29.5; x += 0.5) EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;
+  EXPECT_TRUE(grid.ObservedAt(20, 6));
+  // Without the height band the rays over the roof would clear the shadow.
+  TraceOptions no_band;
+  no_band.max_height_above_ground_m = 100;
+  const ObservationGrid all = TraceObservations({&sweep, 1}, no_band, nullptr);
+  EXPECT_TRUE(all.ObservedAt(20, 0.1));
+}
+
+TEST(ObservedMaskTest, SamplesCameraCellsThroughTheBevAffine) {
+  const std::vector<Eigen::Vector3f> points = WallScene();
+  // World = LiDAR frame here; camera 1 m ahead of the LiDAR looking along +x.
+  geom::Rigid3 world_from_camera = geom::Rigid3::Identity();
+  world_from_camera.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  world_from_camera.translation() = Eigen::Vector3d(1, 0, 1.5);
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  const GridSpec spec;
+  const Mask observed =
+      ObservedMask(grid, spec, geom::WorldFromBevAffine(world_from_camera), CellPoint::kCenter);
+  // Camera (x, z) -> world (1 + z, -x). Column 100 has centre x = 0.125
+  // (world y = -0.125). Row r has centre z = 1.125 + r / 4: world x = 2.125 + r / 4.
+  EXPECT_EQ(observed.at(20, 100), 1);       // world x 7.125, before the wall
+  EXPECT_EQ(observed.at(60, 100), 0);       // world x 17.125, behind it
+  EXPECT_EQ(observed.at(60, 100 - 36), 1);  // x = -8.875 -> world y 8.875, beside it
+}
+
+}  // namespace
+}  // namespace bev::visibility
