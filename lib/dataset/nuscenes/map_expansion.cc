@@ -1,0 +1,239 @@
+#include "dataset/nuscenes/map_expansion.h"
+
+#include <geos_c.h>
+#include <simdjson.h>
+
+#include <array>
+#include <string_view>
+#include <unordered_map>
+
+#include "core/input_error.h"
+
+namespace bev::dataset::nuscenes {
+namespace {
+
+namespace od = simdjson::ondemand;
+using geom::Point2;
+using geom::Polygon2;
+using geom::Ring;
+
+// Where the parser is, for error messages: "<layer> record <i>" and a field.
+struct Cursor {
+  const std::filesystem::path* file;
+  std::string record;
+  std::string field;
+
+  [[noreturn]] void Fail(const std::string& problem) const {
+    throw InputError(*file, record, field, problem);
+  }
+};
+
+std::string_view RequireString(od::value value, const Cursor& at) {
+  std::string_view text;
+  if (value.get_string().get(text)) at.Fail("expected a string");
+  return text;
+}
+
+double RequireDouble(od::value value, const Cursor& at) {
+  double number = 0;
+  if (value.get_double().get(number)) at.Fail("expected a number");
+  return number;
+}
+
+// Calls fn(object, index) for each element of the array `layer` of the
+// top-level object. A layer that is absent is an error.
+template <typename F>
+void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
+  at->record.clear();
+  at->field = layer;
+  od::value value;
+  if (top.find_field_unordered(layer).get(value)) at->Fail("missing layer");
+  od::array array;
+  if (value.get_array().get(array)) at->Fail("expected an array of records");
+  std::size_t index = 0;
+  for (od::value element : array) {
+    at->record = std::string(layer) + " " + std::to_string(index);
+    at->field.clear();
+    od::object object;
+    if (element.get_object().get(object)) at->Fail("record is not an object");
+    fn(object, index);
+    ++index;
+  }
+  at->record.clear();
+}
+
+// Field `name` of `object` in any order (ondemand would otherwise need the
+// file's key order).
+od::value RequireField(od::object& object, const char* name, Cursor* at) {
+  at->field = name;
+  od::value value;
+  if (object.find_field_unordered(name).get(value)) at->Fail("missing");
+  return value;
+}
+
+std::vector<std::string> RequireStringArray(od::value value, const Cursor& at) {
+  od::array array;
+  if (value.get_array().get(array)) at.Fail("expected an array of tokens");
+  std::vector<std::string> out;
+  for (od::value element : array) out.emplace_back(RequireString(element, at));
+  return out;
+}
+
+// GEOS validity of one polygon. Rings with fewer than 3 vertices cannot form a
+// valid polygon (and GEOS refuses to build them).
+class ValidityChecker {
+ public:
+  ValidityChecker() : context_(GEOS_init_r()) {}
+  ~ValidityChecker() { GEOS_finish_r(context_); }
+  ValidityChecker(const ValidityChecker&) = delete;
+  ValidityChecker& operator=(const ValidityChecker&) = delete;
+
+  bool IsValid(const Polygon2& polygon) const {
+    if (polygon.exterior.size() < 3) return false;
+    for (const Ring& hole : polygon.holes)
+      if (hole.size() < 3) return false;
+    GEOSGeometry* shell = MakeRing(polygon.exterior);
+    if (shell == nullptr) return false;
+    std::vector<GEOSGeometry*> holes;
+    for (const Ring& ring : polygon.holes) {
+      GEOSGeometry* hole = MakeRing(ring);
+      if (hole == nullptr) {
+        GEOSGeom_destroy_r(context_, shell);
+        for (GEOSGeometry* h : holes) GEOSGeom_destroy_r(context_, h);
+        return false;
+      }
+      holes.push_back(hole);
+    }
+    // createPolygon takes ownership of shell and holes.
+    GEOSGeometry* geometry = GEOSGeom_createPolygon_r(context_, shell, holes.data(),
+                                                      static_cast<unsigned>(holes.size()));
+    if (geometry == nullptr) return false;
+    const char valid = GEOSisValid_r(context_, geometry);
+    GEOSGeom_destroy_r(context_, geometry);
+    return valid == 1;
+  }
+
+ private:
+  GEOSGeometry* MakeRing(const Ring& ring) const {
+    const unsigned n = static_cast<unsigned>(ring.size());
+    GEOSCoordSequence* sequence = GEOSCoordSeq_create_r(context_, n + 1, 2);
+    if (sequence == nullptr) return nullptr;
+    for (unsigned i = 0; i <= n; ++i) {
+      const Point2& p = ring[i % n];  // GEOS wants the ring closed explicitly
+      GEOSCoordSeq_setXY_r(context_, sequence, i, p.x(), p.y());
+    }
+    return GEOSGeom_createLinearRing_r(context_, sequence);  // owns `sequence`
+  }
+
+  GEOSContextHandle_t context_;
+};
+
+}  // namespace
+
+std::filesystem::path MapExpansionPath(const std::filesystem::path& dataroot,
+                                       const std::string& location) {
+  return dataroot / "maps" / "expansion" / (location + ".json");
+}
+
+std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& path) {
+  simdjson::padded_string json;
+  if (simdjson::padded_string::load(path.string()).get(json))
+    throw InputError(path, "cannot read map expansion file");
+  Cursor at{&path, "", ""};
+  std::vector<scene::MapPolygon> out;
+  try {
+    od::parser parser;
+    od::document doc = parser.iterate(json);
+    od::object top;
+    if (doc.get_object().get(top)) at.Fail("not a JSON object (map expansion)");
+
+    // Version: absent in early 1.0 files; anything 1.0 .. 1.3 reads the same
+    // for the polygon layers.
+    {
+      od::value version;
+      if (!top.find_field_unordered("version").get(version)) {
+        at.field = "version";
+        const std::string_view text = RequireString(version, at);
+        if (text != "1.0" && text != "1.1" && text != "1.2" && text != "1.3")
+          at.Fail("unsupported version \"" + std::string(text) + "\" (expected 1.0 .. 1.3)");
+      }
+      at.field.clear();
+    }
+
+    std::unordered_map<std::string, Point2> nodes;
+    ForEachInLayer(top, "node", &at, [&](od::object& record, std::size_t) {
+      // Read in file order: token, x, y are the node's only keys.
+      std::string token(RequireString(RequireField(record, "token", &at), at));
+      const double x = RequireDouble(RequireField(record, "x", &at), at);
+      const double y = RequireDouble(RequireField(record, "y", &at), at);
+      if (!nodes.emplace(std::move(token), Point2(x, y)).second) {
+        at.field = "token";
+        at.Fail("duplicate token");
+      }
+    });
+
+    const auto resolve_ring = [&](const std::vector<std::string>& tokens) {
+      Ring ring;
+      ring.reserve(tokens.size());
+      for (const std::string& token : tokens) {
+        const auto it = nodes.find(token);
+        if (it == nodes.end()) at.Fail("token " + token + " names no record in layer node");
+        ring.push_back(it->second);
+      }
+      // Some map rings repeat the first node at the end; our rings are open.
+      if (ring.size() > 1 && ring.front() == ring.back()) ring.pop_back();
+      return ring;
+    };
+
+    std::unordered_map<std::string, Polygon2> polygons;
+    ForEachInLayer(top, "polygon", &at, [&](od::object& record, std::size_t) {
+      std::string token(RequireString(RequireField(record, "token", &at), at));
+      Polygon2 polygon;
+      polygon.exterior =
+          resolve_ring(RequireStringArray(RequireField(record, "exterior_node_tokens", &at), at));
+      od::array holes;
+      if (RequireField(record, "holes", &at).get_array().get(holes))
+        at.Fail("expected an array of holes");
+      for (od::value hole : holes) {
+        od::object hole_object;
+        if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
+        polygon.holes.push_back(resolve_ring(
+            RequireStringArray(RequireField(hole_object, "node_tokens", &at), at)));
+        at.field = "holes";
+      }
+      if (!polygons.emplace(std::move(token), std::move(polygon)).second) {
+        at.field = "token";
+        at.Fail("duplicate token");
+      }
+    });
+
+    const ValidityChecker checker;
+    const auto emit = [&](const std::string& polygon_token, int class_index) {
+      const auto it = polygons.find(polygon_token);
+      if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
+      scene::MapPolygon polygon;
+      polygon.class_index = class_index;
+      polygon.world = it->second;
+      polygon.valid = checker.IsValid(polygon.world);
+      out.push_back(std::move(polygon));
+    };
+    ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
+      const std::vector<std::string> tokens =
+          RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
+      for (const std::string& token : tokens) emit(token, 0);
+    });
+    static constexpr std::array<std::pair<const char*, int>, 3> kSingleLayers = {
+        {{"ped_crossing", 1}, {"walkway", 2}, {"carpark_area", 3}}};
+    for (const auto& [layer, class_index] : kSingleLayers) {
+      ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+        const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
+        emit(token, class_index);
+      });
+    }
+  } catch (const simdjson::simdjson_error& e) {
+    at.Fail(std::string("invalid JSON: ") + e.what());
+  }
+  return out;
+}
+
+}  // namespace bev::dataset::nuscenes

@@ -1,0 +1,140 @@
+#include "dataset/nuscenes/map_expansion.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/input_error.h"
+#include "testing/testing.h"
+
+namespace bev::dataset::nuscenes {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// A hand-made map, global metres:
+// - "L": concave L-shape (0,0) (10,0) (10,4) (4,4) (4,10) (0,10), with a
+//   square hole (1,1)-(3,3); its exterior lists the first node again at the
+//   end, as some map files do. Valid.
+// - "bowtie": (20,0) (22,2) (22,0) (20,2), self-intersecting. Invalid.
+// - "outside_hole": square (30,0)-(32,2) whose hole (40,0)-(41,1) lies
+//   outside the shell. Invalid.
+// - "tri": triangle (50,0) (52,0) (51,3). Valid.
+// Layers: drivable_area record 0 -> [L, bowtie], record 1 -> [tri];
+// ped_crossing -> tri; walkway -> outside_hole; carpark_area -> L.
+json HandMap() {
+  const auto node = [](const std::string& token, double x, double y) {
+    return json{{"token", token}, {"x", x}, {"y", y}};
+  };
+  json nodes = json::array({node("a0", 0, 0), node("a1", 10, 0), node("a2", 10, 4),
+                            node("a3", 4, 4), node("a4", 4, 10), node("a5", 0, 10),
+                            node("h0", 1, 1), node("h1", 3, 1), node("h2", 3, 3),
+                            node("h3", 1, 3), node("b0", 20, 0), node("b1", 22, 2),
+                            node("b2", 22, 0), node("b3", 20, 2), node("o0", 30, 0),
+                            node("o1", 32, 0), node("o2", 32, 2), node("o3", 30, 2),
+                            node("q0", 40, 0), node("q1", 41, 0), node("q2", 41, 1),
+                            node("q3", 40, 1), node("t0", 50, 0), node("t1", 52, 0),
+                            node("t2", 51, 3)});
+  const auto polygon = [](const std::string& token, std::vector<std::string> exterior,
+                          std::vector<std::vector<std::string>> holes) {
+    json hole_list = json::array();
+    for (const auto& h : holes) hole_list.push_back({{"node_tokens", h}});
+    return json{{"token", token}, {"exterior_node_tokens", exterior}, {"holes", hole_list}};
+  };
+  json polygons = json::array(
+      {polygon("L", {"a0", "a1", "a2", "a3", "a4", "a5", "a0"}, {{"h0", "h1", "h2", "h3"}}),
+       polygon("bowtie", {"b0", "b1", "b2", "b3"}, {}),
+       polygon("outside_hole", {"o0", "o1", "o2", "o3"}, {{"q0", "q1", "q2", "q3"}}),
+       polygon("tri", {"t0", "t1", "t2"}, {})});
+  return json{
+      {"node", nodes},
+      {"line", json::array()},
+      {"polygon", polygons},
+      {"drivable_area",
+       {{{"token", "d0"}, {"polygon_tokens", {"L", "bowtie"}}},
+        {{"token", "d1"}, {"polygon_tokens", {"tri"}}}}},
+      {"ped_crossing", {{{"token", "pc0"}, {"polygon_token", "tri"}, {"road_segment_token", ""}}}},
+      {"walkway", {{{"token", "w0"}, {"polygon_token", "outside_hole"}}}},
+      {"carpark_area", {{{"token", "c0"}, {"polygon_token", "L"}, {"orientation", 0.5}}}},
+      {"canvas_edge", {100.0, 100.0}}};
+}
+
+fs::path WriteMap(const json& map) {
+  const fs::path path = testing::MakeTempDir("nusc-map") / "hand.json";
+  std::ofstream(path) << map.dump(1);
+  return path;
+}
+
+void ExpectRing(const geom::Ring& ring, const std::vector<geom::Point2>& expected) {
+  ASSERT_EQ(ring.size(), expected.size());
+  for (std::size_t i = 0; i < ring.size(); ++i) EXPECT_EQ(ring[i], expected[i]) << "vertex " << i;
+}
+
+void ExpectHandMapPolygons(const std::vector<scene::MapPolygon>& polygons) {
+  ASSERT_EQ(polygons.size(), 6u);
+  // drivable_area: L, bowtie, tri
+  EXPECT_EQ(polygons[0].class_index, 0);
+  ExpectRing(polygons[0].world.exterior, {{0, 0}, {10, 0}, {10, 4}, {4, 4}, {4, 10}, {0, 10}});
+  ASSERT_EQ(polygons[0].world.holes.size(), 1u);
+  ExpectRing(polygons[0].world.holes[0], {{1, 1}, {3, 1}, {3, 3}, {1, 3}});
+  EXPECT_TRUE(polygons[0].valid);
+  EXPECT_EQ(polygons[1].class_index, 0);
+  EXPECT_FALSE(polygons[1].valid);  // bow-tie
+  EXPECT_EQ(polygons[2].class_index, 0);
+  ExpectRing(polygons[2].world.exterior, {{50, 0}, {52, 0}, {51, 3}});
+  EXPECT_TRUE(polygons[2].valid);
+  // ped_crossing: tri
+  EXPECT_EQ(polygons[3].class_index, 1);
+  EXPECT_TRUE(polygons[3].valid);
+  // walkway: the shell whose hole lies outside it
+  EXPECT_EQ(polygons[4].class_index, 2);
+  EXPECT_EQ(polygons[4].world.holes.size(), 1u);
+  EXPECT_FALSE(polygons[4].valid);
+  // carpark: L again
+  EXPECT_EQ(polygons[5].class_index, 3);
+  EXPECT_EQ(polygons[5].world.exterior.size(), 6u);
+  EXPECT_TRUE(polygons[5].valid);
+}
+
+TEST(MapExpansionTest, Version10WithoutVersionKey) {
+  ExpectHandMapPolygons(LoadMapExpansion(WriteMap(HandMap())));
+}
+
+TEST(MapExpansionTest, Version13ReadsTheSame) {
+  json map = HandMap();
+  map["version"] = "1.3";
+  map["lane_connector"] = json::array();
+  ExpectHandMapPolygons(LoadMapExpansion(WriteMap(map)));
+  map["version"] = "1.0";
+  ExpectHandMapPolygons(LoadMapExpansion(WriteMap(map)));
+}
+
+TEST(MapExpansionTest, KeyOrderDoesNotMatter) {
+  // nlohmann sorts keys, so write the layers before node/polygon by hand.
+  const json map = HandMap();
+  std::string text = "{";
+  for (const char* key : {"walkway", "carpark_area", "drivable_area", "ped_crossing", "polygon",
+                          "node"}) {
+    text.append(json(key).dump()).append(":").append(map.at(key).dump()).append(",");
+  }
+  text.append(R"("version":"1.2"})");
+  const fs::path path = testing::MakeTempDir("nusc-map") / "reordered.json";
+  std::ofstream(path) << text;
+  ExpectHandMapPolygons(LoadMapExpansion(path));
+}
+
+TEST(MapExpansionTest, UnknownVersionIsRejected) {
+  json map = HandMap();
+  map["version"] = "2.0";
+  EXPECT_THROW(LoadMapExpansion(WriteMap(map)), InputError);
+}
+
+TEST(MapExpansionTest, PathFollowsTheDatarootLayout) {
+  EXPECT_EQ(MapExpansionPath("/data/nuscenes", "boston-seaport"),
+            fs::path("/data/nuscenes/maps/expansion/boston-seaport.json"));
+}
+
+}  // namespace
+}  // namespace bev::dataset::nuscenes

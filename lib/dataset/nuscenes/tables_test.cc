@@ -1,0 +1,140 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "core/class_list.h"
+#include "core/input_error.h"
+#include "dataset/nuscenes/categories.h"
+#include "dataset/nuscenes/json_records.h"
+#include "dataset/nuscenes/token.h"
+#include "testing/testing.h"
+
+namespace bev::dataset::nuscenes {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+TEST(TokenTest, HexRoundTripsAndRejectsNonTokens) {
+  const std::string hex = "ca9a282c9e77460f8360f564131a8af5";
+  const std::optional<Token> token = Token::FromHex(hex);
+  ASSERT_TRUE(token.has_value());
+  EXPECT_EQ(token->hi, 0xca9a282c9e77460fULL);
+  EXPECT_EQ(token->lo, 0x8360f564131a8af5ULL);
+  EXPECT_EQ(token->Hex(), hex);
+  EXPECT_FALSE(Token::FromHex("CA9A282C9E77460F8360F564131A8AF5"));  // not lowercase
+  EXPECT_FALSE(Token::FromHex(hex.substr(1)));
+  EXPECT_FALSE(Token::FromHex(hex + "0"));
+  EXPECT_FALSE(Token::FromHex("ca9a282c9e77460f8360f564131a8afg"));
+  EXPECT_FALSE(Token::FromHex(std::string(32, '0')));  // reserved null token
+  EXPECT_EQ(Token{}.Hex(), "");
+}
+
+TEST(TokenIndexTest, FindsEveryInsertedTokenAndRejectsDuplicates) {
+  std::mt19937_64 rng(42);
+  std::vector<Token> tokens(20000);
+  for (Token& t : tokens) t = Token{rng() | 1, rng()};
+  TokenIndex index;  // starts empty: exercises growth
+  for (std::size_t i = 0; i < tokens.size(); ++i)
+    ASSERT_TRUE(index.Insert(tokens[i], static_cast<Index>(i)));
+  EXPECT_EQ(index.size(), tokens.size());
+  for (std::size_t i = 0; i < tokens.size(); ++i) ASSERT_EQ(index.Find(tokens[i]), i);
+  EXPECT_FALSE(index.Insert(tokens[7], 99));
+  EXPECT_EQ(index.Find(tokens[7]), 7u);
+  EXPECT_EQ(index.Find(Token{12345, 678}), kNone);
+  EXPECT_EQ(index.Find(Token{}), kNone);
+}
+
+// The chunked reader must give the same records at any chunk size, whatever
+// the records hold (braces and quotes inside strings, escapes, nesting).
+TEST(ForEachRecordTest, AnyChunkSizeYieldsTheSameRecords) {
+  const std::string text =
+      "  [\n"
+      R"({"token": "a", "text": "brace } and { and ] [", "n": 1},)" "\n"
+      R"({"token": "b", "text": "quote \" and backslash \\", "n": 2, "nested": {"x": [1, {"y": 2}]}},)"
+      R"({"token": "c", "text": "", "n": 3}, {"token": "d", "text": "\\\"}", "n": -4}  ] )"
+      "\n";
+  const fs::path path = testing::MakeTempDir("nusc-json") / "table.json";
+  std::ofstream(path) << text;
+  const json oracle = json::parse(text);
+
+  for (std::size_t chunk = 1; chunk <= text.size() + 1; ++chunk) {
+    SCOPED_TRACE("chunk " + std::to_string(chunk));
+    std::vector<std::pair<std::string, std::int64_t>> seen;
+    internal::ForEachRecord(
+        path,
+        [&](simdjson::ondemand::object& object, const internal::RecordContext& where) {
+          EXPECT_EQ(where.record, seen.size());
+          std::string text_value;
+          std::int64_t n = 0;
+          for (simdjson::ondemand::field field : object) {
+            const std::string_view key = field.unescaped_key();
+            simdjson::ondemand::value value = field.value();
+            if (key == "text") text_value = internal::GetString(value, where, "text");
+            if (key == "n") n = internal::GetInt64(value, where, "n");
+          }
+          seen.emplace_back(text_value, n);
+        },
+        chunk);
+    ASSERT_EQ(seen.size(), oracle.size());
+    for (std::size_t i = 0; i < seen.size(); ++i) {
+      EXPECT_EQ(seen[i].first, oracle[i]["text"].get<std::string>());
+      EXPECT_EQ(seen[i].second, oracle[i]["n"].get<std::int64_t>());
+    }
+  }
+}
+
+TEST(ForEachRecordTest, RejectsNonArraysScalarsAndTrailingContent) {
+  const fs::path dir = testing::MakeTempDir("nusc-json");
+  const auto run = [&](const std::string& text) {
+    std::ofstream(dir / "t.json", std::ios::trunc) << text;
+    internal::ForEachRecord(dir / "t.json", [](simdjson::ondemand::object&,
+                                                const internal::RecordContext&) {});
+  };
+  EXPECT_NO_THROW(run("[]"));
+  EXPECT_THROW(run(""), InputError);
+  EXPECT_THROW(run("{\"a\": 1}"), InputError);
+  EXPECT_THROW(run("[{\"a\": 1}, 5]"), InputError);
+  EXPECT_THROW(run("[{\"a\": 1}] x"), InputError);
+  EXPECT_THROW(run("[{\"a\": 1}"), InputError);
+  EXPECT_THROW(run("[{\"a\": \"unterminated}]"), InputError);
+}
+
+TEST(CategoryTest, DetectionBenchmarkMapping) {
+  // Expected indices are the ones the task statement lists for kNuScenesClasses.
+  const std::vector<std::pair<std::string, int>> cases = {
+      {"vehicle.car", 4},
+      {"vehicle.truck", 5},
+      {"vehicle.bus.bendy", 6},
+      {"vehicle.bus.rigid", 6},
+      {"vehicle.trailer", 7},
+      {"vehicle.construction", 8},
+      {"human.pedestrian.adult", 9},
+      {"human.pedestrian.child", 9},
+      {"human.pedestrian.construction_worker", 9},
+      {"human.pedestrian.police_officer", 9},
+      {"vehicle.motorcycle", 10},
+      {"vehicle.bicycle", 11},
+      {"movable_object.trafficcone", 12},
+      {"movable_object.barrier", 13},
+      {"animal", -1},
+      {"movable_object.debris", -1},
+      {"movable_object.pushable_pullable", -1},
+      {"static_object.bicycle_rack", -1},
+      {"human.pedestrian.personal_mobility", -1},
+      {"human.pedestrian.stroller", -1},
+      {"human.pedestrian.wheelchair", -1},
+      {"vehicle.emergency.ambulance", -1},
+      {"vehicle.emergency.police", -1},
+      {"vehicle", -1},
+      {"", -1},
+  };
+  for (const auto& [name, index] : cases) EXPECT_EQ(DetectionClassIndex(name), index) << name;
+  EXPECT_EQ(kNuScenesClasses.names[static_cast<std::size_t>(DetectionClassIndex("vehicle.car"))],
+            "car");
+}
+
+}  // namespace
+}  // namespace bev::dataset::nuscenes
