@@ -1,0 +1,784 @@
+#include "synth/world.h"
+
+#include <geos_c.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <queue>
+#include <span>
+#include <utility>
+
+#include "core/check.h"
+#include "synth/random.h"
+
+namespace bev::synth {
+namespace {
+
+using geom::Point2;
+using geom::Polygon2;
+using geom::Ring;
+
+// ---- A thin RAII layer over the reentrant GEOS C API. -----------------------
+
+class Geos {
+ public:
+  Geos() : ctx_(GEOS_init_r()) { BEV_CHECK(ctx_ != nullptr); }
+  ~Geos() { GEOS_finish_r(ctx_); }
+  Geos(const Geos&) = delete;
+  Geos& operator=(const Geos&) = delete;
+  GEOSContextHandle_t ctx() const { return ctx_; }
+
+ private:
+  GEOSContextHandle_t ctx_;
+};
+
+struct GeomDeleter {
+  GEOSContextHandle_t ctx;
+  void operator()(GEOSGeometry* g) const { GEOSGeom_destroy_r(ctx, g); }
+};
+using GeomPtr = std::unique_ptr<GEOSGeometry, GeomDeleter>;
+
+GeomPtr Own(const Geos& geos, GEOSGeometry* g) {
+  BEV_CHECK(g != nullptr);
+  return GeomPtr(g, GeomDeleter{geos.ctx()});
+}
+
+GEOSCoordSequence* MakeSeq(const Geos& geos, std::span<const Point2> points, bool close) {
+  const unsigned n = static_cast<unsigned>(points.size() + (close ? 1 : 0));
+  GEOSCoordSequence* seq = GEOSCoordSeq_create_r(geos.ctx(), n, 2);
+  BEV_CHECK(seq != nullptr);
+  for (unsigned i = 0; i < n; ++i) {
+    const Point2& p = points[i % points.size()];
+    GEOSCoordSeq_setXY_r(geos.ctx(), seq, i, p.x(), p.y());
+  }
+  return seq;
+}
+
+GeomPtr MakeLine(const Geos& geos, std::span<const Point2> points) {
+  return Own(geos, GEOSGeom_createLineString_r(geos.ctx(), MakeSeq(geos, points, false)));
+}
+
+GeomPtr MakePolygon(const Geos& geos, const Polygon2& polygon) {
+  GEOSGeometry* shell =
+      GEOSGeom_createLinearRing_r(geos.ctx(), MakeSeq(geos, polygon.exterior, true));
+  std::vector<GEOSGeometry*> holes;
+  for (const Ring& hole : polygon.holes)
+    holes.push_back(GEOSGeom_createLinearRing_r(geos.ctx(), MakeSeq(geos, hole, true)));
+  return Own(geos, GEOSGeom_createPolygon_r(geos.ctx(), shell, holes.data(),
+                                            static_cast<unsigned>(holes.size())));
+}
+
+GeomPtr MakeRect(const Geos& geos, double x0, double y0, double x1, double y1) {
+  return MakePolygon(geos, Polygon2{{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}, {}});
+}
+
+double SignedArea(const Ring& ring) {
+  double twice = 0.0;
+  for (std::size_t i = 0; i < ring.size(); ++i) {
+    const Point2& a = ring[i];
+    const Point2& b = ring[(i + 1) % ring.size()];
+    twice += a.x() * b.y() - b.x() * a.y();
+  }
+  return 0.5 * twice;
+}
+
+Ring ReadRing(const Geos& geos, const GEOSGeometry* ring_geom, bool want_ccw) {
+  const GEOSCoordSequence* seq = GEOSGeom_getCoordSeq_r(geos.ctx(), ring_geom);
+  unsigned n = 0;
+  GEOSCoordSeq_getSize_r(geos.ctx(), seq, &n);
+  Ring ring;
+  // GEOS repeats the first vertex at the end; Ring does not.
+  for (unsigned i = 0; i + 1 < n; ++i) {
+    double x = 0, y = 0;
+    GEOSCoordSeq_getXY_r(geos.ctx(), seq, i, &x, &y);
+    ring.emplace_back(x, y);
+  }
+  if ((SignedArea(ring) > 0) != want_ccw) std::reverse(ring.begin(), ring.end());
+  return ring;
+}
+
+// Polygons of a Polygon / MultiPolygon / collection; exterior CCW, holes CW.
+void AppendPolygons(const Geos& geos, const GEOSGeometry* g, std::vector<Polygon2>* out) {
+  const int type = GEOSGeomTypeId_r(geos.ctx(), g);
+  if (type == GEOS_POLYGON) {
+    if (GEOSisEmpty_r(geos.ctx(), g)) return;
+    Polygon2 polygon;
+    polygon.exterior = ReadRing(geos, GEOSGetExteriorRing_r(geos.ctx(), g), true);
+    const int holes = GEOSGetNumInteriorRings_r(geos.ctx(), g);
+    for (int i = 0; i < holes; ++i)
+      polygon.holes.push_back(ReadRing(geos, GEOSGetInteriorRingN_r(geos.ctx(), g, i), false));
+    out->push_back(std::move(polygon));
+  } else if (type == GEOS_MULTIPOLYGON || type == GEOS_GEOMETRYCOLLECTION) {
+    const int n = GEOSGetNumGeometries_r(geos.ctx(), g);
+    for (int i = 0; i < n; ++i) AppendPolygons(geos, GEOSGetGeometryN_r(geos.ctx(), g, i), out);
+  }
+}
+
+std::vector<Polygon2> Polygons(const Geos& geos, const GEOSGeometry* g) {
+  std::vector<Polygon2> out;
+  AppendPolygons(geos, g, &out);
+  return out;
+}
+
+GeomPtr UnionAll(const Geos& geos, std::vector<GeomPtr> parts) {
+  std::vector<GEOSGeometry*> raw;
+  for (GeomPtr& p : parts) raw.push_back(p.release());  // the collection takes ownership
+  GeomPtr collection = Own(geos, GEOSGeom_createCollection_r(
+                                     geos.ctx(), GEOS_GEOMETRYCOLLECTION, raw.data(),
+                                     static_cast<unsigned>(raw.size())));
+  return Own(geos, GEOSUnaryUnion_r(geos.ctx(), collection.get()));
+}
+
+GeomPtr Buffer(const Geos& geos, const GEOSGeometry* g, double distance_m, int cap, int join) {
+  return Own(geos, GEOSBufferWithStyle_r(geos.ctx(), g, distance_m, 8, cap, join, 5.0));
+}
+
+GeomPtr Difference(const Geos& geos, const GEOSGeometry* a, const GEOSGeometry* b) {
+  return Own(geos, GEOSDifference_r(geos.ctx(), a, b));
+}
+
+GeomPtr Intersection(const Geos& geos, const GEOSGeometry* a, const GEOSGeometry* b) {
+  return Own(geos, GEOSIntersection_r(geos.ctx(), a, b));
+}
+
+// A feature built by GEOS: valid by construction, asserted because a wrong
+// `valid` flag would silently corrupt every test that trusts it.
+void AddValid(const Geos& geos, MapLayer layer, std::vector<Polygon2> polygons,
+              std::vector<MapFeature>* features) {
+  for (Polygon2& polygon : polygons) {
+    GeomPtr g = MakePolygon(geos, polygon);
+    BEV_CHECK(GEOSisValid_r(geos.ctx(), g.get()) == 1);
+    features->push_back(MapFeature{layer, std::move(polygon), true});
+  }
+}
+
+// A self-intersecting quadrilateral ("bow-tie") centred at `c`.
+Polygon2 BowTie(const Point2& c, double half_m) {
+  return Polygon2{{c + Point2(-half_m, -half_m), c + Point2(half_m, half_m),
+                   c + Point2(half_m, -half_m), c + Point2(-half_m, half_m)},
+                  {}};
+}
+
+Ring RectRing(double x0, double y0, double x1, double y1) {
+  return {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+}
+
+double Heading(const Point2& d) { return std::atan2(d.y(), d.x()); }
+
+}  // namespace
+
+WorldOptions LocationOptions(std::string_view location) {
+  WorldOptions options;
+  options.location = std::string(location);
+  if (location == "singapore-onenorth") {
+    options.origin_m = {220.0, 480.0};
+    options.blocks_x = 6;
+    options.blocks_y = 7;
+    options.block_pitch_m = 105.0;
+    options.drive_on_left = true;
+  } else if (location == "MIA") {
+    options.origin_m = {-1400.0, 250.0};  // Argoverse city frames have large offsets
+    options.block_pitch_m = 120.0;
+  } else if (location == "PIT") {
+    options.origin_m = {1200.0, -300.0};
+    options.blocks_x = 7;
+    options.block_pitch_m = 100.0;
+  }
+  return options;
+}
+
+std::string_view MapLayerName(MapLayer layer) {
+  switch (layer) {
+    case MapLayer::kDrivableArea: return "drivable_area";
+    case MapLayer::kPedCrossing: return "ped_crossing";
+    case MapLayer::kWalkway: return "walkway";
+    case MapLayer::kCarpark: return "carpark_area";
+  }
+  return "";
+}
+
+World BuildWorld(const WorldOptions& options, std::uint64_t seed) {
+  BEV_CHECK(options.blocks_x >= 3 && options.blocks_y >= 3);
+  Geos geos;
+  Rng rng(SubSeed(seed, "world:" + options.location));
+  World world;
+  world.options = options;
+  const int nx = options.blocks_x + 1;  // junctions per row
+  const int ny = options.blocks_y + 1;
+  const double pitch = options.block_pitch_m;
+  const double half_road = 0.5 * options.road_width_m;
+  auto node_id = [nx](int i, int j) { return j * nx + i; };
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) world.junctions.push_back(options.origin_m + Point2(i, j) * pitch);
+  world.neighbors.assign(world.junctions.size(), {});
+  auto link = [&](int a, int b) {
+    world.neighbors[a].push_back(b);
+    world.neighbors[b].push_back(a);
+  };
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      if (i + 1 < nx) link(node_id(i, j), node_id(i + 1, j));
+      if (j + 1 < ny) link(node_id(i, j), node_id(i, j + 1));
+    }
+  // Drop some interior roads: their junctions become T junctions and their
+  // blocks merge into L / T / rectangular super-blocks (non-convex holes).
+  auto degree = [&](int a) { return static_cast<int>(world.neighbors[a].size()); };
+  auto unlink = [&](int a, int b) {
+    std::erase(world.neighbors[a], b);
+    std::erase(world.neighbors[b], a);
+  };
+  for (int j = 1; j + 1 < ny; ++j)
+    for (int i = 1; i + 1 < nx; ++i) {
+      const int a = node_id(i, j);
+      for (const int b : {node_id(i + 1, j), node_id(i, j + 1)}) {
+        const bool b_interior = (b % nx) + 1 < nx && (b / nx) + 1 < ny;
+        if (b_interior && degree(a) == 4 && degree(b) == 4 && rng.Chance(0.18)) unlink(a, b);
+      }
+    }
+  for (auto& list : world.neighbors) std::sort(list.begin(), list.end());
+  {  // every junction must stay reachable for routing
+    std::vector<bool> seen(world.junctions.size(), false);
+    std::queue<int> todo;
+    todo.push(0);
+    seen[0] = true;
+    while (!todo.empty()) {
+      const int a = todo.front();
+      todo.pop();
+      for (const int b : world.neighbors[a])
+        if (!seen[b]) seen[b] = true, todo.push(b);
+    }
+    BEV_CHECK(std::all_of(seen.begin(), seen.end(), [](bool s) { return s; }));
+  }
+  for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
+    for (const int b : world.neighbors[a])
+      if (a < b) world.roads.push_back(Road{{world.junctions[a], world.junctions[b]},
+                                            options.road_width_m});
+  // One curved road across the blocks: a quarter circle about the grid's
+  // south-west corner, ending on the south and west boundary roads.
+  {
+    Road arc{{}, options.road_width_m};
+    const double radius = 2.5 * pitch;
+    for (int k = 0; k <= 90; ++k) {
+      const double angle = k * std::numbers::pi / 180.0;
+      arc.centerline_m.push_back(options.origin_m +
+                                 radius * Point2(std::cos(angle), std::sin(angle)));
+    }
+    world.roads.push_back(std::move(arc));
+  }
+
+  // Drivable area: union of the road strips, concave corners filleted by a
+  // morphological closing (kerb radius), median islands cut out as holes.
+  std::vector<GeomPtr> strips;
+  for (const Road& road : world.roads)
+    strips.push_back(Buffer(geos, MakeLine(geos, road.centerline_m).get(), 0.5 * road.width_m,
+                            GEOSBUF_CAP_SQUARE, GEOSBUF_JOIN_MITRE));
+  const GeomPtr roads_union = UnionAll(geos, std::move(strips));
+  const GeomPtr grown = Buffer(geos, roads_union.get(), options.kerb_radius_m,
+                               GEOSBUF_CAP_ROUND, GEOSBUF_JOIN_ROUND);
+  const GeomPtr drivable = Buffer(geos, grown.get(), -options.kerb_radius_m, GEOSBUF_CAP_ROUND,
+                                  GEOSBUF_JOIN_ROUND);
+  std::vector<GeomPtr> islands;
+  for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
+    for (const int b : world.neighbors[a]) {
+      if (a > b || !rng.Chance(0.3)) continue;
+      const Point2 mid = 0.5 * (world.junctions[a] + world.junctions[b]);
+      const bool along_x = std::abs(world.junctions[a].y() - world.junctions[b].y()) < 1e-9;
+      const double half_len = 14.0, half_width = 0.6;
+      islands.push_back(along_x ? MakeRect(geos, mid.x() - half_len, mid.y() - half_width,
+                                           mid.x() + half_len, mid.y() + half_width)
+                                : MakeRect(geos, mid.x() - half_width, mid.y() - half_len,
+                                           mid.x() + half_width, mid.y() + half_len));
+    }
+  const GeomPtr islands_union = UnionAll(geos, std::move(islands));
+  const GeomPtr drivable_islands = Difference(geos, drivable.get(), islands_union.get());
+  // Split into 2 x 2 tiles along block-centre lines, like the several polygons
+  // of a real drivable_area record.
+  const Point2 grid_max = options.origin_m + Point2(options.blocks_x, options.blocks_y) * pitch;
+  const double margin = options.road_width_m + 10.0;
+  const double cut_x = options.origin_m.x() + (options.blocks_x / 2 + 0.5) * pitch;
+  const double cut_y = options.origin_m.y() + (options.blocks_y / 2 + 0.5) * pitch;
+  const std::array<double, 3> xs = {options.origin_m.x() - margin, cut_x, grid_max.x() + margin};
+  const std::array<double, 3> ys = {options.origin_m.y() - margin, cut_y, grid_max.y() + margin};
+  for (int tj = 0; tj < 2; ++tj)
+    for (int ti = 0; ti < 2; ++ti) {
+      const GeomPtr tile = MakeRect(geos, xs[ti], ys[tj], xs[ti + 1], ys[tj + 1]);
+      AddValid(geos, MapLayer::kDrivableArea,
+               Polygons(geos, Intersection(geos, drivable_islands.get(), tile.get()).get()),
+               &world.features);
+    }
+  // Interior positions of blocks that hold neither buildings nor car parks get
+  // the invalid bow-ties, so a reader that keeps them paints visible garbage.
+  auto block_center = [&](int bi, int bj) -> Point2 {
+    return options.origin_m + Point2(bi + 0.5, bj + 0.5) * pitch;
+  };
+  world.features.push_back(
+      MapFeature{MapLayer::kDrivableArea, BowTie(block_center(1, 0), 10.0), false});
+
+  // Ped crossings: a 3 m band across every road arm of every junction, just
+  // beyond the kerb fillet.
+  std::vector<Polygon2> crossings;
+  for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
+    for (const int b : world.neighbors[a]) {
+      const Point2 p = world.junctions[a];
+      const Point2 d = (world.junctions[b] - p).normalized();
+      const Point2 n(-d.y(), d.x());
+      const double s0 = half_road + options.kerb_radius_m + 0.5, s1 = s0 + 3.0;
+      Ring ring = {p + d * s0 - n * half_road, p + d * s1 - n * half_road,
+                   p + d * s1 + n * half_road, p + d * s0 + n * half_road};
+      if (SignedArea(ring) < 0) std::reverse(ring.begin(), ring.end());
+      crossings.push_back(Polygon2{std::move(ring), {}});
+    }
+  AddValid(geos, MapLayer::kPedCrossing, std::move(crossings), &world.features);
+  world.features.push_back(
+      MapFeature{MapLayer::kPedCrossing, BowTie(block_center(2, 1), 6.0), false});
+
+  // Walkways: the strip of walkway_width_m outside the (pre-island) drivable area.
+  const GeomPtr walk_outer =
+      Buffer(geos, drivable.get(), options.walkway_width_m, GEOSBUF_CAP_ROUND, GEOSBUF_JOIN_MITRE);
+  AddValid(geos, MapLayer::kWalkway,
+           Polygons(geos, Difference(geos, walk_outer.get(), drivable.get()).get()),
+           &world.features);
+  world.features.push_back(
+      MapFeature{MapLayer::kWalkway, BowTie(block_center(0, 2), 8.0), false});
+
+  // Blocks: car parks (L-shaped) or lots of buildings, kept clear of every road
+  // and walkway (the curved road crosses some blocks).
+  const double inset = half_road + options.walkway_width_m + 1.5;
+  const GeomPtr keep_out = Buffer(geos, roads_union.get(), options.walkway_width_m + 1.5,
+                                  GEOSBUF_CAP_ROUND, GEOSBUF_JOIN_MITRE);
+  std::vector<Polygon2> carparks;
+  for (int bj = 0; bj < options.blocks_y; ++bj)
+    for (int bi = 0; bi < options.blocks_x; ++bi) {
+      const bool bow_tie_block = (bi == 1 && bj == 0) || (bi == 2 && bj == 1) ||
+                                 (bi == 0 && bj == 2) || (bi == 3 && bj == 2);
+      if (bow_tie_block) continue;
+      const double x0 = options.origin_m.x() + bi * pitch + inset;
+      const double y0 = options.origin_m.y() + bj * pitch + inset;
+      const double x1 = options.origin_m.x() + (bi + 1) * pitch - inset;
+      const double y1 = options.origin_m.y() + (bj + 1) * pitch - inset;
+      if (rng.Chance(0.17)) {
+        // L shape: the block interior minus one corner quadrant.
+        const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+        const int corner = rng.Below(4);
+        const GeomPtr full = MakeRect(geos, x0, y0, x1, y1);
+        const GeomPtr notch = MakeRect(geos, corner & 1 ? cx : x0 - 1, corner & 2 ? cy : y0 - 1,
+                                       corner & 1 ? x1 + 1 : cx, corner & 2 ? y1 + 1 : cy);
+        const GeomPtr l_shape = Difference(geos, full.get(), notch.get());
+        for (Polygon2& part : Polygons(geos, Difference(geos, l_shape.get(), keep_out.get()).get()))
+          if (std::abs(SignedArea(part.exterior)) > 200.0) carparks.push_back(std::move(part));
+        continue;
+      }
+      // 2 x 2 lots separated by 4 m; a few empty, a few L-shaped footprints.
+      const double lot_w = 0.5 * (x1 - x0 - 4.0), lot_h = 0.5 * (y1 - y0 - 4.0);
+      for (int lj = 0; lj < 2; ++lj)
+        for (int li = 0; li < 2; ++li) {
+          if (rng.Chance(0.12)) continue;
+          const double lx0 = x0 + li * (lot_w + 4.0) + rng.Uniform(0.0, 5.0);
+          const double ly0 = y0 + lj * (lot_h + 4.0) + rng.Uniform(0.0, 5.0);
+          const double lx1 = x0 + li * (lot_w + 4.0) + lot_w - rng.Uniform(0.0, 5.0);
+          const double ly1 = y0 + lj * (lot_h + 4.0) + lot_h - rng.Uniform(0.0, 5.0);
+          Building building{RectRing(lx0, ly0, lx1, ly1), rng.Uniform(5.0, 40.0)};
+          if (rng.Chance(0.2)) {
+            // Cut the lot's outer-right-top corner: an L (non-convex) footprint.
+            const double mx = 0.5 * (lx0 + lx1), my = 0.5 * (ly0 + ly1);
+            building.footprint = {{lx0, ly0}, {lx1, ly0}, {lx1, my}, {mx, my}, {mx, ly1}, {lx0, ly1}};
+          }
+          const GeomPtr footprint = MakePolygon(geos, Polygon2{building.footprint, {}});
+          if (GEOSIntersects_r(geos.ctx(), footprint.get(), keep_out.get()) != 0) continue;
+          world.buildings.push_back(std::move(building));
+        }
+    }
+  AddValid(geos, MapLayer::kCarpark, std::move(carparks), &world.features);
+  world.features.push_back(
+      MapFeature{MapLayer::kCarpark, BowTie(block_center(3, 2), 12.0), false});
+
+  world.min_m = Point2::Constant(1e300);
+  world.max_m = Point2::Constant(-1e300);
+  for (const MapFeature& f : world.features)
+    for (const Point2& p : f.polygon.exterior) {
+      world.min_m = world.min_m.cwiseMin(p);
+      world.max_m = world.max_m.cwiseMax(p);
+    }
+  return world;
+}
+
+// ---- Ego path. ---------------------------------------------------------------
+
+geom::Rigid3 ToRigid3(const Pose2& pose) {
+  geom::Rigid3 t = geom::Rigid3::Identity();
+  t.linear() = Eigen::AngleAxisd(pose.yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  t.translation() = Eigen::Vector3d(pose.x_m, pose.y_m, 0.0);
+  return t;
+}
+
+EgoPath PlanEgoPath(const World& world, const EgoPathOptions& options, std::uint64_t seed) {
+  const int n = static_cast<int>(world.junctions.size());
+  const double pitch = world.options.block_pitch_m;
+  std::vector<int> route;
+  for (int attempt = 0; attempt < 200 && route.empty(); ++attempt) {
+    Rng rng(SubSeed(seed, "ego_path", attempt));
+    std::vector<int> nodes = {rng.Below(n)};
+    std::vector<std::pair<int, int>> used;
+    double length = 0.0;
+    while (length < options.min_length_m + 2 * pitch) {
+      const int at = nodes.back();
+      std::vector<int> options_next;
+      for (const int b : world.neighbors[at]) {
+        const std::pair<int, int> edge = std::minmax(at, b);
+        if (nodes.size() >= 2 && b == nodes[nodes.size() - 2]) continue;
+        if (std::find(used.begin(), used.end(), edge) != used.end()) continue;
+        options_next.push_back(b);
+      }
+      if (options_next.empty()) break;
+      int next = options_next[rng.Below(static_cast<int>(options_next.size()))];
+      if (nodes.size() >= 2 && rng.Chance(0.5)) {  // prefer going straight on
+        const Point2 d_in = world.junctions[at] - world.junctions[nodes[nodes.size() - 2]];
+        for (const int b : options_next)
+          if ((world.junctions[b] - world.junctions[at]).normalized().dot(d_in.normalized()) > 0.99)
+            next = b;
+      }
+      used.push_back(std::minmax(at, next));
+      nodes.push_back(next);
+      length += (world.junctions[next] - world.junctions[at]).norm();
+    }
+    if (length >= options.min_length_m + 2 * pitch) route = std::move(nodes);
+  }
+  BEV_CHECK(!route.empty());
+
+  EgoPath path;
+  path.speed_mps = options.speed_mps;
+  path.route = route;
+  const double side = world.options.drive_on_left ? -1.0 : 1.0;
+  auto offset = [&](const Point2& d) -> Point2 { return options.lane_offset_m * side * Point2(d.y(), -d.x()); };
+  auto dir = [&](int k) -> Point2 {
+    return (world.junctions[route[k + 1]] - world.junctions[route[k]]).normalized().eval();
+  };
+  auto add_straight = [&](const Point2& from, const Point2& to) {
+    const double len = (to - from).norm();
+    if (len > 1e-9) path.segments.push_back(PathSegment{from, Heading(to - from), len, 0.0});
+  };
+  Point2 at = world.junctions[route[0]] + offset(dir(0));
+  const double r = options.turn_radius_m;
+  for (std::size_t k = 1; k + 1 < route.size(); ++k) {
+    const Point2 a = dir(k - 1), b = dir(k);
+    if (a.dot(b) > 0.99) continue;  // straight through the junction
+    const Point2 corner = world.junctions[route[k]] + offset(a) + offset(b);
+    add_straight(at, corner - r * a);
+    const double turn = a.x() * b.y() - a.y() * b.x() > 0 ? 1.0 : -1.0;  // left = +
+    path.segments.push_back(
+        PathSegment{corner - r * a, Heading(a), r * std::numbers::pi / 2, turn / r});
+    at = corner + r * b;
+  }
+  add_straight(at, world.junctions[route.back()] + offset(dir(route.size() - 2)));
+  double s = 0.0;
+  for (const PathSegment& seg : path.segments) {
+    path.segment_start_m.push_back(s);
+    s += seg.length_m;
+  }
+  path.length_m = s;
+  return path;
+}
+
+Pose2 PoseAtDistance(const EgoPath& path, double s_m) {
+  BEV_CHECK(!path.segments.empty());
+  s_m = std::clamp(s_m, 0.0, path.length_m);
+  const auto it = std::upper_bound(path.segment_start_m.begin(), path.segment_start_m.end(), s_m);
+  const std::size_t i = static_cast<std::size_t>(std::max<std::ptrdiff_t>(
+      0, std::distance(path.segment_start_m.begin(), it) - 1));
+  const PathSegment& seg = path.segments[i];
+  const double u = std::min(s_m - path.segment_start_m[i], seg.length_m);
+  const double h0 = seg.start_heading_rad;
+  const double k = seg.curvature_per_m;
+  Pose2 pose;
+  if (k == 0.0) {
+    pose.x_m = seg.start.x() + u * std::cos(h0);
+    pose.y_m = seg.start.y() + u * std::sin(h0);
+  } else {  // exact circular arc
+    pose.x_m = seg.start.x() + (std::sin(h0 + k * u) - std::sin(h0)) / k;
+    pose.y_m = seg.start.y() - (std::cos(h0 + k * u) - std::cos(h0)) / k;
+  }
+  pose.yaw_rad = std::remainder(h0 + k * u, 2 * std::numbers::pi);
+  return pose;
+}
+
+// ---- Objects. ----------------------------------------------------------------
+
+namespace {
+
+constexpr std::array<ObjectKind, kNumObjectKinds> kAllKinds = {
+    ObjectKind::kCar, ObjectKind::kTruck, ObjectKind::kBusRigid, ObjectKind::kBusBendy,
+    ObjectKind::kTrailer, ObjectKind::kConstructionVehicle, ObjectKind::kPedestrianAdult,
+    ObjectKind::kPedestrianChild, ObjectKind::kConstructionWorker, ObjectKind::kPoliceOfficer,
+    ObjectKind::kMotorcycle, ObjectKind::kBicycle, ObjectKind::kTrafficCone, ObjectKind::kBarrier,
+    ObjectKind::kAnimal, ObjectKind::kDebris, ObjectKind::kPushablePullable,
+    ObjectKind::kBicycleRack, ObjectKind::kPoliceCar, ObjectKind::kAmbulance,
+    ObjectKind::kStroller, ObjectKind::kWheelchair, ObjectKind::kPersonalMobility,
+    ObjectKind::kBicyclist, ObjectKind::kMotorcyclist, ObjectKind::kMoped,
+    ObjectKind::kOtherMover, ObjectKind::kOnRoadObstacle};
+
+struct KindInfo {
+  std::string_view nuscenes;
+  std::string_view argoverse;
+  double length_m, width_m, height_m;
+};
+
+KindInfo Info(ObjectKind kind) {
+  switch (kind) {
+    case ObjectKind::kCar: return {"vehicle.car", "VEHICLE", 4.6, 1.9, 1.6};
+    case ObjectKind::kTruck: return {"vehicle.truck", "LARGE_VEHICLE", 7.5, 2.5, 3.2};
+    case ObjectKind::kBusRigid: return {"vehicle.bus.rigid", "BUS", 11.5, 2.9, 3.4};
+    case ObjectKind::kBusBendy: return {"vehicle.bus.bendy", "BUS", 18.0, 2.9, 3.3};
+    case ObjectKind::kTrailer: return {"vehicle.trailer", "TRAILER", 9.0, 2.5, 3.6};
+    case ObjectKind::kConstructionVehicle:
+      return {"vehicle.construction", "LARGE_VEHICLE", 6.5, 2.8, 3.1};
+    case ObjectKind::kPedestrianAdult: return {"human.pedestrian.adult", "PEDESTRIAN", 0.7, 0.65, 1.75};
+    case ObjectKind::kPedestrianChild: return {"human.pedestrian.child", "PEDESTRIAN", 0.5, 0.5, 1.2};
+    case ObjectKind::kConstructionWorker:
+      return {"human.pedestrian.construction_worker", "PEDESTRIAN", 0.75, 0.7, 1.8};
+    case ObjectKind::kPoliceOfficer:
+      return {"human.pedestrian.police_officer", "PEDESTRIAN", 0.7, 0.7, 1.8};
+    case ObjectKind::kMotorcycle: return {"vehicle.motorcycle", "MOTORCYCLE", 2.1, 0.8, 1.4};
+    case ObjectKind::kBicycle: return {"vehicle.bicycle", "BICYCLE", 1.8, 0.6, 1.2};
+    case ObjectKind::kTrafficCone:
+      return {"movable_object.trafficcone", "ON_ROAD_OBSTACLE", 0.4, 0.4, 0.8};
+    case ObjectKind::kBarrier: return {"movable_object.barrier", "ON_ROAD_OBSTACLE", 2.4, 0.5, 1.0};
+    case ObjectKind::kAnimal: return {"animal", "ANIMAL", 0.9, 0.4, 0.7};
+    case ObjectKind::kDebris: return {"movable_object.debris", "ON_ROAD_OBSTACLE", 0.9, 0.8, 0.3};
+    case ObjectKind::kPushablePullable:
+      return {"movable_object.pushable_pullable", "OTHER_MOVER", 0.8, 0.6, 1.0};
+    case ObjectKind::kBicycleRack:
+      return {"static_object.bicycle_rack", "ON_ROAD_OBSTACLE", 3.0, 0.7, 1.0};
+    case ObjectKind::kPoliceCar: return {"vehicle.emergency.police", "EMERGENCY_VEHICLE", 4.9, 2.0, 1.6};
+    case ObjectKind::kAmbulance:
+      return {"vehicle.emergency.ambulance", "EMERGENCY_VEHICLE", 6.2, 2.3, 2.7};
+    case ObjectKind::kStroller: return {"human.pedestrian.stroller", "STROLLER", 0.9, 0.6, 1.0};
+    case ObjectKind::kWheelchair: return {"human.pedestrian.wheelchair", "OTHER_MOVER", 1.1, 0.7, 1.3};
+    case ObjectKind::kPersonalMobility:
+      return {"human.pedestrian.personal_mobility", "OTHER_MOVER", 1.0, 0.6, 1.7};
+    case ObjectKind::kBicyclist: return {"vehicle.bicycle", "BICYCLIST", 1.8, 0.6, 1.7};
+    case ObjectKind::kMotorcyclist: return {"vehicle.motorcycle", "MOTORCYCLIST", 2.1, 0.8, 1.6};
+    case ObjectKind::kMoped: return {"vehicle.motorcycle", "MOPED", 1.8, 0.7, 1.4};
+    case ObjectKind::kOtherMover: return {"human.pedestrian.personal_mobility", "OTHER_MOVER", 1.0, 0.7, 1.5};
+    case ObjectKind::kOnRoadObstacle: return {"movable_object.debris", "ON_ROAD_OBSTACLE", 1.0, 1.0, 0.5};
+  }
+  return {"", "", 0, 0, 0};
+}
+
+// Lateral slots, metres towards the road centreline from the ego lane centre.
+enum class Slot { kNearKerb, kOncoming, kFarKerb, kNearWalkInner, kNearWalkOuter,
+                  kFarWalkInner, kFarWalkOuter };
+
+std::vector<Slot> SlotsFor(ObjectKind kind) {
+  switch (kind) {
+    case ObjectKind::kCar: case ObjectKind::kTruck: case ObjectKind::kBusRigid:
+    case ObjectKind::kBusBendy: case ObjectKind::kPoliceCar: case ObjectKind::kAmbulance:
+    case ObjectKind::kMotorcycle: case ObjectKind::kMoped: case ObjectKind::kBicyclist:
+    case ObjectKind::kMotorcyclist:
+      return {Slot::kNearKerb, Slot::kFarKerb, Slot::kOncoming};
+    case ObjectKind::kTrailer: case ObjectKind::kConstructionVehicle: case ObjectKind::kBicycle:
+    case ObjectKind::kTrafficCone: case ObjectKind::kBarrier: case ObjectKind::kDebris:
+    case ObjectKind::kOnRoadObstacle:
+      return {Slot::kNearKerb, Slot::kFarKerb};
+    case ObjectKind::kBicycleRack: case ObjectKind::kPushablePullable:
+      return {Slot::kNearWalkOuter, Slot::kFarWalkOuter};
+    default:  // people and animals
+      return {Slot::kNearWalkInner, Slot::kNearWalkOuter, Slot::kFarWalkInner, Slot::kFarWalkOuter};
+  }
+}
+
+// Footprint of a placed object in path coordinates: the along-path interval it
+// occupies over the whole scene (movers: their swept interval), across-path
+// interval at u_m +- half_across_m (rotation included).
+struct Placed {
+  std::size_t segment;
+  double s_m;  // along the path at t = 0
+  double s_lo_m, s_hi_m;
+  double u_m;  // towards the centreline
+  double half_across_m;
+  Slot slot;
+  bool mover;
+};
+
+}  // namespace
+
+std::span<const ObjectKind> AllObjectKinds() { return kAllKinds; }
+std::string_view NuScenesCategory(ObjectKind kind) { return Info(kind).nuscenes; }
+std::string_view ArgoverseClass(ObjectKind kind) { return Info(kind).argoverse; }
+Eigen::Vector3d NominalSizeLwh(ObjectKind kind) {
+  const KindInfo info = Info(kind);
+  return {info.length_m, info.width_m, info.height_m};
+}
+
+bool BoxContains(const Box3& box, const Eigen::Vector3d& point_world) {
+  const Eigen::Vector3d d = point_world - box.center_world;
+  const double c = std::cos(box.yaw_rad), s = std::sin(box.yaw_rad);
+  const double x = c * d.x() + s * d.y();
+  const double y = -s * d.x() + c * d.y();
+  return std::abs(x) <= 0.5 * box.length_m && std::abs(y) <= 0.5 * box.width_m &&
+         std::abs(d.z()) <= 0.5 * box.height_m;
+}
+
+Box3 Object::BoxAt(double time_s) const {
+  const double moved_s = moving() ? std::clamp(time_s, move_start_s, move_end_s) - move_start_s : 0.0;
+  const Point2 xy = start_xy + velocity_mps * moved_s;
+  return Box3{Eigen::Vector3d(xy.x(), xy.y(), 0.5 * height_m), yaw_rad, length_m, width_m, height_m};
+}
+
+std::vector<Box3> BoxesAt(std::span<const Object> objects, double time_s) {
+  std::vector<Box3> boxes;
+  boxes.reserve(objects.size());
+  for (const Object& o : objects) boxes.push_back(o.BoxAt(time_s));
+  return boxes;
+}
+
+std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
+                                 const ObjectOptions& options, std::uint64_t seed) {
+  Rng rng(SubSeed(seed, "objects"));
+  const double o = 3.5;  // ego lane offset assumed by the slots (EgoPathOptions default)
+  const double half_road = 0.5 * world.options.road_width_m;
+  const double walk = world.options.walkway_width_m;
+  auto slot_u = [&](Slot slot) {
+    switch (slot) {
+      case Slot::kNearKerb: return -(half_road - 1.0 - o);
+      case Slot::kOncoming: return 2 * o;
+      case Slot::kFarKerb: return o + half_road - 1.0;
+      case Slot::kNearWalkInner: return -(half_road - o) - 0.25 * walk;
+      case Slot::kNearWalkOuter: return -(half_road - o) - 0.75 * walk;
+      case Slot::kFarWalkInner: return o + half_road + 0.25 * walk;
+      case Slot::kFarWalkOuter: return o + half_road + 0.75 * walk;
+    }
+    return 0.0;
+  };
+  const double side = world.options.drive_on_left ? -1.0 : 1.0;  // +u is left when driving right
+  const double end_s = std::min(path.length_m, path.speed_mps * options.duration_s);
+  const double margin_m = half_road + world.options.kerb_radius_m + 4.0;
+  std::vector<Object> objects;
+  std::vector<Placed> placed;
+  auto segment_of = [&](double s) {
+    const auto it = std::upper_bound(path.segment_start_m.begin(), path.segment_start_m.end(), s);
+    return static_cast<std::size_t>(std::distance(path.segment_start_m.begin(), it) - 1);
+  };
+  auto overlaps = [&](const Placed& p) {
+    for (const Placed& q : placed) {
+      if (q.segment != p.segment) {
+        // Straights that close together meet at a junction: keep clear.
+        if (std::abs(q.s_m - p.s_m) < 40.0) return true;
+        continue;
+      }
+      // Movers of one lane move in lockstep, so their t = 0 spacing is kept.
+      const bool lockstep = p.mover && q.mover && p.slot == q.slot;
+      const double p_lo = lockstep ? p.s_m : p.s_lo_m, p_hi = lockstep ? p.s_m : p.s_hi_m;
+      const double q_lo = lockstep ? q.s_m : q.s_lo_m, q_hi = lockstep ? q.s_m : q.s_hi_m;
+      const double p_half = lockstep ? 0.5 * (p.s_hi_m - p.s_lo_m) : 0.0;
+      const double q_half = lockstep ? 0.5 * (q.s_hi_m - q.s_lo_m) : 0.0;
+      const bool along = p_lo - p_half < q_hi + q_half + 0.5 && q_lo - q_half < p_hi + p_half + 0.5;
+      const bool across = std::abs(q.u_m - p.u_m) < q.half_across_m + p.half_across_m + 0.2;
+      if (along && across) return true;
+    }
+    return false;
+  };
+  // Tries to put `kind` at arc length s in `slot` (ego_lane: in the ego's lane).
+  auto add = [&](ObjectKind kind, double s, Slot slot, bool ego_lane) {
+    const KindInfo info = Info(kind);
+    auto jitter = [&](double v) { return std::round(v * rng.Uniform(0.95, 1.05) * 1000.0) / 1000.0; };
+    Object obj;
+    obj.kind = kind;
+    obj.length_m = jitter(info.length_m);
+    obj.width_m = jitter(info.width_m);
+    obj.height_m = jitter(info.height_m);
+    const std::size_t seg = segment_of(s);
+    const PathSegment& g = path.segments[seg];
+    const double seg_lo = path.segment_start_m[seg] + margin_m;
+    const double seg_hi = path.segment_start_m[seg] + g.length_m - margin_m;
+    const bool person = !ego_lane && (slot == Slot::kNearWalkInner || slot == Slot::kFarWalkInner);
+    const bool oncoming = !ego_lane && slot == Slot::kOncoming;
+    const bool mover = person || oncoming;
+    const double yaw_jitter = mover || ego_lane ? 0.0 : rng.Uniform(-0.02, 0.02);
+    const double half_along = 0.5 * (obj.length_m * std::cos(yaw_jitter) +
+                                     obj.width_m * std::abs(std::sin(yaw_jitter)));
+    const double half_across = 0.5 * (obj.width_m * std::cos(yaw_jitter) +
+                                      obj.length_m * std::abs(std::sin(yaw_jitter)));
+    if (g.curvature_per_m != 0.0 || s - half_along < seg_lo || s + half_along > seg_hi)
+      return false;
+    // Movers sweep towards the end of their straight: backwards (oncoming
+    // traffic, far-side walkers) or forwards (near-side walkers).
+    const bool backwards = oncoming || slot == Slot::kFarWalkInner;
+    Placed p{seg, s, s - half_along, s + half_along, ego_lane ? 0.0 : slot_u(slot), half_across,
+             slot, mover};
+    if (mover) (backwards ? p.s_lo_m : p.s_hi_m) = backwards ? seg_lo : seg_hi;
+    if (overlaps(p)) return false;
+    const Pose2 pose = PoseAtDistance(path, s);
+    const Point2 forward(std::cos(pose.yaw_rad), std::sin(pose.yaw_rad));
+    const Point2 toward_centre = side * Point2(-forward.y(), forward.x());
+    obj.start_xy = Point2(pose.x_m, pose.y_m) + p.u_m * toward_centre;
+    double yaw = pose.yaw_rad + yaw_jitter;
+    if (backwards || (!mover && !ego_lane && rng.Chance(0.5))) yaw += std::numbers::pi;
+    obj.yaw_rad = std::remainder(yaw, 2 * std::numbers::pi);
+    if (mover) {
+      const double speed = oncoming ? 6.0 : 1.3;
+      obj.velocity_mps = (backwards ? -speed : speed) * forward;
+    }
+    placed.push_back(p);
+    objects.push_back(obj);
+    return true;
+  };
+
+  // Every kind first (in order, each where it fits), then a street-like mix.
+  std::vector<ObjectKind> pending(kAllKinds.begin(), kAllKinds.end());
+  auto random_kind = [&] {
+    const double pick = rng.Uniform();
+    return pick < 0.45   ? ObjectKind::kCar
+           : pick < 0.6  ? ObjectKind::kPedestrianAdult
+           : pick < 0.66 ? ObjectKind::kTruck
+           : pick < 0.72 ? ObjectKind::kTrafficCone
+           : pick < 0.78 ? ObjectKind::kBarrier
+                         : kAllKinds[rng.Below(kNumObjectKinds)];
+  };
+  constexpr std::array<Slot, 7> kSlots = {Slot::kNearKerb, Slot::kOncoming, Slot::kFarKerb,
+                                          Slot::kNearWalkInner, Slot::kNearWalkOuter,
+                                          Slot::kFarWalkInner, Slot::kFarWalkOuter};
+  constexpr std::array<double, 7> kSlotChance = {0.55, 0.12, 0.45, 0.2, 0.15, 0.2, 0.15};
+  for (double s = 5.0; s < std::min(path.length_m, end_s + options.beyond_end_m);
+       s += options.mean_spacing_m * rng.Uniform(0.5, 1.5)) {
+    for (std::size_t k = 0; k < kSlots.size(); ++k) {
+      const Slot slot = kSlots[k];
+      auto fits_slot = [slot](ObjectKind kind) {
+        const std::vector<Slot> slots = SlotsFor(kind);
+        return std::find(slots.begin(), slots.end(), slot) != slots.end();
+      };
+      const auto wanted = std::find_if(pending.begin(), pending.end(), fits_slot);
+      if (wanted == pending.end() && !rng.Chance(kSlotChance[k])) continue;
+      ObjectKind kind = wanted != pending.end() ? *wanted : random_kind();
+      for (int tries = 0; tries < 20 && !fits_slot(kind); ++tries) kind = random_kind();
+      if (!fits_slot(kind)) continue;
+      if (add(kind, s, slot, false) && wanted != pending.end()) pending.erase(wanted);
+    }
+  }
+  // The stopped vehicle ahead in the ego lane, beyond where the ego stops.
+  for (double s = end_s + 12.0; s < std::min(path.length_m, end_s + 40.0); s += 2.0)
+    if (add(ObjectKind::kTruck, s, Slot::kOncoming, true)) break;
+
+  // Movers of one lane share one motion window, so they keep their spacing;
+  // it ends before any of them leaves its swept interval.
+  std::array<double, 7> window_end_s;
+  window_end_s.fill(options.duration_s);
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    if (!placed[i].mover) continue;
+    const Placed& p = placed[i];
+    const double extent = p.s_hi_m - p.s_lo_m - objects[i].length_m;
+    double& end = window_end_s[static_cast<int>(p.slot)];
+    end = std::min(end, std::max(0.0, extent) / objects[i].velocity_mps.norm());
+  }
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    if (!placed[i].mover) continue;
+    objects[i].move_start_s = 0.0;
+    objects[i].move_end_s = window_end_s[static_cast<int>(placed[i].slot)];
+    if (objects[i].move_end_s <= 0.0) objects[i].velocity_mps = Point2::Zero();
+  }
+  return objects;
+}
+
+}  // namespace bev::synth

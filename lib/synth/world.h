@@ -1,0 +1,201 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "geom/polygon.h"
+#include "geom/pose.h"
+
+namespace bev::synth {
+
+// A procedural city in a dataset's global frame ("world": x east, y north, z up,
+// metres; the ground is the plane z = 0). Everything here is ground truth that a
+// test may use to compute expected labels without the label code.
+
+// Layout of one location. The road grid spans
+// [origin_m, origin_m + (blocks_x, blocks_y) * block_pitch_m].
+struct WorldOptions {
+  std::string location = "boston-seaport";
+  Eigen::Vector2d origin_m{300.0, 600.0};
+  int blocks_x = 6;
+  int blocks_y = 6;
+  double block_pitch_m = 110.0;   // distance between parallel road centrelines
+  double road_width_m = 14.0;     // kerb to kerb: 2 driving + 2 parking lanes
+  double walkway_width_m = 3.0;
+  double kerb_radius_m = 4.0;     // fillet of the drivable area's concave corners
+  bool drive_on_left = false;     // Singapore drives on the left
+};
+
+// Options of the two nuScenes locations we synthesise ("boston-seaport",
+// "singapore-onenorth") and of the two Argoverse cities ("MIA", "PIT"). Each has
+// its own origin so that coordinates look like the real maps'. Unknown names get
+// boston-seaport's layout under that name.
+WorldOptions LocationOptions(std::string_view location);
+
+enum class MapLayer { kDrivableArea, kPedCrossing, kWalkway, kCarpark };
+std::string_view MapLayerName(MapLayer layer);  // drivable_area, ped_crossing, walkway, carpark_area
+
+// A polygon of one map layer in world metres. `valid` is known by construction:
+// GEOS-built features are valid (checked with GEOSisValid when built); the
+// deliberately self-intersecting "bow-ties" are not.
+struct MapFeature {
+  MapLayer layer = MapLayer::kDrivableArea;
+  geom::Polygon2 polygon;
+  bool valid = true;
+};
+
+// A road centreline (polyline, world metres) with its kerb-to-kerb width.
+struct Road {
+  std::vector<geom::Point2> centerline_m;
+  double width_m = 0.0;
+};
+
+// A building: a footprint ring (counter-clockwise, simple) extruded from z = 0
+// to z = height_m. LiDAR rays hit its walls and roof.
+struct Building {
+  geom::Ring footprint;
+  double height_m = 0.0;
+};
+
+struct World {
+  WorldOptions options;
+  std::vector<Road> roads;
+  // Layers in the order drivable, ped_crossing, walkway, carpark; invalid ones
+  // are mixed in where they were built.
+  std::vector<MapFeature> features;
+  std::vector<Building> buildings;
+  // The routable road grid: junction positions and, per junction, the sorted
+  // indices of the junctions joined to it by a road. The curved road is not in it.
+  std::vector<geom::Point2> junctions;
+  std::vector<std::vector<int>> neighbors;
+  // Bounding box of all features, world metres.
+  Eigen::Vector2d min_m = Eigen::Vector2d::Zero();
+  Eigen::Vector2d max_m = Eigen::Vector2d::Zero();
+};
+
+// Deterministic: the same options and seed give the same world, bit for bit.
+World BuildWorld(const WorldOptions& options, std::uint64_t seed);
+
+// ---------------------------------------------------------------------------
+// Ego trajectory: a route over the junction graph, driven in the right-hand
+// (or left-hand) lane at constant speed, corners rounded by circular arcs.
+
+struct Pose2 {
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double yaw_rad = 0.0;  // heading of the ego x axis, counter-clockwise from world +x
+};
+
+// world_from_ego with z = 0, no roll or pitch.
+geom::Rigid3 ToRigid3(const Pose2& pose);
+
+// A piece of constant curvature (0 = straight) starting at `start` with heading
+// `start_heading_rad`; positive curvature turns left.
+struct PathSegment {
+  geom::Point2 start = geom::Point2::Zero();
+  double start_heading_rad = 0.0;
+  double length_m = 0.0;
+  double curvature_per_m = 0.0;
+};
+
+struct EgoPath {
+  std::vector<PathSegment> segments;
+  std::vector<double> segment_start_m;  // arc length where each segment begins
+  double length_m = 0.0;
+  double speed_mps = 0.0;
+  std::vector<int> route;  // junction indices visited
+};
+
+struct EgoPathOptions {
+  double min_length_m = 300.0;   // route grows until at least this long
+  double speed_mps = 8.0;
+  double lane_offset_m = 3.5;    // lane centre from the road centreline
+  double turn_radius_m = 6.0;
+};
+
+// A route that never drives the same road twice, starting at a junction chosen
+// by `seed`. BEV_CHECKs that the grid allows `min_length_m`.
+EgoPath PlanEgoPath(const World& world, const EgoPathOptions& options, std::uint64_t seed);
+
+// Pose at arc length s (clamped to [0, length]).
+Pose2 PoseAtDistance(const EgoPath& path, double s_m);
+// Pose at time_s seconds after the path start (s = speed * t).
+inline Pose2 EgoPoseAt(const EgoPath& path, double time_s) {
+  return PoseAtDistance(path, path.speed_mps * time_s);
+}
+
+// ---------------------------------------------------------------------------
+// Objects. A dataset-neutral kind that maps to every nuScenes category and
+// every Argoverse 1.1 class.
+
+enum class ObjectKind {
+  kCar, kTruck, kBusRigid, kBusBendy, kTrailer, kConstructionVehicle,
+  kPedestrianAdult, kPedestrianChild, kConstructionWorker, kPoliceOfficer,
+  kMotorcycle, kBicycle, kTrafficCone, kBarrier,
+  // Unmapped in the nuScenes detection classes:
+  kAnimal, kDebris, kPushablePullable, kBicycleRack, kPoliceCar, kAmbulance,
+  kStroller, kWheelchair, kPersonalMobility,
+  // Argoverse-only distinctions (riders, mopeds, generic movers/obstacles):
+  kBicyclist, kMotorcyclist, kMoped, kOtherMover, kOnRoadObstacle,
+};
+inline constexpr int kNumObjectKinds = 28;
+
+std::span<const ObjectKind> AllObjectKinds();
+std::string_view NuScenesCategory(ObjectKind kind);  // e.g. "vehicle.car"
+std::string_view ArgoverseClass(ObjectKind kind);    // e.g. "VEHICLE"
+// Typical size (length along box x, width along y, height), metres.
+Eigen::Vector3d NominalSizeLwh(ObjectKind kind);
+
+// An oriented 3-D box standing on the ground: centre z = height / 2. Box frame:
+// x along length, y along width, z up; yaw about world z.
+struct Box3 {
+  Eigen::Vector3d center_world = Eigen::Vector3d::Zero();
+  double yaw_rad = 0.0;
+  double length_m = 0.0;
+  double width_m = 0.0;
+  double height_m = 0.0;
+};
+
+// True when `point_world` is inside the closed box (faces included).
+bool BoxContains(const Box3& box, const Eigen::Vector3d& point_world);
+
+// An object that stands at `start_xy` until `move_start_s`, moves with
+// `velocity_mps` until `move_end_s`, then stands (velocity zero = static).
+// Times are seconds from the start of its scene.
+struct Object {
+  ObjectKind kind = ObjectKind::kCar;
+  double length_m = 0.0;
+  double width_m = 0.0;
+  double height_m = 0.0;
+  geom::Point2 start_xy = geom::Point2::Zero();
+  double yaw_rad = 0.0;
+  geom::Point2 velocity_mps = geom::Point2::Zero();
+  double move_start_s = 0.0;
+  double move_end_s = 0.0;
+
+  bool moving() const { return velocity_mps.squaredNorm() > 0.0 && move_end_s > move_start_s; }
+  Box3 BoxAt(double time_s) const;
+};
+
+struct ObjectOptions {
+  double duration_s = 20.0;       // scene length the motion windows must cover
+  double mean_spacing_m = 4.0;    // along the path, between placement stations
+  double beyond_end_m = 60.0;     // keep placing this far past the scene's last pose
+};
+
+// Objects along `path`: parked vehicles at the kerbs, oncoming traffic, walkway
+// pedestrians and street furniture, one stopped vehicle in the ego lane just
+// beyond the scene's end; only beside straight stretches, never overlapping each
+// other (at t = 0) or the ego's swept lane. The first placements cycle through
+// every ObjectKind so each kind occurs in every scene long enough to hold them.
+std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
+                                 const ObjectOptions& options, std::uint64_t seed);
+
+// Boxes of `objects` at `time_s`, in order.
+std::vector<Box3> BoxesAt(std::span<const Object> objects, double time_s);
+
+}  // namespace bev::synth
