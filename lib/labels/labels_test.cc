@@ -471,3 +471,56 @@ TEST(RoddickSemanticsTest, TopCornersThroughExtrinsicSeeCameraPitch) {
 
 }  // namespace
 }  // namespace bev::labels
+
+namespace bev::labels {
+namespace {
+
+// A 1 m/px drivable raster over world x in [0, 20), y in [-10, 10): pixel
+// (col, row) = (x, y + 10); columns 4..7 drivable. Bilinear between pixel
+// centres crosses 0.5 at x = 3.5 and x = 7.5 exactly.
+std::shared_ptr<const scene::RasterMap> StripeRaster() {
+  auto map = std::make_shared<scene::RasterMap>();
+  map->class_index = 0;
+  map->rows = 20;
+  map->cols = 20;
+  map->values.assign(400, 0);
+  for (int row = 0; row < 20; ++row)
+    for (int col = 4; col <= 7; ++col) map->values[row * 20 + col] = 1;
+  map->pixel_from_world << 1, 0, 0, 0, 1, 10, 0, 0, 1;
+  return map;
+}
+
+TEST(LabelRasterMapTest, DefaultSamplesBilinearAtCellCentres) {
+  scene::Sample sample = MakeSample();
+  sample.raster_map = StripeRaster();
+  LabelContext context;
+  context.grid = kGrid;
+  context.classes = kArgoverseClasses;
+  const LabelBits label = LabelCamera(sample, 0, context);
+  // BEV z = world x; cell centres z = 1.25 + 0.5 r lie in [3.5, 7.5] for r = 5..12.
+  for (int row = 0; row < kGrid.rows; ++row)
+    for (int col = 0; col < kGrid.cols; ++col)
+      EXPECT_EQ(label.at(row, col) & 1, (row >= 5 && row <= 12) ? 1 : 0) << row << "," << col;
+}
+
+TEST(LabelRasterMapTest, CompatSplineMatchesWithOrWithoutPreparedRasters) {
+  scene::Sample sample = MakeSample();
+  sample.raster_map = StripeRaster();
+  LabelContext context;
+  context.grid = kGrid;
+  context.classes = kArgoverseClasses;
+  context.semantics = Semantics::kRoddick;
+  const LabelBits unprepared = LabelCamera(sample, 0, context);
+  PreparedRasters prepared;
+  context.prepared_rasters = &prepared;
+  EXPECT_EQ(LabelCamera(sample, 0, context), unprepared);
+  // Corners z = 1 + 0.5 r: the spline interpolates the samples, so z in [4, 7]
+  // (r = 6..12) is drivable and z <= 3 or z >= 8 (r <= 4, r >= 14) is not.
+  for (int col = 0; col < kGrid.cols; ++col) {
+    for (int row = 6; row <= 12; ++row) EXPECT_EQ(unprepared.at(row, col) & 1, 1) << row;
+    for (int row : {0, 2, 4, 14, 16, 19}) EXPECT_EQ(unprepared.at(row, col) & 1, 0) << row;
+  }
+}
+
+}  // namespace
+}  // namespace bev::labels

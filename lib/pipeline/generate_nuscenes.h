@@ -1,0 +1,34 @@
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "pipeline/label_run.h"
+#include "pipeline/name_list.h"
+
+namespace bev::pipeline {
+
+struct NuScenesGenerateOptions {
+  std::filesystem::path dataroot;
+  std::string version = "v1.0-trainval";
+  // Scenes to label (empty = every scene of the version). Names are checked
+  // against scene.json; an unknown one is an error naming the list's line.
+  std::optional<NameList> scene_list;
+  int lidar_sweeps = 0;
+  // Leave the map layers empty instead of reading maps/expansion/ (for
+  // dataroots without the map expansion pack). Recorded in labels.json.
+  bool without_map = false;  // previous sweeps accumulated for visibility (default semantics)
+  LabelRunOptions run;
+};
+
+// Labels every camera keyframe image of the selected scenes:
+// <out>/<camera sample_data token>.png (records/label_png.h) and
+// <out>/labels.json. Resumable: labels already complete are verified and
+// skipped; every file is written under a temp name and renamed. Failures
+// (bad inputs) are listed in <out>/failures.json; without keep_going the run
+// stops at the first one. Throws InputError for problems that stop the whole
+// run (bad tables, unreadable map, an out dir made with other options).
+GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options);
+
+}  // namespace bev::pipeline

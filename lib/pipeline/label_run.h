@@ -1,0 +1,96 @@
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/grid.h"
+#include "labels/label_camera.h"
+#include "pipeline/output_dir.h"
+#include "pipeline/parallel.h"
+#include "pipeline/shard_output.h"
+
+namespace bev::pipeline {
+
+// Options every generator shares.
+struct LabelRunOptions {
+  std::filesystem::path out_dir;
+  std::vector<std::string> cameras;  // empty = every camera of the dataset
+  GridSpec grid;
+  labels::Semantics semantics = labels::Semantics::kDefault;
+  labels::UnmappedPolicy unmapped = labels::UnmappedPolicy::kInvalid;
+  int min_lidar_points = 0;
+  ParallelOptions parallel;
+  bool show_progress = true;
+  OutputFormat format;   // PNG layout and/or tar shards
+  ShardOptions shards;   // used when format.shards
+
+  // Where the label PNG of `key` goes: its PNG-layout path, or the staging
+  // area when only shards are wanted.
+  std::filesystem::path LabelPath(const std::filesystem::path& layout_path,
+                                  const std::string& key) const {
+    return format.png ? layout_path : StagedLabelPath(out_dir, key);
+  }
+};
+
+// What a run did. Label counts are per camera image.
+struct GenerateSummary {
+  std::size_t items = 0;                 // samples (nuScenes) / sweeps (Argoverse)
+  std::size_t labels_written = 0;
+  std::size_t labels_already_done = 0;   // verified complete from an earlier run, skipped
+  std::size_t items_failed = 0;
+  std::size_t images_missing = 0;        // Argoverse: no camera image within the time limit
+  bool interrupted = false;
+  labels::LabelStats stats;              // over the labels written now
+  int map_polygons_invalid = 0;          // in the loaded maps (skipped, as the reference does)
+  double load_seconds = 0;
+  double label_seconds = 0;
+  PackReport shards;                     // when shards were written
+  std::vector<FailedItem> failures;
+};
+
+// One labelled camera image: where it goes and what it holds.
+struct LabelOutput {
+  std::filesystem::path path;
+  LabelBits label;
+  std::string key;            // scene::Camera::key
+  std::string metadata_json;  // <key>.json of the shards (staged when format.shards)
+};
+
+// How a generator describes its work items to RunLabelJobs.
+struct LabelJobs {
+  std::size_t count = 0;
+  std::string what;  // progress line title
+  // The label files item i will write, known without loading its data, so a
+  // resumed run can verify and skip finished items cheaply.
+  std::function<std::vector<std::filesystem::path>(std::size_t)> outputs;
+  // Builds the labels of item i (paths must equal outputs(i)); adds to *stats.
+  std::function<std::vector<LabelOutput>(std::size_t, labels::LabelStats*)> build;
+  // The sample keys of item i, in camera order (as outputs(i)); needed for
+  // the shard staging files when format.shards.
+  std::function<std::vector<std::string>(std::size_t)> keys;
+  // Names item i in failures.json.
+  std::function<std::string(std::size_t)> name;
+};
+
+// Runs the jobs in parallel: verify-and-skip finished items, build, write each
+// label atomically, count, show progress, write failures.json. Fills the
+// label fields of *summary.
+void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary);
+
+// The human-readable closing report.
+std::string FormatSummary(const GenerateSummary& summary);
+
+// The exit code a tool returns: 0 ok, 3 items failed, 130 interrupted.
+int SummaryExitCode(const GenerateSummary& summary);
+
+// Label context fields that come straight from the shared options.
+labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes);
+
+// "bevforge" | "roddick", as written in labels.json.
+std::string SemanticsName(labels::Semantics semantics);
+
+}  // namespace bev::pipeline
