@@ -1,0 +1,259 @@
+#include "records/tar_shards.h"
+
+#include <archive.h>
+#include <archive_entry.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/files.h"
+#include "core/input_error.h"
+#include "records/md5.h"
+
+namespace bev::records {
+namespace {
+
+constexpr std::uint64_t kBlock = 512;
+constexpr std::size_t kUstarNameMax = 100;
+
+std::uint64_t Padded(std::uint64_t size) { return (size + kBlock - 1) / kBlock * kBlock; }
+
+// Where libarchive's output goes: a file descriptor, hashed on the way.
+struct Sink {
+  int fd = -1;
+  Md5 md5;
+  std::uint64_t bytes = 0;
+  std::string error;
+};
+
+la_ssize_t SinkWrite(struct archive*, void* client, const void* buffer, size_t length) {
+  Sink* sink = static_cast<Sink*>(client);
+  const auto* data = static_cast<const std::uint8_t*>(buffer);
+  std::size_t done = 0;
+  while (done < length) {
+    const ssize_t n = ::write(sink->fd, data + done, length - done);
+    if (n < 0) {
+      sink->error = "write failed";
+      return -1;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  sink->md5.Update({data, length});
+  sink->bytes += length;
+  return static_cast<la_ssize_t>(length);
+}
+
+struct ArchiveWriteDeleter {
+  void operator()(struct archive* a) const { archive_write_free(a); }
+};
+struct ArchiveReadDeleter {
+  void operator()(struct archive* a) const { archive_read_free(a); }
+};
+struct EntryDeleter {
+  void operator()(struct archive_entry* e) const { archive_entry_free(e); }
+};
+
+void Check(struct archive* a, int status, const std::filesystem::path& path) {
+  if (status < ARCHIVE_OK)
+    throw std::runtime_error(path.string() + ": libarchive: " + archive_error_string(a));
+}
+
+}  // namespace
+
+std::uint64_t TarSampleBytes(std::span<const std::uint64_t> member_sizes) {
+  std::uint64_t total = 0;
+  for (std::uint64_t size : member_sizes) total += kBlock + Padded(size);
+  return total;
+}
+
+std::vector<std::size_t> PlanShards(std::span<const std::uint64_t> sample_bytes,
+                                    const ShardLimits& limits) {
+  std::vector<std::size_t> starts;
+  std::size_t in_shard = 0;
+  std::uint64_t shard_bytes = kTarEndBytes;
+  for (std::size_t i = 0; i < sample_bytes.size(); ++i) {
+    const bool full = in_shard == limits.max_samples ||
+                      (in_shard > 0 && shard_bytes + sample_bytes[i] > limits.max_bytes);
+    if (in_shard == 0 || full) {
+      starts.push_back(i);
+      in_shard = 0;
+      shard_bytes = kTarEndBytes;
+    }
+    ++in_shard;
+    shard_bytes += sample_bytes[i];
+  }
+  return starts;
+}
+
+ShardEntry WriteTarShard(const std::filesystem::path& path, std::size_t count,
+                         const std::function<ShardSample(std::size_t)>& sample_at) {
+  std::filesystem::create_directories(path.parent_path());
+  // Same temp-name convention as WriteFileAtomic, so PrepareOutputDir sweeps
+  // what a killed run left behind.
+  const std::filesystem::path temp =
+      path.string() + ".bevtmp." + std::to_string(::getpid()) + ".tar";
+  Sink sink;
+  sink.fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (sink.fd < 0) throw std::runtime_error(temp.string() + ": cannot create");
+  try {
+    std::unique_ptr<struct archive, ArchiveWriteDeleter> a(archive_write_new());
+    Check(a.get(), archive_write_set_format_ustar(a.get()), path);
+    Check(a.get(), archive_write_add_filter_none(a.get()), path);
+    // One 512-byte block per write and no padding of the last one: the file
+    // size is then exactly TarSampleBytes + kTarEndBytes, so it can be
+    // predicted from member sizes alone (resume, PlanShards).
+    Check(a.get(), archive_write_set_bytes_per_block(a.get(), kBlock), path);
+    Check(a.get(), archive_write_set_bytes_in_last_block(a.get(), 1), path);
+    Check(a.get(), archive_write_open(a.get(), &sink, nullptr, SinkWrite, nullptr), path);
+    std::unique_ptr<struct archive_entry, EntryDeleter> entry(archive_entry_new());
+    for (std::size_t i = 0; i < count; ++i) {
+      const ShardSample sample = sample_at(i);
+      if (sample.key.empty() || sample.key.find('.') != std::string::npos ||
+          sample.key.find('/') != std::string::npos)
+        throw std::invalid_argument("shard sample key '" + sample.key +
+                                    "' must be non-empty without '.' or '/'");
+      for (const ShardMember& member : sample.members) {
+        const std::string name = sample.key + "." + member.suffix;
+        if (name.size() > kUstarNameMax)
+          throw std::invalid_argument("tar member name over 100 bytes: " + name);
+        archive_entry_clear(entry.get());
+        archive_entry_set_pathname(entry.get(), name.c_str());
+        archive_entry_set_filetype(entry.get(), AE_IFREG);
+        archive_entry_set_perm(entry.get(), 0644);
+        archive_entry_set_size(entry.get(), static_cast<la_int64_t>(member.bytes.size()));
+        archive_entry_set_mtime(entry.get(), 0, 0);
+        archive_entry_set_uid(entry.get(), 0);
+        archive_entry_set_gid(entry.get(), 0);
+        Check(a.get(), archive_write_header(a.get(), entry.get()), path);
+        if (!member.bytes.empty() &&
+            archive_write_data(a.get(), member.bytes.data(), member.bytes.size()) !=
+                static_cast<la_ssize_t>(member.bytes.size()))
+          throw std::runtime_error(path.string() + ": libarchive: " +
+                                   archive_error_string(a.get()));
+      }
+    }
+    Check(a.get(), archive_write_close(a.get()), path);
+    if (!sink.error.empty()) throw std::runtime_error(temp.string() + ": " + sink.error);
+    if (::fsync(sink.fd) != 0) throw std::runtime_error(temp.string() + ": fsync failed");
+    ::close(sink.fd);
+    sink.fd = -1;
+    std::filesystem::rename(temp, path);
+  } catch (...) {
+    if (sink.fd >= 0) ::close(sink.fd);
+    std::error_code ignored;
+    std::filesystem::remove(temp, ignored);
+    throw;
+  }
+  return ShardEntry{path.filename().string(), count, sink.bytes, sink.md5.FinishHex()};
+}
+
+std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
+  std::unique_ptr<struct archive, ArchiveReadDeleter> a(archive_read_new());
+  archive_read_support_format_tar(a.get());
+  archive_read_support_filter_none(a.get());
+  if (archive_read_open_filename(a.get(), path.c_str(), 1 << 16) != ARCHIVE_OK)
+    throw InputError(path, std::string("not a readable tar: ") + archive_error_string(a.get()));
+  std::vector<TarMember> members;
+  struct archive_entry* entry = nullptr;
+  int status;
+  while ((status = archive_read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
+    if (archive_entry_filetype(entry) != AE_IFREG) continue;
+    TarMember member;
+    member.name = archive_entry_pathname(entry);
+    member.bytes.resize(static_cast<std::size_t>(archive_entry_size(entry)));
+    // archive_read_data may return less than asked for: loop to the end.
+    std::size_t filled = 0;
+    while (filled < member.bytes.size()) {
+      const la_ssize_t n =
+          archive_read_data(a.get(), member.bytes.data() + filled, member.bytes.size() - filled);
+      if (n <= 0) throw InputError(path, member.name, "data", "truncated tar member");
+      filled += static_cast<std::size_t>(n);
+    }
+    members.push_back(std::move(member));
+  }
+  if (status != ARCHIVE_EOF)
+    throw InputError(path, std::string("corrupt tar: ") + archive_error_string(a.get()));
+  return members;
+}
+
+std::vector<ShardSample> GroupTarSamples(const std::filesystem::path& path,
+                                         std::vector<TarMember> members) {
+  std::vector<ShardSample> samples;
+  for (TarMember& member : members) {
+    const std::size_t dot = member.name.find('.');
+    if (dot == std::string::npos || dot == 0)
+      throw InputError(path, member.name, "name", "expected <key>.<suffix>");
+    const std::string key = member.name.substr(0, dot);
+    if (samples.empty() || samples.back().key != key) {
+      for (const ShardSample& done : samples)
+        if (done.key == key)
+          throw InputError(path, member.name, "name", "key '" + key + "' split across the tar");
+      samples.push_back({key, {}});
+    }
+    samples.back().members.push_back({member.name.substr(dot + 1), std::move(member.bytes)});
+  }
+  return samples;
+}
+
+std::string FileMd5(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open");
+  Md5 md5;
+  std::vector<char> buffer(1 << 20);
+  while (in) {
+    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    const auto n = static_cast<std::size_t>(in.gcount());
+    md5.Update({reinterpret_cast<const std::uint8_t*>(buffer.data()), n});
+  }
+  return md5.FinishHex();
+}
+
+std::string ShardIndexJson(const std::string& name, std::span<const ShardEntry> shards) {
+  nlohmann::ordered_json j;
+  j["__kind__"] = "wids-shard-index-v1";
+  j["wids_version"] = 1;
+  j["name"] = name;
+  nlohmann::ordered_json list = nlohmann::ordered_json::array();
+  for (const ShardEntry& s : shards)
+    list.push_back(
+        {{"url", s.url}, {"nsamples", s.nsamples}, {"filesize", s.filesize}, {"md5sum", s.md5sum}});
+  j["shardlist"] = list;
+  return j.dump(2) + "\n";
+}
+
+std::vector<ShardEntry> ReadShardIndex(const std::filesystem::path& path) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFileText(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object() || j.value("__kind__", "") != "wids-shard-index-v1")
+    throw InputError(path, "record", "__kind__", "expected \"wids-shard-index-v1\"");
+  const auto list = j.find("shardlist");
+  if (list == j.end() || !list->is_array())
+    throw InputError(path, "record", "shardlist", "missing or not a list");
+  std::vector<ShardEntry> shards;
+  for (std::size_t i = 0; i < list->size(); ++i) {
+    const nlohmann::json& s = (*list)[i];
+    ShardEntry entry;
+    try {
+      entry.url = s.at("url").get<std::string>();
+      entry.nsamples = s.at("nsamples").get<std::size_t>();
+      entry.filesize = s.at("filesize").get<std::uint64_t>();
+      entry.md5sum = s.at("md5sum").get<std::string>();
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(path, "shardlist[" + std::to_string(i) + "]", "url/nsamples/filesize/md5sum",
+                       e.what());
+    }
+    shards.push_back(std::move(entry));
+  }
+  return shards;
+}
+
+}  // namespace bev::records
