@@ -1,0 +1,127 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/grid.h"
+#include "geom/pose.h"
+#include "viewer/rgb_image.h"
+
+namespace bev::viewer {
+
+// A pinhole camera and its image, as the tool finds them in a dataset. Pixel
+// (u, v) has its centre at integer coordinates: u = fx * x / z + cx.
+struct CameraModel {
+  Eigen::Matrix3d intrinsics = Eigen::Matrix3d::Identity();
+  int width_px = 0;   // 0: take the JPEG's size
+  int height_px = 0;
+  // Camera frame (x right, y down, z forward) -> ego body frame (z up). The
+  // ground is the ego plane z = 0.
+  geom::Rigid3 ego_from_camera = geom::Rigid3::Identity();
+  std::vector<std::uint8_t> jpeg_bytes;
+  std::string jpeg_source;  // file name, for error messages
+};
+
+// One BEV panel. Layer -1 is the composite: each cell in the colour of its
+// highest-index class (kClassPalette), white when it has none. Layer c >= 0:
+// class c's colour where bit c is set, white elsewhere. In both, INVALID cells
+// are black. Far at the top: grid row r is image rows
+// [(rows - 1 - r) * cell_px, (rows - r) * cell_px), column c image columns
+// [c * cell_px, (c + 1) * cell_px) (x_min at the left).
+RgbImage RenderBev(const LabelBits& label, int num_classes, int layer, int cell_px);
+
+struct OverlayOptions {
+  double alpha = 0.45;  // weight of the class colour
+  bool shade_invalid = true;  // blend INVALID ground black with the same alpha
+};
+
+// Paints the label back onto the ground in `image` (taken with `camera`): each
+// pixel whose ray meets the ego ground plane z = 0 in front of the camera is
+// reduced to the ground point's camera-frame (x, z) -- the label's BEV plane --
+// and, when that point lies in a cell with a class, blended with the colour of
+// the cell's highest-index class. Pixels at or above the horizon are unchanged.
+void OverlayLabel(const LabelBits& label, int num_classes, const Eigen::Matrix3d& intrinsics,
+                  const geom::Rigid3& ego_from_camera, const OverlayOptions& options,
+                  RgbImage* image);
+
+// Decodes the camera's JPEG; throws InputError naming it when it is not one or
+// its size differs from the model's.
+RgbImage DecodeCameraImage(const CameraModel& camera);
+
+// Area-averaged resize to `height_px`, keeping the aspect ratio.
+RgbImage ResizeToHeight(const RgbImage& image, int height_px);
+// Area-averaged resize so that the width is at most `max_width_px`.
+RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px);
+
+// The figure layout, in pixels (all documented so tests and pages can find
+// things without reading pixels):
+//   title band at the top (kMarginPx + kTitleBandPx), then a caption band of
+//   kCaptionBandPx, then the row of panels starting at y = kPanelTopPx:
+//   BEV panel i at x = kMarginPx + i * (bev_width + kGapPx), bev_width =
+//   cols * cell_px, height rows * cell_px; then the legend column
+//   (kLegendWidthPx), then the camera panel (camera image resized to the BEV
+//   height). Under the panels a band of kScaleBandPx holds the camera marker
+//   (a red triangle whose apex touches the bottom edge of each BEV panel at
+//   x = 0) and, under panel 0, a 10 m scale bar starting kScaleBarInsetPx right
+//   of the panel's left edge, kScaleBarOffsetPx below its bottom edge.
+//   Legend entry j (classes in bit order, then INVALID, then "no class") has a
+//   kLegendSwatchPx square swatch at (legend_left, kPanelTopPx + j * kLegendRowPx).
+inline constexpr int kMarginPx = 8;
+inline constexpr int kTitleBandPx = 20;
+inline constexpr int kCaptionBandPx = 18;
+inline constexpr int kPanelTopPx = kMarginPx + kTitleBandPx + kCaptionBandPx;
+inline constexpr int kGapPx = 10;
+inline constexpr int kLegendWidthPx = 180;
+inline constexpr int kLegendRowPx = 16;
+inline constexpr int kLegendSwatchPx = 12;
+inline constexpr int kScaleBandPx = 34;
+inline constexpr int kScaleBarInsetPx = 4;
+inline constexpr int kScaleBarOffsetPx = 22;
+inline constexpr double kScaleBarLengthM = 10.0;
+inline constexpr int kDefaultCellPx = 2;
+
+struct PixelRect {
+  int x = 0;
+  int y = 0;
+  int width = 0;
+  int height = 0;
+};
+
+struct FigureLayout {
+  std::vector<PixelRect> bev_panels;
+  PixelRect legend;
+  PixelRect camera;  // width 0 when the figure has no camera panel
+  int width = 0;
+  int height = 0;
+};
+
+// The layout of a figure with `num_bev_panels` panels of `grid` at `cell_px`,
+// with a camera panel of a `camera_width_px` x `camera_height_px` image (0 x 0:
+// none).
+FigureLayout LayoutFigure(const GridSpec& grid, int cell_px, int num_bev_panels,
+                          int camera_width_px, int camera_height_px);
+
+struct FigureOptions {
+  std::string title;
+  // Layers to show side by side (class indices); empty: one composite panel.
+  std::vector<int> layers;
+  int cell_px = kDefaultCellPx;
+  OverlayOptions overlay;
+};
+
+// One sample as a figure (see the layout above). `camera` may be null: BEV only.
+// `class_names` are in bit order; their count is the number of classes.
+RgbImage RenderFigure(const LabelBits& label, std::span<const std::string> class_names,
+                      const FigureOptions& options, const CameraModel* camera);
+
+// Figures side by side, `columns` per row, each in a cell as large as the
+// largest tile, top-left aligned, rows filled left to right in the given order.
+RgbImage TileImages(std::span<const RgbImage> tiles, int columns);
+
+// An 8-bit RGB PNG of `image` (deterministic bytes).
+std::vector<std::uint8_t> EncodeFigurePng(const RgbImage& image);
+
+}  // namespace bev::viewer
