@@ -11,6 +11,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   bev::tools::Action action;
   bev::tools::RegisterClasses(app, &action);
+  bev::tools::RegisterSynth(app, &action);
+  bev::tools::RegisterGenerate(app, &action);
+  bev::tools::RegisterStats(app, &action);
+  bev::tools::RegisterMerge(app, &action);
+  bev::tools::RegisterSplits(app, &action);
+  bev::tools::RegisterView(app, &action);
   CLI11_PARSE(app, argc, argv);
   try {
     return action ? action() : 1;

@@ -10,5 +10,12 @@ namespace bev::tools {
 // items failed, 1 usage/internal).
 using Action = std::function<int()>;
 void RegisterClasses(CLI::App& app, Action* action);
+void RegisterSynth(CLI::App& app, Action* action);
+void RegisterSynthArgoverse(CLI::App* synth_subcommand, Action* action);
+void RegisterGenerate(CLI::App& app, Action* action);
+void RegisterStats(CLI::App& app, Action* action);
+void RegisterMerge(CLI::App& app, Action* action);
+void RegisterSplits(CLI::App& app, Action* action);
+void RegisterView(CLI::App& app, Action* action);
 
 }  // namespace bev::tools

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Speed figures quoted in the README. Usage: scripts/bench.sh BUILD_DIR [--trainval]
+# Prints labels/s end to end (PNG written) for both generators and both
+# semantics at --jobs 1 and 2, then every Google Benchmark binary. With
+# --trainval it also synthesises the nuScenes trainval-scale tables (~1.5 GB of
+# JSON, a few minutes) and measures table load time and peak RSS.
+set -euo pipefail
+build=$(realpath "$1")
+bin="$build/tools/bevforge"
+work=${BENCH_DIR:-/tmp/bevforge-bench}
+mkdir -p "$work"
+
+labels_per_second() {  # the rate from the summary line "label time: X s (Y labels/s)"
+  sed -n 's/^label time: .*(\(.*\) labels\/s)$/\1/p'
+}
+
+[ -d "$work/nuscenes" ] || "$bin" synth nuscenes "$work/nuscenes" --scenes 4 --samples 40 --seed 7 --version v1.0-mini >/dev/null
+[ -d "$work/argoverse" ] || "$bin" synth argoverse "$work/argoverse" --logs 2 --frames 40 --seed 7 >/dev/null
+
+echo "end to end, PNG written (labels/s):"
+for mode in default roddick; do
+  compat=(); [ "$mode" = roddick ] && compat=(--compat roddick)
+  for jobs in 1 2; do
+    rm -rf "$work/out"
+    rate=$("$bin" generate nuscenes --dataroot "$work/nuscenes" --version v1.0-mini --out "$work/out" \
+           --quiet --jobs "$jobs" "${compat[@]}" | labels_per_second)
+    printf '  nuscenes   %-8s --jobs %s  %s\n' "$mode" "$jobs" "$rate"
+    rm -rf "$work/out"
+    rate=$("$bin" generate argoverse --root "$work/argoverse" --splits train1,val --out "$work/out" \
+           --quiet --jobs "$jobs" "${compat[@]}" | labels_per_second)
+    printf '  argoverse  %-8s --jobs %s  %s\n' "$mode" "$jobs" "$rate"
+  done
+done
+
+if [ "${2:-}" = "--trainval" ]; then
+  [ -d "$work/trainval" ] || "$bin" synth nuscenes "$work/trainval" --metadata-only --scale trainval --seed 1
+  echo "trainval-scale table load:"
+  BEV_BENCH_NUSCENES_ROOT="$work/trainval" "$build/lib/bev_dataset_benchmark" \
+    --benchmark_filter=LoadTables 2>&1 | tail -n 4
+fi
+
+for b in "$build"/lib/*_benchmark; do
+  [ "$(basename "$b")" = bev_dataset_benchmark ] && continue
+  echo "== $(basename "$b")"
+  "$b" --benchmark_min_time=0.2 2>&1 | grep -vE '^(\*\*\*|-{5,}|Run on|CPU Caches|  L[123]|Load Average)'
+done
