@@ -11,6 +11,7 @@ endif()
 add_compile_options(-Wall -Wextra)
 
 option(BEV_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(BEV_BENCHMARKS "Build the Google Benchmark binaries" ON)
 if(BEV_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -36,7 +36,7 @@ function(bev_module name)
     gtest_discover_tests(bev_${name}_test DISCOVERY_TIMEOUT 60
                          PROPERTIES ENVIRONMENT "BEV_FIXTURES_DIR=${BEV_FIXTURES_DIR}")
   endif()
-  if(bench_sources)
+  if(bench_sources AND BEV_BENCHMARKS)
     add_executable(bev_${name}_benchmark ${bench_sources})
     target_link_libraries(bev_${name}_benchmark PRIVATE bev_${name} ${ARG_PRIVATE_DEPS} bev_testing benchmark::benchmark)
   endif()

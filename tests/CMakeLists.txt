@@ -3,7 +3,7 @@
 file(GLOB e2e_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
 if(e2e_sources)
   add_executable(bev_e2e_test ${e2e_sources})
-  target_link_libraries(bev_e2e_test PRIVATE bev_pipeline bev_synth bev_dataset bev_records
+  target_link_libraries(bev_e2e_test PRIVATE bev_pipeline bev_synth bev_dataset bev_records bev_geom
                         bev_labels bev_testing GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(bev_e2e_test PRIVATE
                              BEV_BINARY="$<TARGET_FILE:bevforge>"
