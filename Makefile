@@ -5,6 +5,11 @@ JOBS ?= $(shell nproc)
 BUILD ?= build
 ASAN_BUILD ?= build-asan
 DEMO ?= demo-output
+# Left out of the sanitizer run only, as they take minutes there and add no
+# code of ours that other tests skip: the full synthetic-dataset round trips
+# (the same writer code runs in the small synth tests), and the tests whose
+# work is in torch, Slurm and Chromium. The plain build runs all of them.
+ASAN_SKIP = ^(SmallDatasetTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test)
 
 .PHONY: all deps build test test-fast test-asan demo bench clean
 
@@ -21,10 +26,10 @@ test-fast: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 test-asan: deps
-	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DBEV_SANITIZE=ON -DBEV_BENCHMARKS=OFF >/dev/null
+	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DBEV_SANITIZE=ON -DBEV_BENCHMARKS=OFF >/dev/null
 	@cmake --build $(ASAN_BUILD) -j $(JOBS)
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j $(JOBS) -LE slow
+	  ctest --output-on-failure -j $(JOBS) -E '$(ASAN_SKIP)'
 
 test: test-fast test-asan
 
