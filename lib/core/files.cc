@@ -38,7 +38,8 @@ std::string ReadFileText(const std::filesystem::path& path) {
   return std::string(bytes.begin(), bytes.end());
 }
 
-void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes) {
+void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
+                     Durability durability) {
   static std::atomic<std::uint64_t> counter{0};
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
   const std::filesystem::path temp =
@@ -59,7 +60,8 @@ void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uin
   }
   // fdatasync before rename: otherwise a crash can leave the final name
   // pointing at an empty file on some filesystems.
-  if (::fdatasync(fd) != 0 || ::close(fd) != 0) {
+  const bool synced = durability == Durability::kProcessCrashSafe || ::fdatasync(fd) == 0;
+  if (!synced || ::close(fd) != 0) {
     ::unlink(temp.c_str());
     throw IoError(temp, "sync failed");
   }
@@ -69,9 +71,12 @@ void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uin
   }
 }
 
-void WriteFileAtomic(const std::filesystem::path& path, std::string_view text) {
-  WriteFileAtomic(path, std::span<const std::uint8_t>(
-                            reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+void WriteFileAtomic(const std::filesystem::path& path, std::string_view text,
+                     Durability durability) {
+  WriteFileAtomic(path,
+                  std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(text.data()),
+                                                text.size()),
+                  durability);
 }
 
 bool IsAtomicTempName(const std::filesystem::path& path) {

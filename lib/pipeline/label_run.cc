@@ -10,6 +10,17 @@
 #include "records/label_png.h"
 
 namespace bev::pipeline {
+namespace {
+
+// Staged JSON is written without fdatasync; after a power loss it may exist
+// but be empty, and then the sample is labelled again.
+bool IsNonEmptyFile(const std::filesystem::path& path) {
+  std::error_code error;
+  const auto size = std::filesystem::file_size(path, error);
+  return !error && size > 0;
+}
+
+}  // namespace
 
 void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary) {
   std::atomic<std::size_t> written{0};
@@ -27,7 +38,7 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
           if (!(complete = records::IsCompleteLabelPng(path, options.grid))) break;
         if (complete && options.format.shards)
           for (const std::string& key : jobs.keys(i))
-            if (!(complete = std::filesystem::exists(StagedJsonPath(options.out_dir, key)))) break;
+            if (!(complete = IsNonEmptyFile(StagedJsonPath(options.out_dir, key)))) break;
         if (complete) {
           already_done += paths.size();
           return ItemOutcome::kSkipped;
@@ -38,7 +49,8 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
           records::WriteLabelPng(output.path, output.label);
           // Written after the PNG: its presence marks the staged sample complete.
           if (options.format.shards)
-            WriteFileAtomic(StagedJsonPath(options.out_dir, output.key), output.metadata_json);
+            WriteFileAtomic(StagedJsonPath(options.out_dir, output.key), output.metadata_json,
+                            Durability::kProcessCrashSafe);
         }
         written += outputs.size();
         std::lock_guard lock(stats_mutex);

@@ -11,7 +11,9 @@ std::vector<std::uint8_t> EncodeLabelPng(const LabelBits& label) {
 }
 
 void WriteLabelPng(const std::filesystem::path& path, const LabelBits& label) {
-  WriteFileAtomic(path, EncodeLabelPng(label));
+  // A resumed run decodes every label before trusting it, so a power loss
+  // cannot make it keep a bad one: no fdatasync per label.
+  WriteFileAtomic(path, EncodeLabelPng(label), Durability::kProcessCrashSafe);
 }
 
 LabelBits ReadLabelPng(const std::filesystem::path& path, const GridSpec& grid) {
