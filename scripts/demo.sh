@@ -7,26 +7,51 @@ out=$(realpath -m "$2")
 mkdir -p "$out"
 step() { printf '\n== %s\n' "$*"; }
 
-step "synthetic nuScenes dataset (2 scenes x 10 keyframes, 6 cameras, LiDAR, maps)"
-"$bin" synth nuscenes "$out/nuscenes" --scenes 2 --samples 10 --seed 1 --version v1.0-mini
+step "synthetic nuScenes dataset (4 scenes x 10 keyframes, 6 cameras, LiDAR, maps)"
+"$bin" synth nuscenes "$out/nuscenes" --scenes 4 --samples 10 --seed 1 --version v1.0-mini
 
 step "synthetic Argoverse 1.1 dataset (2 logs x 10 sweeps, 7 ring cameras, map_files)"
 "$bin" synth argoverse "$out/argoverse" --logs 2 --frames 10 --seed 1
 
-step "nuScenes labels (bevforge semantics)"
-"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes"
+step "nuScenes labels (bevforge semantics), PNG layout and training shards with images"
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes" \
+  --format png,shards --embed-images --shard-samples 60
 
 step "nuScenes labels (--compat roddick: the reference scripts, pixel for pixel)"
 "$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
   --out "$out/labels/nuscenes-roddick" --compat roddick --quiet
 
-step "Argoverse labels"
-"$bin" generate argoverse --root "$out/argoverse" --splits train1,val --out "$out/labels/argoverse"
+step "Argoverse labels, PNG layout and shards"
+"$bin" generate argoverse --root "$out/argoverse" --splits train1,val --out "$out/labels/argoverse" \
+  --format png,shards
+
+step "class statistics (visible cells only): loss weights and priors for the paper's config"
+"$bin" stats "$out/labels/nuscenes"
+"$bin" stats "$out/labels/argoverse"
+
+step "train/val overlap of a naive split of the demo scenes, then a split without overlap"
+printf 'scene-0001\nscene-0002\nscene-0003\n' > "$out/naive-train.txt"
+printf 'scene-0004\n' > "$out/naive-val.txt"
+"$bin" splits check --dataset nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
+  --train "$out/naive-train.txt" --val "$out/naive-val.txt" --json "$out/naive-overlap.json"
+"$bin" splits make --dataset nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
+  --name demo --out "$out/splits" --val-fraction 0.25 --seed 1
+
+step "figures: one label with its camera image, a contact sheet, the HTML gallery"
+first=$(ls "$out/labels/nuscenes"/*.png | head -n 1)
+"$bin" view "$first" --dataroot "$out/nuscenes" --out "$out/figure.png"
+"$bin" view "$out/labels/nuscenes" --grid 12 --out "$out/contact-sheet.png"
+"$bin" view "$out/labels/nuscenes" --grid 24 --dataroot "$out/nuscenes" --html "$out/gallery"
+"$bin" view "$out/labels/argoverse" --grid 7 --dataroot "$out/argoverse" --out "$out/argoverse-sheet.png"
 
 cat <<MSG
 
 Demo finished. Results:
   datasets:          $out/nuscenes  $out/argoverse
-  nuScenes labels:   $out/labels/nuscenes  (and -roddick)
+  nuScenes labels:   $out/labels/nuscenes  (and -roddick; shards in labels/nuscenes/shards)
   Argoverse labels:  $out/labels/argoverse
+  class statistics:  $out/labels/*/stats.json, stats.yaml
+  splits:            $out/naive-overlap.json, $out/splits/
+  figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png
+  gallery:           $out/gallery/index.html
 MSG

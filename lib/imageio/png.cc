@@ -1,6 +1,7 @@
 #include "imageio/png.h"
 
 #include <png.h>
+#include <zlib.h>
 
 #include <cstring>
 #include <stdexcept>
@@ -41,9 +42,12 @@ std::vector<std::uint8_t> Encode(const std::uint8_t* rows_bytes, int width, int 
   png_infop info = png_create_info_struct(png);
   try {
     png_set_write_fn(png, &out, AppendBytes, nullptr);
-    // Level 6 with the default filter choice: a good size/speed trade and the
-    // same bytes on every run.
+    // Labels are large flat regions: the Up filter plus run-length matching
+    // gives the size of default deflate at well under its time (see
+    // imageio/png_benchmark.cc). Fixed settings: the same bytes on every run.
     png_set_compression_level(png, 6);
+    png_set_filter(png, 0, PNG_FILTER_UP);
+    png_set_compression_strategy(png, Z_RLE);
     png_set_IHDR(png, info, width, height, bit_depth, color_type, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
