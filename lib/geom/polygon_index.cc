@@ -7,27 +7,12 @@
 #include <limits>
 
 #include "core/check.h"
+#include "geom/geos_context.h"
 
 namespace bev::geom {
 namespace {
 
-// GEOS contexts are not thread-safe; one per thread makes every const query
-// below reentrant. Geometries themselves are context-free, so one created in a
-// thread's context may be read (and destroyed) from another.
-class ThreadContext {
- public:
-  ThreadContext() : handle_(GEOS_init_r()) { BEV_CHECK(handle_ != nullptr); }
-  ~ThreadContext() { GEOS_finish_r(handle_); }
-  GEOSContextHandle_t get() const { return handle_; }
-
- private:
-  GEOSContextHandle_t handle_;
-};
-
-GEOSContextHandle_t Context() {
-  thread_local ThreadContext context;
-  return context.get();
-}
+GEOSContextHandle_t Context() { return geom::ThreadGeosContext(); }
 
 // A closed GEOS ring from an open ring; nullptr when GEOS refuses it.
 GEOSGeometry* MakeRing(GEOSContextHandle_t ctx, const Ring& ring) {
@@ -193,7 +178,7 @@ PolygonIndex::PolygonIndex(std::span<const IndexedPolygon> polygons)
 PolygonIndex::~PolygonIndex() {
   // A context of its own: an index with static storage may outlive the
   // destroying thread's thread_local context.
-  ThreadContext context;
+  GeosContext context;
   GEOSContextHandle_t ctx = context.get();
   for (GEOSSTRtree* tree : impl_->valid_trees) GEOSSTRtree_destroy_r(ctx, tree);
   for (GEOSSTRtree* tree : impl_->invalid_trees) GEOSSTRtree_destroy_r(ctx, tree);

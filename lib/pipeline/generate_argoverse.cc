@@ -145,19 +145,10 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
   jobs.outputs = [&](std::size_t i) {
     const av::Log& log = logs[work[i].log];
     std::vector<std::filesystem::path> paths;
-    for (const std::string& camera : sample_options.cameras) {
-      const auto it = log.camera_timestamps_ns.find(camera);
-      const auto image_ts =
-          it == log.camera_timestamps_ns.end()
-              ? std::nullopt
-              : av::NearestTimestamp(it->second, work[i].lidar_timestamp_ns,
-                                     options.max_camera_offset_ns);
-      if (image_ts)
-        paths.push_back(run.LabelPath(LabelPath(run.out_dir, log, camera, *image_ts),
-                                      key_of(log, camera, *image_ts)));
-      else
-        ++images_missing;  // counted here: this runs for skipped items too
-    }
+    for (const auto& [camera, ts] : images_of(i))
+      paths.push_back(run.LabelPath(LabelPath(run.out_dir, log, camera, ts), key_of(log, camera, ts)));
+    // Counted here, not in build(): this runs for skipped items too.
+    images_missing += sample_options.cameras.size() - paths.size();
     return paths;
   };
   jobs.build = [&](std::size_t i, labels::LabelStats* stats) {
@@ -197,10 +188,7 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
                          log_group[work[i].log]});
       }
     }
-    manifest.dataset = description.dataset;
-    manifest.dataset_version = description.dataset_version;
-    manifest.semantics = description.semantics;
-    manifest.tool_version = description.tool_version;
+    DescribeManifest(description, &manifest);
     summary.shards = PackShards(run.out_dir, options.root, run.shards, items, manifest);
   }
   return summary;

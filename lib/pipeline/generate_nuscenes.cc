@@ -175,10 +175,7 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     for (std::size_t i = 0; i < work.size(); ++i)
       for (const std::string& key : jobs.keys(i))
         items.push_back({key, run.LabelPath(run.out_dir / (key + ".png"), key), work_group[i]});
-    manifest.dataset = description.dataset;
-    manifest.dataset_version = description.dataset_version;
-    manifest.semantics = description.semantics;
-    manifest.tool_version = description.tool_version;
+    DescribeManifest(description, &manifest);
     summary.shards = PackShards(run.out_dir, options.dataroot, run.shards, items, manifest);
   }
   return summary;

@@ -133,6 +133,14 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
   return j.dump() + "\n";
 }
 
+void DescribeManifest(const records::LabelSetDescription& description,
+                      records::ShardManifest* manifest) {
+  manifest->dataset = description.dataset;
+  manifest->dataset_version = description.dataset_version;
+  manifest->semantics = description.semantics;
+  manifest->tool_version = description.tool_version;
+}
+
 PackReport PackShards(const std::filesystem::path& out_dir,
                       const std::filesystem::path& dataset_root, const ShardOptions& options,
                       const std::vector<PackItem>& items, records::ShardManifest manifest) {

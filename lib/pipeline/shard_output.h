@@ -7,6 +7,7 @@
 
 #include "core/class_list.h"
 #include "core/grid_spec.h"
+#include "records/labels_json.h"
 #include "records/shard_manifest.h"
 #include "records/tar_shards.h"
 #include "scene/sample.h"
@@ -76,6 +77,10 @@ struct PackReport {
   std::size_t missing = 0;
   double seconds = 0;
 };
+
+// Copies what labels.json says about the run into the manifest header.
+void DescribeManifest(const records::LabelSetDescription& description,
+                      records::ShardManifest* manifest);
 
 // The sequential phase: packs the staged samples of `items` (those whose
 // staged json exists; the rest are listed as missing) into

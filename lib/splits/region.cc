@@ -5,26 +5,12 @@
 #include <vector>
 
 #include "core/check.h"
+#include "geom/geos_context.h"
 
 namespace bev::splits {
 namespace {
 
-// GEOS contexts are not thread-safe: one per thread. Geometries are
-// context-free, so one made in any thread may be read or freed in another.
-class ThreadContext {
- public:
-  ThreadContext() : handle_(GEOS_init_r()) { BEV_CHECK(handle_ != nullptr); }
-  ~ThreadContext() { GEOS_finish_r(handle_); }
-  GEOSContextHandle_t get() const { return handle_; }
-
- private:
-  GEOSContextHandle_t handle_;
-};
-
-GEOSContextHandle_t Context() {
-  thread_local ThreadContext context;
-  return context.get();
-}
+GEOSContextHandle_t Context() { return geom::ThreadGeosContext(); }
 
 // A GEOS polygon from an open ring; nullptr for a degenerate ring.
 GEOSGeometry* MakePolygon(GEOSContextHandle_t ctx, const geom::Ring& ring) {
