@@ -16,6 +16,7 @@ packages=(
   libarchive-dev       # tar shards
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-pil python3-jsonschema python3-pytest
+  python3-scipy        # tests: compat drivable area against scipy.ndimage.map_coordinates itself
   chromium             # headless check of the `view --html` gallery page
   python3-torch        # python/bevforge_data reader and its training test
   munge slurmctld slurmd slurm-client  # tests/slurm_test.py: a one-node Slurm on localhost
