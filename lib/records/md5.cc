@@ -62,6 +62,8 @@ void Md5::Block(const std::uint8_t* block) {
 }
 
 void Md5::Update(std::span<const std::uint8_t> bytes) {
+  // An empty span may hold a null pointer, which memcpy must never see.
+  if (bytes.empty()) return;
   total_bytes_ += bytes.size();
   std::size_t i = 0;
   if (buffered_ > 0) {
