@@ -1,10 +1,12 @@
 """Helpers shared by the end-to-end tests: run the bevforge binary, hash trees,
 kill a run at a moment and check that no final name holds a partial file."""
 import hashlib
+import json
 import os
 import pathlib
 import signal
 import subprocess
+import tarfile
 import time
 
 from PIL import Image
@@ -38,3 +40,18 @@ def assert_pngs_complete(root):
     """Every *.png under root decodes: a killed run never leaves a partial final file."""
     for p in pathlib.Path(root).rglob("*.png"):
         Image.open(p).load()
+
+
+def members_by_key(out):
+    """key -> {suffix: bytes} over every shard of out/shards/index.json, the keys
+    in manifest order, and the manifest."""
+    out = pathlib.Path(out)
+    index = json.loads((out / "shards/index.json").read_text())
+    found = {}
+    for entry in index["shardlist"]:
+        with tarfile.open(out / "shards" / entry["url"]) as tar:
+            for m in tar.getmembers():
+                key, _, suffix = m.name.partition(".")
+                found.setdefault(key, {})[suffix] = tar.extractfile(m).read()
+    manifest = json.loads((out / "shards/manifest.json").read_text())
+    return found, [s["key"] for s in manifest["samples"]], manifest

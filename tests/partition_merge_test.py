@@ -3,36 +3,14 @@ scenes, merge into exactly the samples of one run, with the same member bytes
 per key and the same order; merge fails, naming the partition or key, on a gap
 or a duplicate."""
 import json
-import os
 import pathlib
 import shutil
-import subprocess
 import sys
-import tarfile
 import tempfile
 
-BINARY = os.environ["BEV_BINARY"]
+from e2e_common import members_by_key, run
+
 VERSION = "v1.0-mini"
-
-
-def run(*args, check=True):
-    proc = subprocess.run([BINARY, *map(str, args)], capture_output=True, text=True)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{args} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
-    return proc
-
-
-def members_by_key(out):
-    """key -> {suffix: bytes} over every shard of the index, and keys in manifest order."""
-    index = json.loads((out / "shards/index.json").read_text())
-    found = {}
-    for entry in index["shardlist"]:
-        with tarfile.open(out / "shards" / entry["url"]) as tar:
-            for m in tar.getmembers():
-                key, _, suffix = m.name.partition(".")
-                found.setdefault(key, {})[suffix] = tar.extractfile(m).read()
-    manifest = json.loads((out / "shards/manifest.json").read_text())
-    return found, [s["key"] for s in manifest["samples"]], manifest
 
 
 def generate(data, out, *extra):

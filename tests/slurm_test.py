@@ -12,9 +12,10 @@ import signal
 import socket
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
+
+from e2e_common import members_by_key
 
 BINARY = os.environ["BEV_BINARY"]
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -31,18 +32,6 @@ def free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def members_by_key(out):
-    index = json.loads((out / "shards/index.json").read_text())
-    found = {}
-    for entry in index["shardlist"]:
-        with tarfile.open(out / "shards" / entry["url"]) as tar:
-            for m in tar.getmembers():
-                key, _, suffix = m.name.partition(".")
-                found.setdefault(key, {})[suffix] = tar.extractfile(m).read()
-    manifest = json.loads((out / "shards/manifest.json").read_text())
-    return found, [s["key"] for s in manifest["samples"]]
 
 
 class Cluster:
@@ -165,8 +154,8 @@ def main():
         logs = "".join(f"\n--- {p.name}\n{p.read_text()}" for p in sorted((run_dir / "logs").glob("*")))
         assert submit.returncode == 0, f"{submit.stdout}\n{submit.stderr}{logs}{cluster.log_tail()}"
         print(submit.stdout.strip(), f"({elapsed:.1f} s until the merge job ended)")
-        merged, merged_order = members_by_key(run_dir / "merged")
-        whole, whole_order = members_by_key(single)
+        merged, merged_order, _ = members_by_key(run_dir / "merged")
+        whole, whole_order, _ = members_by_key(single)
         assert merged_order == whole_order, "Slurm-merged order differs from the single run"
         for key in whole:
             assert merged[key] == whole[key], key
