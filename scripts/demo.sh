@@ -38,8 +38,8 @@ printf 'scene-0004\n' > "$out/naive-val.txt"
   --name demo --out "$out/splits" --val-fraction 0.25 --seed 1
 
 step "figures: one label with its camera image, a contact sheet, the HTML gallery"
-first=$(ls "$out/labels/nuscenes"/*.png | head -n 1)
-"$bin" view "$first" --dataroot "$out/nuscenes" --out "$out/figure.png"
+labels=("$out/labels/nuscenes"/*.png)  # a glob, not ls | head: pipefail + SIGPIPE
+"$bin" view "${labels[0]}" --dataroot "$out/nuscenes" --out "$out/figure.png"
 "$bin" view "$out/labels/nuscenes" --grid 12 --out "$out/contact-sheet.png"
 "$bin" view "$out/labels/nuscenes" --grid 24 --dataroot "$out/nuscenes" --html "$out/gallery"
 "$bin" view "$out/labels/argoverse" --grid 7 --dataroot "$out/argoverse" --out "$out/argoverse-sheet.png"
