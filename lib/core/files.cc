@@ -22,14 +22,19 @@ std::runtime_error IoError(const std::filesystem::path& path, const char* what) 
 
 }  // namespace
 
-std::vector<std::uint8_t> ReadFileBytes(const std::filesystem::path& path) {
+void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError(path, "cannot open file");
   const std::streamsize size = in.tellg();
-  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  buffer->resize(static_cast<std::size_t>(size));
   in.seekg(0);
-  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
+  if (size > 0 && !in.read(reinterpret_cast<char*>(buffer->data()), size))
     throw InputError(path, "read failed");
+}
+
+std::vector<std::uint8_t> ReadFileBytes(const std::filesystem::path& path) {
+  std::vector<std::uint8_t> bytes;
+  ReadFileInto(path, &bytes);
   return bytes;
 }
 

@@ -12,6 +12,10 @@ namespace bev {
 // Reads a whole file; throws InputError naming the file when it cannot.
 std::vector<std::uint8_t> ReadFileBytes(const std::filesystem::path& path);
 std::string ReadFileText(const std::filesystem::path& path);
+// Reads a whole file into `buffer`, reusing its capacity: for hot loops that
+// read one file per item, where a fresh buffer costs a zero-fill and page
+// faults per call.
+void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer);
 
 // Whether WriteFileAtomic waits for the data to reach the disk before the rename.
 enum class Durability {

@@ -27,14 +27,6 @@ double ValueOrZero(const RasterView& raster, long row, long col) {
   return raster.values[static_cast<std::size_t>(row) * raster.cols + col];
 }
 
-double SampleNearest(const RasterView& raster, double row, double col) {
-  // floor(v + 0.5): the nearest centre, a half-way point going up.
-  const double r = std::floor(row + 0.5);
-  const double c = std::floor(col + 0.5);
-  if (!(r >= 0 && c >= 0 && r < raster.rows && c < raster.cols)) return 0.0;  // also NaN
-  return ValueOrZero(raster, static_cast<long>(r), static_cast<long>(c));
-}
-
 double SampleBilinear(const RasterView& raster, double row, double col) {
   if (!(row > -1 && col > -1 && row < raster.rows && col < raster.cols)) return 0.0;
   const double r0 = std::floor(row);
@@ -102,15 +94,53 @@ Mask ResampleRaster(const RasterView& raster, const Eigen::Matrix3d& world_from_
                     const GridSpec& grid, const ResampleOptions& options) {
   BEV_CHECK(raster.values.size() == static_cast<std::size_t>(raster.rows) * raster.cols);
   Mask mask(grid);
+  // Both maps are affine, so pixel = pixel_from_bev * (x, z, 1) with one
+  // product per cell; x is computed per column, not accumulated, so no
+  // rounding drifts along a row.
+  const Eigen::Matrix3d pixel_from_bev = raster.pixel_from_world * world_from_bev;
+  // Everything the loop reads is a local: the uint8 stores could alias any
+  // member read through a reference and would force a reload per cell.
+  const double col_per_x = pixel_from_bev(0, 0), row_per_x = pixel_from_bev(1, 0);
+  const double offset = options.point == CellPoint::kCenter ? 0.5 : 0.0;
+  const double x_min = grid.x_min_m, z_min = grid.z_min_m, res = grid.resolution_m;
+  const int grid_cols = grid.cols;
+  const bool nearest = options.sampling == RasterSampling::kNearest;
+  const double threshold = options.threshold;
+  const std::uint8_t* values = raster.values.data();
+  const long cols = raster.cols;
+  // Interior pixels: all taps inside, so no bounds checks per tap.
+  const double last_row = raster.rows - 1, last_col = raster.cols - 1;
+  const double nearest_rows = raster.rows - 0.5, nearest_cols = raster.cols - 0.5;
   for (int row = 0; row < grid.rows; ++row) {
     std::uint8_t* out = mask.row_data(row);
-    for (int col = 0; col < grid.cols; ++col) {
-      const Eigen::Vector2d pixel = PixelOf(raster.pixel_from_world, world_from_bev,
-                                            CellPointBev(grid, row, col, options.point));
-      const double value = options.sampling == RasterSampling::kNearest
-                               ? SampleNearest(raster, pixel.y(), pixel.x())
-                               : SampleBilinear(raster, pixel.y(), pixel.x());
-      out[col] = value >= options.threshold ? 1 : 0;
+    const double z = z_min + (row + offset) * res;
+    const double col_at_z = pixel_from_bev(0, 1) * z + pixel_from_bev(0, 2);
+    const double row_at_z = pixel_from_bev(1, 1) * z + pixel_from_bev(1, 2);
+    for (int col = 0; col < grid_cols; ++col) {
+      const double x = x_min + (col + offset) * res;
+      const double pc = col_at_z + col_per_x * x;
+      const double pr = row_at_z + row_per_x * x;
+      double value;
+      if (nearest) {
+        // floor(v + 0.5) by truncation: v + 0.5 >= 0 here.
+        value = pr >= -0.5 && pc >= -0.5 && pr < nearest_rows && pc < nearest_cols
+                    ? values[static_cast<long>(pr + 0.5) * cols + static_cast<long>(pc + 0.5)]
+                    : 0.0;
+      } else if (pr >= 0 && pc >= 0 && pr < last_row && pc < last_col) {
+        const long r = static_cast<long>(pr), c = static_cast<long>(pc);  // floor: >= 0
+        const std::uint8_t* top = values + r * cols + c;
+        const std::uint8_t* bottom = top + cols;
+        if (top[0] == top[1] && top[0] == bottom[0] && top[0] == bottom[1]) {
+          value = top[0];  // the usual case away from edges: the weights sum to 1
+        } else {
+          const double fr = pr - r, fc = pc - c;
+          value = (1 - fr) * ((1 - fc) * top[0] + fc * top[1]) +
+                  fr * ((1 - fc) * bottom[0] + fc * bottom[1]);
+        }
+      } else {
+        value = SampleBilinear(raster, pr, pc);
+      }
+      out[col] = value >= threshold ? 1 : 0;
     }
   }
   return mask;

@@ -14,24 +14,23 @@ namespace {
 // car or a bus) still takes the ground of its neighbours.
 class GroundHeight {
  public:
-  GroundHeight(double x_min_m, double y_min_m, double extent_m, double cell_m, int radius)
-      : x_min_m_(x_min_m),
-        y_min_m_(y_min_m),
-        cell_m_(cell_m),
+  // Cells of cell_m from (0, 0) to extent_m on both axes.
+  GroundHeight(double extent_m, double cell_m, int radius)
+      : inv_cell_(static_cast<float>(1.0 / cell_m)),
         radius_(radius),
         size_(std::max(1, static_cast<int>(std::ceil(extent_m / cell_m)))),
         lowest_(static_cast<std::size_t>(size_) * size_, kNone) {}
 
-  void Add(double x, double y, double z) {
+  void Add(float x, float y, float z) {
     const int i = Index(x, y);
     if (i >= 0) lowest_[i] = std::min(lowest_[i], z);
   }
 
   void Finish() {
-    std::vector<double> blurred(lowest_.size(), kNone);
+    std::vector<float> blurred(lowest_.size(), kNone);
     for (int r = 0; r < size_; ++r)
       for (int c = 0; c < size_; ++c) {
-        double m = kNone;
+        float m = kNone;
         for (int rr = std::max(0, r - radius_); rr <= std::min(size_ - 1, r + radius_); ++rr)
           for (int cc = std::max(0, c - radius_); cc <= std::min(size_ - 1, c + radius_); ++cc)
             m = std::min(m, lowest_[rr * size_ + cc]);
@@ -41,23 +40,54 @@ class GroundHeight {
   }
 
   // The ground under (x, y); +inf outside the grid (such returns are not traced).
-  double At(double x, double y) const {
+  float At(float x, float y) const {
     const int i = Index(x, y);
     return i >= 0 ? lowest_[i] : kNone;
   }
 
  private:
-  static constexpr double kNone = std::numeric_limits<double>::infinity();
-  int Index(double x, double y) const {
-    const double c = std::floor((x - x_min_m_) / cell_m_);
-    const double r = std::floor((y - y_min_m_) / cell_m_);
-    if (!(r >= 0 && r < size_ && c >= 0 && c < size_)) return -1;
+  static constexpr float kNone = std::numeric_limits<float>::infinity();
+  // A multiply, not a divide: this runs twice per return.
+  int Index(float x, float y) const {
+    const float c = x * inv_cell_;
+    const float r = y * inv_cell_;
+    if (!(r >= 0 && r < size_ && c >= 0 && c < size_)) return -1;  // also NaN
     return static_cast<int>(r) * size_ + static_cast<int>(c);
   }
-  double x_min_m_, y_min_m_, cell_m_;
+  float inv_cell_;
   int radius_;
   int size_;
-  std::vector<double> lowest_;
+  std::vector<float> lowest_;
+};
+
+// Bins of the horizontal direction (dx, dy) at most `bin_rad` wide. The
+// "diamond angle" (|dy| / (|dx| + |dy|) per quadrant) is monotonic in the true
+// angle and needs no atan2; it is at most twice as coarse as the angle (at
+// 45 degrees), hence 2 / bin_rad bins per quadrant.
+class AzimuthBins {
+ public:
+  explicit AzimuthBins(double bin_rad)
+      : per_quadrant_(std::max(1, static_cast<int>(std::ceil(2.0 / bin_rad)))) {}
+  int count() const { return 4 * per_quadrant_; }
+  int Of(float dx, float dy) const {
+    const float ax = std::abs(dx), ay = std::abs(dy);
+    const float sum = ax + ay;
+    // Position within the quadrant, 0 on the quadrant's first axis.
+    const bool odd = (dx >= 0) != (dy >= 0);
+    const float t = sum > 0 ? (odd ? ax : ay) / sum : 0.0f;
+    const int quadrant = dy >= 0 ? (dx >= 0 ? 0 : 1) : (dx < 0 ? 2 : 3);
+    const int in_quadrant = std::min(per_quadrant_ - 1, static_cast<int>(t * per_quadrant_));
+    return quadrant * per_quadrant_ + in_quadrant;
+  }
+
+ private:
+  int per_quadrant_;
+};
+
+// The farthest traced return of an azimuth bin.
+struct FarthestReturn {
+  float distance2 = -1;  // squared, in cells; < 0: none yet
+  std::uint32_t point = 0;  // into the world points
 };
 
 }  // namespace
@@ -82,7 +112,7 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   for (const SweepView& s : sweeps) total += s.points.size();
   thread_local std::vector<Eigen::Vector3f> world;
   world.resize(total);
-  GroundHeight ground(0.0, 0.0, extent_m, options.ground_cell_m, options.ground_radius_cells);
+  GroundHeight ground(extent_m, options.ground_cell_m, options.ground_radius_cells);
   std::size_t k = 0;
   for (const SweepView& s : sweeps) {
     Eigen::Isometry3d grid_from_points = s.world_from_points;
@@ -100,20 +130,47 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   const double inv_res = 1.0 / grid.resolution_m;
   std::uint8_t* observed = grid.observed.data();
   const int size = grid.size;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  thread_local std::vector<FarthestReturn> farthest;
+  const float max_height = static_cast<float>(options.max_height_above_ground_m);
+  constexpr float kNoGround = std::numeric_limits<float>::infinity();
   int num_traced = 0;
+  int num_rays = 0;
   k = 0;
   for (const SweepView& s : sweeps) {
-    Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
+    const Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
     const double ox = (origin.x() - grid.x_min_m) * inv_res;
     const double oy = (origin.y() - grid.y_min_m) * inv_res;
-    for (std::size_t i = 0; i < s.points.size(); ++i) {
-      const Eigen::Vector3f& w = world[k++];
+    farthest.assign(bins.count(), FarthestReturn{});
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    const float inv_res_f = static_cast<float>(inv_res);
+    for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
+      const Eigen::Vector3f& w = world[k];
       // Returns outside the grid have no ground estimate; their height is unknown.
-      const double ground_z = ground.At(w.x(), w.y());
-      if (!(std::isfinite(ground_z) && w.z() - ground_z <= options.max_height_above_ground_m))
-        continue;
-      ++num_traced;
-      TraceRay(ox, oy, w.x() * inv_res, w.y() * inv_res, size, [observed, size](int row, int col) {
+      const float ground_z = ground.At(w.x(), w.y());
+      const bool in_band = ground_z != kNoGround && w.z() - ground_z <= max_height;
+      // Branch-free from here: whether a return is in the band follows no
+      // pattern the predictor could learn.
+      num_traced += in_band;
+      const float px = w.x() * inv_res_f;
+      const float py = w.y() * inv_res_f;
+      // The return's own cell; px, py >= 0 since it has a ground.
+      const int col = std::min(static_cast<int>(px), size - 1);
+      const int row = std::min(static_cast<int>(py), size - 1);
+      if (in_band) observed[static_cast<std::size_t>(row) * size + col] = 1;
+      const float dx = px - fox;
+      const float dy = py - foy;
+      FarthestReturn& f = farthest[bins.Of(dx, dy)];
+      const float d2 = in_band ? dx * dx + dy * dy : -2.0f;
+      const bool farther = d2 > f.distance2;
+      f.distance2 = farther ? d2 : f.distance2;
+      f.point = farther ? static_cast<std::uint32_t>(k) : f.point;
+    }
+    for (const FarthestReturn& f : farthest) {
+      if (f.distance2 < 0) continue;
+      ++num_rays;
+      const Eigen::Vector3f& end = world[f.point];
+      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
         observed[static_cast<std::size_t>(row) * size + col] = 1;
       });
     }
@@ -121,6 +178,7 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   if (stats != nullptr) {
     stats->num_points = static_cast<int>(total);
     stats->num_traced = num_traced;
+    stats->num_rays = num_rays;
   }
   return grid;
 }

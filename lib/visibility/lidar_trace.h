@@ -55,11 +55,16 @@ struct TraceOptions {
   // coarse cells (of ground_cell_m) around a return: 5 x 5 cells of 4 m.
   double ground_cell_m = 4.0;
   int ground_radius_cells = 2;
+  // One ray per azimuth bin of at most this width: 1 mrad moves a ray by at
+  // most 6 cm at the grid's 60 m, a quarter of a cell, and is finer than the
+  // horizontal step of the datasets' LiDARs (2-3.5 mrad).
+  double azimuth_bin_rad = 0.001;
 };
 
 struct TraceStats {
   int num_points = 0;  // returns seen
   int num_traced = 0;  // returns within the ground band, traced
+  int num_rays = 0;    // rays walked (one per azimuth bin holding a traced return)
 };
 
 // Which BEV cells could the LiDAR see the GROUND in?
@@ -73,7 +78,10 @@ struct TraceStats {
 // traced (their ground is unknown). Each traced return is a 2-D ray from its
 // sweep's origin (projected on world x, y) to the return; the cells it crosses
 // (2-D Amanatides & Woo) are observed free space and the return's cell is
-// observed. A ray that passes over a car roof to a building is not traced (its
+// observed. Rays are walked once per azimuth bin (azimuth_bin_rad) around
+// each sweep's origin, to the bin's farthest traced return; the bin's nearer
+// returns mark their own cells, their rays lying within the bin's width of
+// the walked one. A ray that passes over a car roof to a building is not traced (its
 // return is high), so the ground hidden behind the car stays unobserved; the
 // car's own lower sides are observed.
 //
@@ -82,8 +90,8 @@ struct TraceStats {
 // return far below the ground lowers the local ground around it; a shadow
 // wider than the neighbourhood takes its lowest object return as ground.
 // Cells beyond the last return of a beam are unobserved, so sparse far beams
-// leave gaps. Cost: O(points + cells crossed), one trace per sample for all
-// cameras.
+// leave gaps. Cost: O(points + bins x cells per ray), one trace per sample
+// for all cameras.
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
                                   TraceStats* stats = nullptr);
 

@@ -45,6 +45,7 @@ void BM_TraceObservations(benchmark::State& state) {
   }
   state.counters["points"] = stats.num_points;
   state.counters["traced"] = stats.num_traced;
+  state.counters["rays"] = stats.num_rays;
   state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_TraceObservations)->Unit(benchmark::kMillisecond);

@@ -254,7 +254,8 @@ LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::
 }
 
 LidarSweep ReadPly(const std::filesystem::path& path) {
-  const std::vector<std::uint8_t> bytes = ReadFileBytes(path);
+  thread_local std::vector<std::uint8_t> bytes;  // one sweep file per call on each worker
+  ReadFileInto(path, &bytes);
   return ParsePly(bytes, path);
 }
 
