@@ -46,7 +46,7 @@ def main():
                 out = tmp / f"out-{fmt}-{r}"
                 seconds = timed([args.bevforge, "generate", "nuscenes", "--dataroot", str(data),
                                  "--version", "v1.0-mini", "--out", str(out), "--quiet",
-                                 "--jobs", str(args.jobs), "--format", fmt, "--shard-samples", "100"])
+                                 "--jobs", str(args.jobs), "--format", fmt])
                 best[fmt] = min(best.get(fmt, seconds), seconds)
                 if r + 1 < args.repeat or fmt != "png,shards":
                     shutil.rmtree(out)

@@ -146,7 +146,7 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
     const av::Log& log = logs[work[i].log];
     std::vector<std::filesystem::path> paths;
     for (const auto& [camera, ts] : images_of(i))
-      paths.push_back(run.LabelPath(LabelPath(run.out_dir, log, camera, ts), key_of(log, camera, ts)));
+      paths.push_back(LabelPath(run.out_dir, log, camera, ts));
     // Counted here, not in build(): this runs for skipped items too.
     images_missing += sample_options.cameras.size() - paths.size();
     return paths;
@@ -159,10 +159,10 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
     std::vector<LabelOutput> outputs;
     for (std::size_t c = 0; c < labels.size(); ++c) {
       const scene::Camera& camera = sample.cameras[c];
-      outputs.push_back(
-          {run.LabelPath(LabelPath(run.out_dir, log, camera.channel, camera.timestamp), camera.key),
-           std::move(labels[c]), camera.key,
-           run.format.shards ? SampleMetadataJson(sample, camera, record_context) : ""});
+      outputs.push_back({LabelPath(run.out_dir, log, camera.channel, camera.timestamp),
+                         std::move(labels[c]), camera.key,
+                         run.format.shards ? SampleMetadataJson(sample, camera, record_context) : "",
+                         camera.image_path});
     }
     return outputs;
   };
@@ -175,22 +175,12 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
     return "log " + logs[work[i].log].log_id + " sweep " +
            std::to_string(work[i].lidar_timestamp_ns);
   };
+  jobs.group = [&](std::size_t i) { return log_group[work[i].log]; };
+  DescribeManifest(description, &manifest);
+  jobs.shard_manifest = std::move(manifest);
+  jobs.dataset_root = options.root;
   RunLabelJobs(jobs, run, &summary);
   summary.images_missing = images_missing;
-  const bool stopped_by_signal = summary.interrupted && summary.items_failed == 0;
-  if (run.format.shards && !stopped_by_signal) {
-    std::vector<PackItem> items;
-    for (std::size_t i = 0; i < work.size(); ++i) {
-      const av::Log& log = logs[work[i].log];
-      for (const auto& [camera, ts] : images_of(i)) {
-        const std::string key = key_of(log, camera, ts);
-        items.push_back({key, run.LabelPath(LabelPath(run.out_dir, log, camera, ts), key),
-                         log_group[work[i].log]});
-      }
-    }
-    DescribeManifest(description, &manifest);
-    summary.shards = PackShards(run.out_dir, options.root, run.shards, items, manifest);
-  }
   return summary;
 }
 

@@ -134,7 +134,7 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
       // Unknown without the record: build() reports the missing keyframe.
       if (data == nu::kNone) return std::vector<std::filesystem::path>{run.out_dir / ".missing"};
       const std::string key = tables.sample_data[data].token.Hex();
-      paths.push_back(run.LabelPath(run.out_dir / (key + ".png"), key));
+      paths.push_back(run.out_dir / (key + ".png"));
     }
     return paths;
   };
@@ -161,23 +161,18 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     std::vector<LabelOutput> outputs;
     for (std::size_t c = 0; c < labels.size(); ++c) {
       const scene::Camera& camera = sample.cameras[c];
-      outputs.push_back({run.LabelPath(run.out_dir / (camera.key + ".png"), camera.key),
-                         std::move(labels[c]), camera.key,
-                         run.format.shards ? SampleMetadataJson(sample, camera, record_context) : ""});
+      outputs.push_back({run.out_dir / (camera.key + ".png"), std::move(labels[c]), camera.key,
+                         run.format.shards ? SampleMetadataJson(sample, camera, record_context) : "",
+                         camera.image_path});
     }
     return outputs;
   };
   jobs.name = [&](std::size_t i) { return "sample " + tables.samples[work[i]].token.Hex(); };
+  jobs.group = [&](std::size_t i) { return work_group[i]; };
+  DescribeManifest(description, &manifest);
+  jobs.shard_manifest = std::move(manifest);
+  jobs.dataset_root = options.dataroot;
   RunLabelJobs(jobs, run, &summary);
-  const bool stopped_by_signal = summary.interrupted && summary.items_failed == 0;
-  if (run.format.shards && !stopped_by_signal) {
-    std::vector<PackItem> items;
-    for (std::size_t i = 0; i < work.size(); ++i)
-      for (const std::string& key : jobs.keys(i))
-        items.push_back({key, run.LabelPath(run.out_dir / (key + ".png"), key), work_group[i]});
-    DescribeManifest(description, &manifest);
-    summary.shards = PackShards(run.out_dir, options.dataroot, run.shards, items, manifest);
-  }
   return summary;
 }
 

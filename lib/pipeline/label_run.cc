@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "core/files.h"
@@ -10,52 +11,67 @@
 #include "records/label_png.h"
 
 namespace bev::pipeline {
-namespace {
-
-// Staged JSON is written without fdatasync; after a power loss it may exist
-// but be empty, and then the sample is labelled again.
-bool IsNonEmptyFile(const std::filesystem::path& path) {
-  std::error_code error;
-  const auto size = std::filesystem::file_size(path, error);
-  return !error && size > 0;
-}
-
-}  // namespace
-
 void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary) {
+  std::optional<ShardStream> shards;
+  if (options.format.shards) {
+    std::vector<std::vector<std::string>> item_keys;
+    std::vector<std::size_t> item_groups;
+    for (std::size_t i = 0; i < jobs.count; ++i) {
+      item_keys.push_back(jobs.keys(i));
+      item_groups.push_back(jobs.group(i));
+    }
+    shards.emplace(options.out_dir, jobs.dataset_root, options.shards, std::move(item_keys),
+                   std::move(item_groups), jobs.shard_manifest);
+  }
   std::atomic<std::size_t> written{0};
   std::atomic<std::size_t> already_done{0};
   std::mutex stats_mutex;
   Progress progress(jobs.what, jobs.count, stderr, options.show_progress);
   const auto start = std::chrono::steady_clock::now();
 
+  const auto label_item = [&](std::size_t i) {
+    const std::vector<std::filesystem::path> paths = jobs.outputs(i);
+    bool complete = !shards || shards->ItemPacked(i);
+    if (options.format.png)
+      for (const auto& path : paths)
+        if (!(complete = complete && records::IsCompleteLabelPng(path, options.grid))) break;
+    if (complete) {
+      already_done += paths.size();
+      if (shards) shards->SubmitNothing(i);
+      return ItemOutcome::kSkipped;
+    }
+    labels::LabelStats stats;
+    std::vector<LabelOutput> outputs = jobs.build(i, &stats);
+    std::vector<records::ShardSample> samples;
+    for (LabelOutput& output : outputs) {
+      std::vector<std::uint8_t> png = records::EncodeLabelPng(output.label);
+      if (options.format.png) records::WriteEncodedLabelPng(output.path, png);
+      if (shards) {
+        records::ShardSample sample{output.key, {}};
+        sample.members.push_back({"labels.png", std::move(png)});
+        sample.members.push_back(
+            {"json", std::vector<std::uint8_t>(output.metadata_json.begin(), output.metadata_json.end())});
+        if (shards->embeds_images())
+          sample.members.push_back({"jpg", shards->ImageBytes(output.image_path)});
+        samples.push_back(std::move(sample));
+      }
+    }
+    if (shards) shards->Submit(i, std::move(samples));
+    written += outputs.size();
+    std::lock_guard lock(stats_mutex);
+    summary->stats += stats;
+    return ItemOutcome::kDone;
+  };
   const ParallelReport report = RunParallel(
       jobs.count,
       [&](std::size_t i) {
-        const std::vector<std::filesystem::path> paths = jobs.outputs(i);
-        bool complete = true;
-        for (const auto& path : paths)
-          if (!(complete = records::IsCompleteLabelPng(path, options.grid))) break;
-        if (complete && options.format.shards)
-          for (const std::string& key : jobs.keys(i))
-            if (!(complete = IsNonEmptyFile(StagedJsonPath(options.out_dir, key)))) break;
-        if (complete) {
-          already_done += paths.size();
-          return ItemOutcome::kSkipped;
+        try {
+          return label_item(i);
+        } catch (...) {
+          // Its keys are missing from the shards; the stream moves on.
+          if (shards) shards->SubmitNothing(i);
+          throw;
         }
-        labels::LabelStats stats;
-        const std::vector<LabelOutput> outputs = jobs.build(i, &stats);
-        for (const LabelOutput& output : outputs) {
-          records::WriteLabelPng(output.path, output.label);
-          // Written after the PNG: its presence marks the staged sample complete.
-          if (options.format.shards)
-            WriteFileAtomic(StagedJsonPath(options.out_dir, output.key), output.metadata_json,
-                            Durability::kProcessCrashSafe);
-        }
-        written += outputs.size();
-        std::lock_guard lock(stats_mutex);
-        summary->stats += stats;
-        return ItemOutcome::kDone;
       },
       options.parallel, [&] { progress.Advance(); });
   progress.Finish();
@@ -70,6 +86,8 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
   for (const ItemFailure& failure : report.failures)
     summary->failures.push_back({jobs.name(failure.index), failure.message});
   WriteFailures(options.out_dir, summary->failures);
+  const bool stopped_by_signal = summary->interrupted && summary->items_failed == 0;
+  if (shards && !stopped_by_signal) summary->shards = shards->Finish();
 }
 
 std::string FormatSummary(const GenerateSummary& s) {

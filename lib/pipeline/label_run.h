@@ -27,13 +27,6 @@ struct LabelRunOptions {
   bool show_progress = true;
   OutputFormat format;   // PNG layout and/or tar shards
   ShardOptions shards;   // used when format.shards
-
-  // Where the label PNG of `key` goes: its PNG-layout path, or the staging
-  // area when only shards are wanted.
-  std::filesystem::path LabelPath(const std::filesystem::path& layout_path,
-                                  const std::string& key) const {
-    return format.png ? layout_path : StagedLabelPath(out_dir, key);
-  }
 };
 
 // What a run did. Label counts are per camera image.
@@ -57,28 +50,37 @@ struct LabelOutput {
   std::filesystem::path path;
   LabelBits label;
   std::string key;            // scene::Camera::key
-  std::string metadata_json;  // <key>.json of the shards (staged when format.shards)
+  std::string metadata_json;  // <key>.json of the shards (when format.shards)
+  std::string image_path;     // the camera image, relative to the dataset root
 };
 
 // How a generator describes its work items to RunLabelJobs.
 struct LabelJobs {
   std::size_t count = 0;
   std::string what;  // progress line title
-  // The label files item i will write, known without loading its data, so a
+  // The PNG-layout files of item i, known without loading its data, so a
   // resumed run can verify and skip finished items cheaply.
   std::function<std::vector<std::filesystem::path>(std::size_t)> outputs;
   // Builds the labels of item i (paths must equal outputs(i)); adds to *stats.
   std::function<std::vector<LabelOutput>(std::size_t, labels::LabelStats*)> build;
-  // The sample keys of item i, in camera order (as outputs(i)); needed for
-  // the shard staging files when format.shards.
+  // The sample keys of item i, in camera order (as outputs(i)): what the
+  // shards will hold, known before any labelling.
   std::function<std::vector<std::string>(std::size_t)> keys;
   // Names item i in failures.json.
   std::function<std::string(std::size_t)> name;
+  // For the shards: item i's group (scene / log) index in the unpartitioned
+  // order, the manifest's header and groups, and the root that camera image
+  // paths are relative to (--embed-images).
+  std::function<std::size_t(std::size_t)> group;
+  records::ShardManifest shard_manifest;
+  std::filesystem::path dataset_root;
 };
 
 // Runs the jobs in parallel: verify-and-skip finished items, build, write each
-// label atomically, count, show progress, write failures.json. Fills the
-// label fields of *summary.
+// label atomically (format.png) and stream the samples into the shards
+// (format.shards, see ShardStream), count, show progress, write
+// failures.json. Fills *summary; the shards' index and manifest are written
+// unless a signal stopped the run.
 void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary);
 
 // The human-readable closing report.

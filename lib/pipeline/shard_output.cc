@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <future>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -84,14 +85,6 @@ std::vector<bool> PartitionGroups(const std::vector<std::string>& group_names,
   return in;
 }
 
-std::filesystem::path StagedJsonPath(const std::filesystem::path& out_dir, const std::string& key) {
-  return out_dir / ".staging" / (key + ".json");
-}
-
-std::filesystem::path StagedLabelPath(const std::filesystem::path& out_dir, const std::string& key) {
-  return out_dir / ".staging" / (key + ".labels.png");
-}
-
 std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera& camera,
                                const SampleRecordContext& context) {
   // ego -> world at this camera's pose: world_from_camera * camera_from_ego.
@@ -113,24 +106,34 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
   j["ego_from_camera"] = Matrix(camera.ego_from_camera.matrix());
   j["world_from_ego"] = Matrix(world_from_ego.matrix());
   j["world_from_camera"] = Matrix(camera.world_from_camera.matrix());
-  j["grid"] = {{"frame", "camera: x right, z forward (depth), metres"},
-               {"x_min_m", context.grid.x_min_m},
-               {"x_max_m", context.grid.x_max_m()},
-               {"z_min_m", context.grid.z_min_m},
-               {"z_max_m", context.grid.z_max_m()},
-               {"resolution_m", context.grid.resolution_m},
-               {"rows", context.grid.rows},
-               {"cols", context.grid.cols}};
-  ojson classes = ojson::array();
-  for (int i = 0; i < context.classes.num_classes(); ++i)
-    classes.push_back({{"name", std::string(context.classes.names[i])}, {"bit", i}});
-  j["classes"] = classes;
-  j["invalid_bit"] = context.classes.invalid_bit();
-  j["label_encoding"] = "16-bit greyscale PNG, value = sum of 2^bit, row 0 nearest (z_min)";
-  j["semantics"] = context.semantics;
-  j["tool"] = "bevforge";
-  j["tool_version"] = context.tool_version;
-  return j.dump() + "\n";
+  // The fields every sample of the run shares, serialised once.
+  std::call_once(context.constant_fields_once, [&context] {
+    ojson shared;
+    shared["grid"] = {{"frame", "camera: x right, z forward (depth), metres"},
+                 {"x_min_m", context.grid.x_min_m},
+                 {"x_max_m", context.grid.x_max_m()},
+                 {"z_min_m", context.grid.z_min_m},
+                 {"z_max_m", context.grid.z_max_m()},
+                 {"resolution_m", context.grid.resolution_m},
+                 {"rows", context.grid.rows},
+                 {"cols", context.grid.cols}};
+    ojson classes = ojson::array();
+    for (int i = 0; i < context.classes.num_classes(); ++i)
+      classes.push_back({{"name", std::string(context.classes.names[i])}, {"bit", i}});
+    shared["classes"] = classes;
+    shared["invalid_bit"] = context.classes.invalid_bit();
+    shared["label_encoding"] = "16-bit greyscale PNG, value = sum of 2^bit, row 0 nearest (z_min)";
+    shared["semantics"] = context.semantics;
+    shared["tool"] = "bevforge";
+    shared["tool_version"] = context.tool_version;
+    const std::string dumped = shared.dump();
+    context.constant_fields_json = dumped.substr(1, dumped.size() - 2);  // without { }
+  });
+  std::string text = j.dump();
+  text.back() = ',';  // the closing brace
+  text += context.constant_fields_json;
+  text += "}\n";
+  return text;
 }
 
 void DescribeManifest(const records::LabelSetDescription& description,
@@ -141,106 +144,192 @@ void DescribeManifest(const records::LabelSetDescription& description,
   manifest->tool_version = description.tool_version;
 }
 
-PackReport PackShards(const std::filesystem::path& out_dir,
-                      const std::filesystem::path& dataset_root, const ShardOptions& options,
-                      const std::vector<PackItem>& items, records::ShardManifest manifest) {
-  const auto start = std::chrono::steady_clock::now();
-  PackReport report;
-  struct Present {
-    const PackItem* item;
-    std::filesystem::path json;
-    std::filesystem::path image;  // empty unless embedded
-    std::uint64_t tar_bytes;
-  };
-  std::vector<Present> present;
-  manifest.missing.clear();
-  for (const PackItem& item : items) {
-    const std::filesystem::path json = StagedJsonPath(out_dir, item.key);
-    const std::uint64_t json_size = FileSizeOr0(json);
-    const std::uint64_t png_size = FileSizeOr0(item.label_png);
-    if (json_size == 0 || png_size == 0) {
-      manifest.missing.push_back(item.key);
-      continue;
-    }
-    std::vector<std::uint64_t> sizes = {png_size, json_size};
-    std::filesystem::path image;
-    if (options.embed_images) {
-      const nlohmann::json meta = nlohmann::json::parse(ReadFileText(json));
-      image = dataset_root / meta.at("image_path").get<std::string>();
-      const std::uint64_t image_size = FileSizeOr0(image);
-      if (image_size == 0) throw InputError(image, item.key, "image_path", "camera image missing or empty");
-      sizes.push_back(image_size);
-    }
-    present.push_back({&item, json, image, records::TarSampleBytes(sizes)});
+ShardStream::ShardStream(const std::filesystem::path& out_dir,
+                         const std::filesystem::path& dataset_root, const ShardOptions& options,
+                         std::vector<std::vector<std::string>> item_keys,
+                         std::vector<std::size_t> item_groups, records::ShardManifest manifest)
+    : out_dir_(out_dir),
+      dataset_root_(dataset_root),
+      options_(options),
+      item_keys_(std::move(item_keys)),
+      item_groups_(std::move(item_groups)),
+      manifest_(std::move(manifest)),
+      cutter_(options.limits) {
+  BEV_CHECK(item_keys_.size() == item_groups_.size());
+  std::vector<std::pair<const std::string*, std::size_t>> flat;  // key, item
+  for (std::size_t i = 0; i < item_keys_.size(); ++i) {
+    item_first_key_.push_back(flat.size());
+    for (const std::string& key : item_keys_[i]) flat.emplace_back(&key, i);
   }
-  std::vector<std::uint64_t> sample_bytes;
-  for (const Present& p : present) sample_bytes.push_back(p.tar_bytes);
-  std::vector<std::size_t> starts = records::PlanShards(sample_bytes, options.limits);
+  num_keys_ = flat.size();
+  manifest_.missing.clear();
+  manifest_.shards.clear();
+  manifest_.samples.clear();
 
-  const std::filesystem::path shard_dir = out_dir / "shards";
-  std::filesystem::create_directories(shard_dir);
-  manifest.shards.clear();
-  manifest.samples.clear();
-  for (std::size_t s = 0; s < starts.size(); ++s) {
-    const std::size_t begin = starts[s];
-    const std::size_t end = s + 1 < starts.size() ? starts[s + 1] : present.size();
-    const std::string url = ShardUrl(options, s);
-    std::vector<std::string> keys;
-    std::uint64_t predicted = records::kTarEndBytes;
-    for (std::size_t i = begin; i < end; ++i) {
-      keys.push_back(present[i].item->key);
-      predicted += present[i].tar_bytes;
-    }
-    records::ShardEntry entry;
-    bool kept = false;
-    const std::filesystem::path receipt = ReceiptPath(out_dir, url);
-    if (std::filesystem::exists(receipt)) {
-      const nlohmann::json r = nlohmann::json::parse(ReadFileText(receipt), nullptr, false);
-      if (r.is_object() && r.value("keys", std::vector<std::string>{}) == keys &&
-          r.value("filesize", std::uint64_t{0}) == predicted &&
-          FileSizeOr0(shard_dir / url) == predicted) {
-        entry = {url, keys.size(), predicted, r.value("md5sum", std::string())};
-        kept = !entry.md5sum.empty();
+  // Keep the leading shards an earlier run finished, as long as each holds
+  // exactly the keys this run would put there and was closed the same way.
+  const std::filesystem::path shard_dir = out_dir_ / "shards";
+  std::size_t pos = 0;
+  for (std::size_t s = 0;; ++s) {
+    const std::string url = Url(s);
+    const std::filesystem::path receipt = ReceiptPath(out_dir_, url);
+    if (!std::filesystem::exists(receipt)) break;
+    const nlohmann::json r = nlohmann::json::parse(ReadFileText(receipt), nullptr, false);
+    if (!r.is_object() || r.value("max_samples", std::size_t{0}) != options_.limits.max_samples ||
+        r.value("max_bytes", std::uint64_t{0}) != options_.limits.max_bytes ||
+        r.value("embed_images", !options_.embed_images) != options_.embed_images)
+      break;
+    const std::vector<std::string> keys = r.value("keys", std::vector<std::string>{});
+    if (keys.empty() || pos + keys.size() > flat.size()) break;
+    bool same = true;
+    for (std::size_t k = 0; k < keys.size() && same; ++k) same = keys[k] == *flat[pos + k].first;
+    const std::size_t end = pos + keys.size();
+    const nlohmann::json next = r.value("next_key", nlohmann::json());
+    same = same && (next.is_null() ? end == flat.size()
+                                   : next.is_string() && end < flat.size() &&
+                                         next.get<std::string>() == *flat[end].first);
+    const std::uint64_t filesize = r.value("filesize", std::uint64_t{0});
+    const std::string md5 = r.value("md5sum", std::string());
+    if (!same || md5.empty() || filesize == 0 || FileSizeOr0(shard_dir / url) != filesize) break;
+    manifest_.shards.push_back({url, keys.size(), filesize, md5});
+    for (std::size_t k = pos; k < end; ++k)
+      manifest_.samples.push_back({*flat[k].first, s, item_groups_[flat[k].second]});
+    pos = end;
+    ++report_.shards_kept;
+  }
+  packed_keys_ = pos;
+  num_shards_ = manifest_.shards.size();
+  // Whatever follows the kept shards is written again: drop it now, so a
+  // stale shard can never be mistaken for part of this run.
+  for (std::size_t s = manifest_.shards.size();; ++s) {
+    const std::filesystem::path receipt = ReceiptPath(out_dir_, Url(s));
+    const std::filesystem::path shard = shard_dir / Url(s);
+    if (!std::filesystem::exists(receipt) && !std::filesystem::exists(shard)) break;
+    std::filesystem::remove(receipt);
+    std::filesystem::remove(shard);
+  }
+}
+
+ShardStream::~ShardStream() = default;
+
+std::string ShardStream::Url(std::size_t number) const { return ShardUrl(options_, number); }
+
+bool ShardStream::ItemPacked(std::size_t i) const {
+  return item_first_key_[i] + item_keys_[i].size() <= packed_keys_;
+}
+
+std::vector<std::uint8_t> ShardStream::ImageBytes(const std::string& image_path) const {
+  if (!options_.embed_images) return {};
+  const std::filesystem::path path = dataset_root_ / image_path;
+  std::vector<std::uint8_t> bytes = ReadFileBytes(path);
+  if (bytes.empty()) throw InputError(path, "camera image is empty");
+  return bytes;
+}
+
+void ShardStream::Submit(std::size_t i, std::vector<records::ShardSample> samples) {
+  BEV_CHECK(i < item_keys_.size() && samples.size() == item_keys_[i].size());
+  for (std::size_t k = 0; k < samples.size(); ++k) BEV_CHECK(samples[k].key == item_keys_[i][k]);
+  std::lock_guard lock(mutex_);
+  ready_.emplace(i, std::move(samples));
+  Drain();
+}
+
+void ShardStream::SubmitNothing(std::size_t i) {
+  BEV_CHECK(i < item_keys_.size());
+  std::lock_guard lock(mutex_);
+  ready_.emplace(i, std::nullopt);
+  Drain();
+}
+
+void ShardStream::Drain() {
+  const auto start = std::chrono::steady_clock::now();
+  for (auto it = ready_.find(next_item_); it != ready_.end(); it = ready_.find(next_item_)) {
+    const std::size_t i = next_item_;
+    const std::size_t first = item_first_key_[i];
+    for (std::size_t k = 0; k < item_keys_[i].size(); ++k) {
+      if (first + k < packed_keys_) continue;  // in a kept shard
+      if (!it->second) {
+        manifest_.missing.push_back(item_keys_[i][k]);
+        continue;
+      }
+      if (!error_.empty()) continue;  // a write failed: finish labelling, report at Finish
+      try {
+        Append((*it->second)[k], i);
+      } catch (const std::exception& e) {
+        error_ = e.what();
+        shard_.reset();
       }
     }
-    if (!kept) {
-      entry = records::WriteTarShard(shard_dir / url, end - begin, [&](std::size_t k) {
-        const Present& p = present[begin + k];
-        records::ShardSample sample{p.item->key, {}};
-        sample.members.push_back({"labels.png", ReadFileBytes(p.item->label_png)});
-        sample.members.push_back({"json", ReadFileBytes(p.json)});
-        if (!p.image.empty()) sample.members.push_back({"jpg", ReadFileBytes(p.image)});
-        return sample;
-      });
-      BEV_CHECK(entry.filesize == predicted);
-      const ojson r = {{"url", url}, {"filesize", entry.filesize}, {"md5sum", entry.md5sum}, {"keys", keys}};
-      WriteFileAtomic(receipt, r.dump() + "\n");
-      ++report.shards_written;
-    } else {
-      ++report.shards_kept;
-    }
-    for (std::size_t i = begin; i < end; ++i)
-      manifest.samples.push_back({present[i].item->key, s, present[i].item->group_index});
-    manifest.shards.push_back(entry);
+    ready_.erase(it);
+    ++next_item_;
   }
+  report_.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void ShardStream::Append(const records::ShardSample& sample, std::size_t item) {
+  std::vector<std::uint64_t> sizes;
+  for (const records::ShardMember& member : sample.members) sizes.push_back(member.bytes.size());
+  if (cutter_.StartsShard(records::TarSampleBytes(sizes))) {
+    if (shard_) CloseShard(&sample.key);
+    shard_ = std::make_unique<records::TarShardWriter>(out_dir_ / "shards" / Url(num_shards_));
+    ++num_shards_;
+    shard_keys_.clear();
+  }
+  shard_->Add(sample);
+  shard_keys_.push_back(sample.key);
+  manifest_.samples.push_back({sample.key, num_shards_ - 1, item_groups_[item]});
+}
+
+void ShardStream::CloseShard(const std::string* next_key) {
+  // The fsync, rename and receipt run beside the labelling: a worker holding
+  // the stream's lock must not wait for the disk.
+  ojson receipt = {{"max_samples", options_.limits.max_samples},
+                   {"max_bytes", options_.limits.max_bytes},
+                   {"embed_images", options_.embed_images},
+                   {"next_key", next_key ? ojson(*next_key) : ojson()},
+                   {"keys", std::move(shard_keys_)}};
+  shard_keys_.clear();
+  closing_.push_back(std::async(
+      std::launch::async,
+      [writer = std::move(shard_), receipt = std::move(receipt), out_dir = out_dir_]() mutable {
+        const records::ShardEntry entry = writer->Close();
+        receipt["url"] = entry.url;
+        receipt["filesize"] = entry.filesize;
+        receipt["md5sum"] = entry.md5sum;
+        WriteFileAtomic(ReceiptPath(out_dir, entry.url), receipt.dump() + "\n");
+        return entry;
+      }));
+  ++report_.shards_written;
+}
+
+PackReport ShardStream::Finish() {
+  std::lock_guard lock(mutex_);
+  // Items never handed in (a run stopped by a failure) are missing.
+  for (std::size_t i = next_item_; i < item_keys_.size(); ++i) ready_.emplace(i, std::nullopt);
+  Drain();
+  if (!error_.empty()) throw std::runtime_error("writing shards: " + error_);
+  if (shard_) CloseShard(nullptr);
+  for (std::future<records::ShardEntry>& closed : closing_) manifest_.shards.push_back(closed.get());
+  closing_.clear();
   // Numbered shards of this prefix past the new end belong to an older run.
-  for (std::size_t s = starts.size();; ++s) {
-    const std::filesystem::path stale = shard_dir / ShardUrl(options, s);
+  const std::filesystem::path shard_dir = out_dir_ / "shards";
+  std::filesystem::create_directories(shard_dir);
+  for (std::size_t s = manifest_.shards.size();; ++s) {
+    const std::filesystem::path stale = shard_dir / Url(s);
     if (!std::filesystem::exists(stale)) break;
     std::filesystem::remove(stale);
-    std::filesystem::remove(ReceiptPath(out_dir, ShardUrl(options, s)));
+    std::filesystem::remove(ReceiptPath(out_dir_, Url(s)));
   }
-  manifest.expected_samples = items.size();
-  manifest.split = options.split;
-  manifest.partition_index = options.partition.index;
-  manifest.partition_count = options.partition.count;
-  manifest.partition_rule = kPartitionRule;
-  WriteFileAtomic(shard_dir / "index.json", records::ShardIndexJson(options.split, manifest.shards));
-  WriteFileAtomic(shard_dir / "manifest.json", records::ShardManifestJson(manifest));
-  report.samples = manifest.samples.size();
-  report.missing = manifest.missing.size();
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return report;
+  manifest_.expected_samples = num_keys_;
+  manifest_.split = options_.split;
+  manifest_.partition_index = options_.partition.index;
+  manifest_.partition_count = options_.partition.count;
+  manifest_.partition_rule = kPartitionRule;
+  WriteFileAtomic(shard_dir / "index.json", records::ShardIndexJson(options_.split, manifest_.shards));
+  WriteFileAtomic(shard_dir / "manifest.json", records::ShardManifestJson(manifest_));
+  report_.samples = manifest_.samples.size();
+  report_.missing = manifest_.missing.size();
+  return report_;
 }
 
 }  // namespace bev::pipeline

@@ -37,34 +37,55 @@ TEST(ShardOutputTest, PartitionsDealSortedNamesRoundRobin) {
   EXPECT_EQ(owners, (std::vector<int>{1, 1, 1, 1}));
 }
 
-void Stage(const std::filesystem::path& out, const std::string& key, std::size_t png_bytes) {
-  WriteFileAtomic(StagedLabelPath(out, key), std::string(png_bytes, 'p'));
-  WriteFileAtomic(StagedJsonPath(out, key), "{\"key\": \"" + key + "\"}\n");
+records::ShardSample Sample(const std::string& key, std::size_t png_bytes) {
+  const std::string json = "{\"key\": \"" + key + "\"}\n";
+  return {key,
+          {{"labels.png", std::vector<std::uint8_t>(png_bytes, 'p')},
+           {"json", std::vector<std::uint8_t>(json.begin(), json.end())}}};
 }
 
-TEST(ShardOutputTest, PacksInOrderListsMissingAndKeepsFinishedShards) {
-  const auto out = testing::MakeTempDir("pack");
-  std::vector<PackItem> items;
-  for (int i = 0; i < 5; ++i) {
-    const std::string key = "k" + std::to_string(i);
-    if (i != 3) Stage(out, key, 100 + i);  // k3 "failed": nothing staged
-    items.push_back({key, StagedLabelPath(out, key), static_cast<std::size_t>(i / 2)});
-  }
+std::string Key(int i) { return std::string("k").append(std::to_string(i)); }
+
+std::vector<std::vector<std::string>> OneKeyEach(int n) {
+  std::vector<std::vector<std::string>> keys;
+  for (int i = 0; i < n; ++i) keys.push_back({Key(i)});
+  return keys;
+}
+
+std::vector<std::string> ShardKeys(const std::filesystem::path& tar) {
+  std::vector<std::string> keys;
+  for (const records::ShardSample& s : records::GroupTarSamples(tar, records::ReadTar(tar)))
+    keys.push_back(s.key);
+  return keys;
+}
+
+TEST(ShardStreamTest, WritesInItemOrderListsMissingAndKeepsFinishedShards) {
+  const auto out = testing::MakeTempDir("stream");
   ShardOptions options;
   options.limits.max_samples = 2;
   options.split = "val";
   records::ShardManifest header;
   header.num_groups_total = 3;
-  const PackReport first = PackShards(out, out, options, items, header);
-  EXPECT_EQ(first.shards_written, 2u);
-  EXPECT_EQ(first.samples, 4u);
-  EXPECT_EQ(first.missing, 1u);
+  const std::vector<std::size_t> groups = {0, 0, 1, 1, 2};
+  {
+    ShardStream stream(out, out, options, OneKeyEach(5), groups, header);
+    // Handed in out of order, k3 failed: the tars still follow item order.
+    stream.Submit(4, {Sample("k4", 104)});
+    stream.Submit(2, {Sample("k2", 102)});
+    stream.SubmitNothing(3);
+    stream.Submit(0, {Sample("k0", 100)});
+    stream.Submit(1, {Sample("k1", 101)});
+    const PackReport report = stream.Finish();
+    EXPECT_EQ(report.shards_written, 2u);
+    EXPECT_EQ(report.samples, 4u);
+    EXPECT_EQ(report.missing, 1u);
+  }
   const records::ShardManifest m = records::ReadShardManifest(out / "shards" / "manifest.json");
   EXPECT_EQ(m.missing, (std::vector<std::string>{"k3"}));
   EXPECT_FALSE(m.complete());
   ASSERT_EQ(m.shards.size(), 2u);
   EXPECT_EQ(m.shards[0].url, "val-000000.tar");
-  EXPECT_EQ(m.shards[1].nsamples, 2u);  // k2, k4
+  EXPECT_EQ(ShardKeys(out / "shards" / "val-000000.tar"), (std::vector<std::string>{"k0", "k1"}));
   const auto shard1 = records::GroupTarSamples(out / "shards" / "val-000001.tar",
                                                records::ReadTar(out / "shards" / "val-000001.tar"));
   ASSERT_EQ(shard1.size(), 2u);
@@ -72,29 +93,101 @@ TEST(ShardOutputTest, PacksInOrderListsMissingAndKeepsFinishedShards) {
   EXPECT_EQ(shard1[1].members[0].suffix, "labels.png");
   EXPECT_EQ(shard1[1].members[0].bytes.size(), 104u);
   EXPECT_EQ(shard1[1].members[1].suffix, "json");
+  ASSERT_EQ(m.samples.size(), 4u);
+  EXPECT_EQ(m.samples[3].key, "k4");
+  EXPECT_EQ(m.samples[3].shard, 1u);
+  EXPECT_EQ(m.samples[3].group_index, 2u);
 
-  // Rerun with nothing changed: both shards kept. Then k3 arrives: shard 0
-  // (k0, k1) is kept, shard 1 now holds k2, k3 and a third holds k4.
-  EXPECT_EQ(PackShards(out, out, options, items, header).shards_kept, 2u);
-  Stage(out, "k3", 50);
-  const PackReport third = PackShards(out, out, options, items, header);
-  EXPECT_EQ(third.shards_kept, 1u);
-  EXPECT_EQ(third.shards_written, 2u);
+  // Rerun, k3 now succeeds: shard 0 (k0, k1, closed by k2) is kept; shard 1
+  // lacked k3, so it and what follows are written again: (k2, k3), (k4).
+  {
+    ShardStream stream(out, out, options, OneKeyEach(5), groups, header);
+    EXPECT_TRUE(stream.ItemPacked(0) && stream.ItemPacked(1));
+    EXPECT_FALSE(stream.ItemPacked(2) || stream.ItemPacked(3) || stream.ItemPacked(4));
+    for (std::size_t i = 0; i < 2; ++i) stream.SubmitNothing(i);
+    for (int i = 2; i < 5; ++i) stream.Submit(i, {Sample(Key(i), 50)});
+    const PackReport report = stream.Finish();
+    EXPECT_EQ(report.shards_kept, 1u);
+    EXPECT_EQ(report.shards_written, 2u);
+  }
   EXPECT_TRUE(records::ReadShardManifest(out / "shards" / "manifest.json").complete());
-  // A bigger shard limit leaves one shard; the stale numbered ones go.
+  EXPECT_EQ(ShardKeys(out / "shards" / "val-000002.tar"), (std::vector<std::string>{"k4"}));
+  // Nothing changed: all three kept, every item packed.
+  {
+    ShardStream stream(out, out, options, OneKeyEach(5), groups, header);
+    for (std::size_t i = 0; i < 5; ++i) EXPECT_TRUE(stream.ItemPacked(i)) << i;
+    for (std::size_t i = 0; i < 5; ++i) stream.SubmitNothing(i);
+    EXPECT_EQ(stream.Finish().shards_kept, 3u);
+    EXPECT_TRUE(records::ReadShardManifest(out / "shards" / "manifest.json").complete());
+  }
+  // A sixth item: the old last shard ended the data, so it is not kept.
+  {
+    ShardStream stream(out, out, options, OneKeyEach(6), {0, 0, 1, 1, 2, 2}, header);
+    EXPECT_TRUE(stream.ItemPacked(3));
+    EXPECT_FALSE(stream.ItemPacked(4));
+  }
+  // A bigger shard limit: nothing kept, one shard, the stale numbered ones go.
   options.limits.max_samples = 5;
-  PackShards(out, out, options, items, header);
+  {
+    ShardStream stream(out, out, options, OneKeyEach(5), groups, header);
+    EXPECT_FALSE(stream.ItemPacked(0));
+    for (int i = 0; i < 5; ++i) stream.Submit(i, {Sample(Key(i), 50)});
+    stream.Finish();
+  }
   EXPECT_TRUE(std::filesystem::exists(out / "shards" / "val-000000.tar"));
   EXPECT_FALSE(std::filesystem::exists(out / "shards" / "val-000001.tar"));
   EXPECT_FALSE(std::filesystem::exists(out / "shards" / "val-000002.tar"));
 }
 
-TEST(ShardOutputTest, PartitionShardsCarryThePartitionInTheName) {
-  const auto out = testing::MakeTempDir("pack");
-  Stage(out, "a", 10);
+TEST(ShardStreamTest, ResumesAnItemSplitAcrossShardsToTheSameBytes) {
+  // Item 0 has three keys, shards hold two: a, b | c, d.
+  const std::vector<std::vector<std::string>> keys = {{"a", "b", "c"}, {"d"}};
+  const auto samples_of = [](std::size_t i) {
+    return i == 0 ? std::vector<records::ShardSample>{Sample("a", 10), Sample("b", 11),
+                                                      Sample("c", 12)}
+                  : std::vector<records::ShardSample>{Sample("d", 13)};
+  };
+  ShardOptions options;
+  options.limits.max_samples = 2;
+  const auto one = testing::MakeTempDir("stream-one");
+  {
+    ShardStream stream(one, one, options, keys, {0, 1}, {});
+    stream.Submit(0, samples_of(0));
+    stream.Submit(1, samples_of(1));
+    stream.Finish();
+  }
+  const auto resumed = testing::MakeTempDir("stream-resumed");
+  {
+    // Stopped after item 0: shard 0 closed (c started shard 1), shard 1 open.
+    ShardStream stream(resumed, resumed, options, keys, {0, 1}, {});
+    stream.Submit(0, samples_of(0));
+  }
+  EXPECT_TRUE(std::filesystem::exists(resumed / "shards" / "all-000000.tar"));
+  EXPECT_FALSE(std::filesystem::exists(resumed / "shards" / "all-000001.tar"));
+  for (const auto& entry : std::filesystem::directory_iterator(resumed / "shards"))
+    EXPECT_FALSE(IsAtomicTempName(entry.path())) << entry.path();  // the open shard's temp went
+  {
+    ShardStream stream(resumed, resumed, options, keys, {0, 1}, {});
+    EXPECT_FALSE(stream.ItemPacked(0));  // c is not in a kept shard
+    stream.Submit(0, samples_of(0));     // a, b ignored: shard 0 holds them
+    stream.Submit(1, samples_of(1));
+    const PackReport report = stream.Finish();
+    EXPECT_EQ(report.shards_kept, 1u);
+    EXPECT_EQ(report.shards_written, 1u);
+  }
+  EXPECT_EQ(records::ReadShardIndex(resumed / "shards" / "index.json"),
+            records::ReadShardIndex(one / "shards" / "index.json"));
+  EXPECT_EQ(ReadFileBytes(resumed / "shards" / "manifest.json"),
+            ReadFileBytes(one / "shards" / "manifest.json"));
+}
+
+TEST(ShardStreamTest, PartitionShardsCarryThePartitionInTheName) {
+  const auto out = testing::MakeTempDir("stream");
   ShardOptions options;
   options.partition = {1, 4};
-  PackShards(out, out, options, {{"a", StagedLabelPath(out, "a"), 0}}, {});
+  ShardStream stream(out, out, options, {{"a"}}, {0}, {});
+  stream.Submit(0, {Sample("a", 10)});
+  stream.Finish();
   EXPECT_TRUE(std::filesystem::exists(out / "shards" / "all-p1-000000.tar"));
   const records::ShardManifest m = records::ReadShardManifest(out / "shards" / "manifest.json");
   EXPECT_EQ(m.partition_index, 1);

@@ -11,9 +11,13 @@ std::vector<std::uint8_t> EncodeLabelPng(const LabelBits& label) {
 }
 
 void WriteLabelPng(const std::filesystem::path& path, const LabelBits& label) {
+  WriteEncodedLabelPng(path, EncodeLabelPng(label));
+}
+
+void WriteEncodedLabelPng(const std::filesystem::path& path, std::span<const std::uint8_t> png) {
   // A resumed run decodes every label before trusting it, so a power loss
   // cannot make it keep a bad one: no fdatasync per label.
-  WriteFileAtomic(path, EncodeLabelPng(label), Durability::kProcessCrashSafe);
+  WriteFileAtomic(path, png, Durability::kProcessCrashSafe);
 }
 
 LabelBits ReadLabelPng(const std::filesystem::path& path, const GridSpec& grid) {

@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,8 @@ std::vector<std::uint8_t> EncodeLabelPng(const LabelBits& label);
 
 // Writes `label` to `path` atomically (temp name + rename).
 void WriteLabelPng(const std::filesystem::path& path, const LabelBits& label);
+// The same for a label already encoded by EncodeLabelPng.
+void WriteEncodedLabelPng(const std::filesystem::path& path, std::span<const std::uint8_t> png);
 
 // True when `path` holds a complete, decodable label PNG of the grid's size:
 // what a resumed run trusts instead of recomputing.

@@ -5,12 +5,15 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "core/check.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "records/md5.h"
@@ -23,26 +26,37 @@ constexpr std::size_t kUstarNameMax = 100;
 
 std::uint64_t Padded(std::uint64_t size) { return (size + kBlock - 1) / kBlock * kBlock; }
 
-// Where libarchive's output goes: a file descriptor, hashed on the way.
+// Where libarchive's output goes: a file descriptor, hashed on the way and
+// buffered, since libarchive hands over one 512-byte block at a time.
 struct Sink {
   int fd = -1;
   Md5 md5;
   std::uint64_t bytes = 0;
   std::string error;
+  std::vector<std::uint8_t> buffer;
+
+  bool Flush() {
+    std::size_t done = 0;
+    while (done < buffer.size()) {
+      const ssize_t n = ::write(fd, buffer.data() + done, buffer.size() - done);
+      if (n < 0) {
+        error = std::string("write failed: ") + std::strerror(errno);
+        return false;
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    buffer.clear();
+    return true;
+  }
 };
+
+constexpr std::size_t kSinkBuffer = 1 << 20;
 
 la_ssize_t SinkWrite(struct archive*, void* client, const void* buffer, size_t length) {
   Sink* sink = static_cast<Sink*>(client);
   const auto* data = static_cast<const std::uint8_t*>(buffer);
-  std::size_t done = 0;
-  while (done < length) {
-    const ssize_t n = ::write(sink->fd, data + done, length - done);
-    if (n < 0) {
-      sink->error = "write failed";
-      return -1;
-    }
-    done += static_cast<std::size_t>(n);
-  }
+  sink->buffer.insert(sink->buffer.end(), data, data + length);
+  if (sink->buffer.size() >= kSinkBuffer && !sink->Flush()) return -1;
   sink->md5.Update({data, length});
   sink->bytes += length;
   return static_cast<la_ssize_t>(length);
@@ -71,85 +85,122 @@ std::uint64_t TarSampleBytes(std::span<const std::uint64_t> member_sizes) {
   return total;
 }
 
+bool ShardCutter::StartsShard(std::uint64_t sample_bytes) {
+  const bool starts = in_shard_ == 0 || in_shard_ == limits_.max_samples ||
+                      shard_bytes_ + sample_bytes > limits_.max_bytes;
+  if (starts) {
+    in_shard_ = 0;
+    shard_bytes_ = kTarEndBytes;
+  }
+  ++in_shard_;
+  shard_bytes_ += sample_bytes;
+  return starts;
+}
+
 std::vector<std::size_t> PlanShards(std::span<const std::uint64_t> sample_bytes,
                                     const ShardLimits& limits) {
   std::vector<std::size_t> starts;
-  std::size_t in_shard = 0;
-  std::uint64_t shard_bytes = kTarEndBytes;
-  for (std::size_t i = 0; i < sample_bytes.size(); ++i) {
-    const bool full = in_shard == limits.max_samples ||
-                      (in_shard > 0 && shard_bytes + sample_bytes[i] > limits.max_bytes);
-    if (in_shard == 0 || full) {
-      starts.push_back(i);
-      in_shard = 0;
-      shard_bytes = kTarEndBytes;
-    }
-    ++in_shard;
-    shard_bytes += sample_bytes[i];
-  }
+  ShardCutter cutter(limits);
+  for (std::size_t i = 0; i < sample_bytes.size(); ++i)
+    if (cutter.StartsShard(sample_bytes[i])) starts.push_back(i);
   return starts;
+}
+
+struct TarShardWriter::State {
+  Sink sink;
+  std::unique_ptr<struct archive, ArchiveWriteDeleter> archive;
+  std::unique_ptr<struct archive_entry, EntryDeleter> entry;
+};
+
+TarShardWriter::TarShardWriter(std::filesystem::path path)
+    : path_(std::move(path)),
+      // Same temp-name convention as WriteFileAtomic, so PrepareOutputDir
+      // sweeps what a killed run left behind.
+      temp_(path_.string() + ".bevtmp." + std::to_string(::getpid()) + ".tar"),
+      state_(std::make_unique<State>()) {
+  std::filesystem::create_directories(path_.parent_path());
+  Sink& sink = state_->sink;
+  sink.buffer.reserve(kSinkBuffer + 2 * kBlock);
+  sink.fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (sink.fd < 0) throw std::runtime_error(temp_.string() + ": cannot create");
+  try {
+    state_->archive.reset(archive_write_new());
+    struct archive* a = state_->archive.get();
+    Check(a, archive_write_set_format_ustar(a), path_);
+    Check(a, archive_write_add_filter_none(a), path_);
+    // One 512-byte block per write and no padding of the last one: the file
+    // size is then exactly TarSampleBytes + kTarEndBytes, so it can be
+    // predicted from member sizes alone (ShardCutter's byte limit).
+    Check(a, archive_write_set_bytes_per_block(a, kBlock), path_);
+    Check(a, archive_write_set_bytes_in_last_block(a, 1), path_);
+    Check(a, archive_write_open(a, &sink, nullptr, SinkWrite, nullptr), path_);
+    state_->entry.reset(archive_entry_new());
+  } catch (...) {
+    Abandon();
+    throw;
+  }
+}
+
+TarShardWriter::~TarShardWriter() { Abandon(); }
+
+void TarShardWriter::Abandon() {
+  if (!state_) return;
+  state_->archive.reset();  // frees without closing: nothing more is written
+  if (state_->sink.fd >= 0) ::close(state_->sink.fd);
+  std::error_code ignored;
+  std::filesystem::remove(temp_, ignored);
+  state_.reset();
+}
+
+void TarShardWriter::Add(const ShardSample& sample) {
+  BEV_CHECK(state_ != nullptr);
+  if (sample.key.empty() || sample.key.find('.') != std::string::npos ||
+      sample.key.find('/') != std::string::npos)
+    throw std::invalid_argument("shard sample key '" + sample.key +
+                                "' must be non-empty without '.' or '/'");
+  struct archive* a = state_->archive.get();
+  struct archive_entry* entry = state_->entry.get();
+  for (const ShardMember& member : sample.members) {
+    const std::string name = sample.key + "." + member.suffix;
+    if (name.size() > kUstarNameMax)
+      throw std::invalid_argument("tar member name over 100 bytes: " + name);
+    archive_entry_clear(entry);
+    archive_entry_set_pathname(entry, name.c_str());
+    archive_entry_set_filetype(entry, AE_IFREG);
+    archive_entry_set_perm(entry, 0644);
+    archive_entry_set_size(entry, static_cast<la_int64_t>(member.bytes.size()));
+    archive_entry_set_mtime(entry, 0, 0);
+    archive_entry_set_uid(entry, 0);
+    archive_entry_set_gid(entry, 0);
+    Check(a, archive_write_header(a, entry), path_);
+    if (!member.bytes.empty() &&
+        archive_write_data(a, member.bytes.data(), member.bytes.size()) !=
+            static_cast<la_ssize_t>(member.bytes.size()))
+      throw std::runtime_error(path_.string() + ": libarchive: " + archive_error_string(a));
+  }
+  ++samples_;
+}
+
+ShardEntry TarShardWriter::Close() {
+  BEV_CHECK(state_ != nullptr);
+  Sink& sink = state_->sink;
+  Check(state_->archive.get(), archive_write_close(state_->archive.get()), path_);
+  if (!sink.error.empty() || !sink.Flush())
+    throw std::runtime_error(temp_.string() + ": " + sink.error);
+  if (::fsync(sink.fd) != 0) throw std::runtime_error(temp_.string() + ": fsync failed");
+  ::close(sink.fd);
+  sink.fd = -1;
+  std::filesystem::rename(temp_, path_);
+  ShardEntry result{path_.filename().string(), samples_, sink.bytes, sink.md5.FinishHex()};
+  state_.reset();
+  return result;
 }
 
 ShardEntry WriteTarShard(const std::filesystem::path& path, std::size_t count,
                          const std::function<ShardSample(std::size_t)>& sample_at) {
-  std::filesystem::create_directories(path.parent_path());
-  // Same temp-name convention as WriteFileAtomic, so PrepareOutputDir sweeps
-  // what a killed run left behind.
-  const std::filesystem::path temp =
-      path.string() + ".bevtmp." + std::to_string(::getpid()) + ".tar";
-  Sink sink;
-  sink.fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (sink.fd < 0) throw std::runtime_error(temp.string() + ": cannot create");
-  try {
-    std::unique_ptr<struct archive, ArchiveWriteDeleter> a(archive_write_new());
-    Check(a.get(), archive_write_set_format_ustar(a.get()), path);
-    Check(a.get(), archive_write_add_filter_none(a.get()), path);
-    // One 512-byte block per write and no padding of the last one: the file
-    // size is then exactly TarSampleBytes + kTarEndBytes, so it can be
-    // predicted from member sizes alone (resume, PlanShards).
-    Check(a.get(), archive_write_set_bytes_per_block(a.get(), kBlock), path);
-    Check(a.get(), archive_write_set_bytes_in_last_block(a.get(), 1), path);
-    Check(a.get(), archive_write_open(a.get(), &sink, nullptr, SinkWrite, nullptr), path);
-    std::unique_ptr<struct archive_entry, EntryDeleter> entry(archive_entry_new());
-    for (std::size_t i = 0; i < count; ++i) {
-      const ShardSample sample = sample_at(i);
-      if (sample.key.empty() || sample.key.find('.') != std::string::npos ||
-          sample.key.find('/') != std::string::npos)
-        throw std::invalid_argument("shard sample key '" + sample.key +
-                                    "' must be non-empty without '.' or '/'");
-      for (const ShardMember& member : sample.members) {
-        const std::string name = sample.key + "." + member.suffix;
-        if (name.size() > kUstarNameMax)
-          throw std::invalid_argument("tar member name over 100 bytes: " + name);
-        archive_entry_clear(entry.get());
-        archive_entry_set_pathname(entry.get(), name.c_str());
-        archive_entry_set_filetype(entry.get(), AE_IFREG);
-        archive_entry_set_perm(entry.get(), 0644);
-        archive_entry_set_size(entry.get(), static_cast<la_int64_t>(member.bytes.size()));
-        archive_entry_set_mtime(entry.get(), 0, 0);
-        archive_entry_set_uid(entry.get(), 0);
-        archive_entry_set_gid(entry.get(), 0);
-        Check(a.get(), archive_write_header(a.get(), entry.get()), path);
-        if (!member.bytes.empty() &&
-            archive_write_data(a.get(), member.bytes.data(), member.bytes.size()) !=
-                static_cast<la_ssize_t>(member.bytes.size()))
-          throw std::runtime_error(path.string() + ": libarchive: " +
-                                   archive_error_string(a.get()));
-      }
-    }
-    Check(a.get(), archive_write_close(a.get()), path);
-    if (!sink.error.empty()) throw std::runtime_error(temp.string() + ": " + sink.error);
-    if (::fsync(sink.fd) != 0) throw std::runtime_error(temp.string() + ": fsync failed");
-    ::close(sink.fd);
-    sink.fd = -1;
-    std::filesystem::rename(temp, path);
-  } catch (...) {
-    if (sink.fd >= 0) ::close(sink.fd);
-    std::error_code ignored;
-    std::filesystem::remove(temp, ignored);
-    throw;
-  }
-  return ShardEntry{path.filename().string(), count, sink.bytes, sink.md5.FinishHex()};
+  TarShardWriter writer(path);
+  for (std::size_t i = 0; i < count; ++i) writer.Add(sample_at(i));
+  return writer.Close();
 }
 
 std::vector<TarMember> ReadTar(const std::filesystem::path& path) {

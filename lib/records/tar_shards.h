@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -46,16 +47,55 @@ std::uint64_t TarSampleBytes(std::span<const std::uint64_t> member_sizes);
 // The end-of-archive marker (two zero blocks); our tars have no further padding.
 inline constexpr std::uint64_t kTarEndBytes = 1024;
 
-// Splits samples of the given tar sizes (TarSampleBytes) into shards under
-// `limits`; returns each shard's first sample index, in order.
+// The shard rule, one sample at a time: a shard closes at limits.max_samples
+// samples, or before a sample that would take the file past limits.max_bytes.
+class ShardCutter {
+ public:
+  explicit ShardCutter(const ShardLimits& limits) : limits_(limits) {}
+  // Whether the next sample, of this many tar bytes (TarSampleBytes), starts a
+  // new shard; it is then counted into the current one.
+  bool StartsShard(std::uint64_t sample_bytes);
+
+ private:
+  ShardLimits limits_;
+  std::size_t in_shard_ = 0;
+  std::uint64_t shard_bytes_ = kTarEndBytes;
+};
+
+// Splits samples of the given tar sizes into shards by ShardCutter; returns
+// each shard's first sample index, in order.
 std::vector<std::size_t> PlanShards(std::span<const std::uint64_t> sample_bytes,
                                     const ShardLimits& limits);
 
-// Writes samples 0..count-1 (sample_at(i), asked for in order, one at a time so
-// a shard never has to fit in memory) as one tar at `path`: temp name, fsync,
-// rename, so `path` is never half written. Deterministic bytes: ustar, mtime 0,
-// uid/gid 0, mode 0644, empty user/group names, no trailing block padding.
-// Throws std::invalid_argument for a key with a dot or a name over 100 bytes.
+// Writes one tar sample by sample, so a shard never has to fit in memory: to a
+// temp name; Close() fsyncs and renames it to `path`, so `path` is never half
+// written; destroyed unclosed, the temp file is removed. Deterministic bytes:
+// ustar, mtime 0, uid/gid 0, mode 0644, empty user/group names, no trailing
+// block padding, so the size is TarSampleBytes of the samples + kTarEndBytes.
+// Add throws std::invalid_argument for a key with a dot or a name over 100
+// bytes; I/O failures throw std::runtime_error naming the file.
+class TarShardWriter {
+ public:
+  explicit TarShardWriter(std::filesystem::path path);
+  ~TarShardWriter();
+  TarShardWriter(const TarShardWriter&) = delete;
+  TarShardWriter& operator=(const TarShardWriter&) = delete;
+
+  void Add(const ShardSample& sample);
+  std::size_t samples() const { return samples_; }
+  ShardEntry Close();
+
+ private:
+  struct State;  // libarchive's handles, kept out of this header
+  void Abandon();
+  std::filesystem::path path_;
+  std::filesystem::path temp_;
+  std::unique_ptr<State> state_;
+  std::size_t samples_ = 0;
+};
+
+// Writes samples 0..count-1 (sample_at(i), asked for in order) with a
+// TarShardWriter.
 ShardEntry WriteTarShard(const std::filesystem::path& path, std::size_t count,
                          const std::function<ShardSample(std::size_t)>& sample_at);
 
