@@ -148,23 +148,19 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
       const Eigen::Vector3f& w = world[k];
       // Returns outside the grid have no ground estimate; their height is unknown.
       const float ground_z = ground.At(w.x(), w.y());
-      const bool in_band = ground_z != kNoGround && w.z() - ground_z <= max_height;
-      // Branch-free from here: whether a return is in the band follows no
-      // pattern the predictor could learn.
-      num_traced += in_band;
+      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
+      ++num_traced;
       const float px = w.x() * inv_res_f;
       const float py = w.y() * inv_res_f;
       // The return's own cell; px, py >= 0 since it has a ground.
       const int col = std::min(static_cast<int>(px), size - 1);
       const int row = std::min(static_cast<int>(py), size - 1);
-      if (in_band) observed[static_cast<std::size_t>(row) * size + col] = 1;
+      observed[static_cast<std::size_t>(row) * size + col] = 1;
       const float dx = px - fox;
       const float dy = py - foy;
       FarthestReturn& f = farthest[bins.Of(dx, dy)];
-      const float d2 = in_band ? dx * dx + dy * dy : -2.0f;
-      const bool farther = d2 > f.distance2;
-      f.distance2 = farther ? d2 : f.distance2;
-      f.point = farther ? static_cast<std::uint32_t>(k) : f.point;
+      const float d2 = dx * dx + dy * dy;
+      if (d2 > f.distance2) f = {d2, static_cast<std::uint32_t>(k)};
     }
     for (const FarthestReturn& f : farthest) {
       if (f.distance2 < 0) continue;

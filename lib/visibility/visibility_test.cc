@@ -240,6 +240,51 @@ TEST(TraceObservationsTest, RayOverCarRoofDoesNotValidateGroundBehindCar) {
   EXPECT_TRUE(all.ObservedAt(20, 0.1));
 }
 
+TEST(TraceObservationsTest, OneRayPerAzimuthBinCoversWhatEveryRayWould) {
+  // Flat ground returns from a spinning 32-beam LiDAR (1800 columns) plus
+  // random clutter on the ground: all in the band. Tracing every return
+  // (TraceRay per return, as the rule reads) must observe a superset of the
+  // binned trace, since each walked ray is one of them, and nearly the same set.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<Eigen::Vector3f> points;
+  const Eigen::Vector3d origin(0.3, -0.2, 1.8);
+  for (int a = 0; a < 1800; ++a) {
+    const double az = 2 * std::numbers::pi * (a + 0.3 * unit(rng)) / 1800;
+    for (int b = 0; b < 32; ++b) {
+      const double el = (-30.0 + 20.0 * b / 31) * std::numbers::pi / 180;
+      const double range = std::min(80.0, 1.8 / std::tan(-el));
+      points.emplace_back(static_cast<float>(origin.x() + range * std::cos(az)),
+                          static_cast<float>(origin.y() + range * std::sin(az)), 0.0f);
+    }
+  }
+  for (int i = 0; i < 3000; ++i)
+    points.emplace_back(static_cast<float>(100 * unit(rng) - 50),
+                        static_cast<float>(100 * unit(rng) - 50), 0.0f);
+  const SweepView sweep{points, geom::Rigid3::Identity(), origin};
+  TraceStats stats;
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+  EXPECT_EQ(stats.num_traced, static_cast<int>(points.size()));
+  EXPECT_LT(stats.num_rays, static_cast<int>(points.size()) / 5);
+
+  std::vector<std::uint8_t> every(grid.observed.size(), 0);
+  const double ox = (origin.x() - grid.x_min_m) / grid.resolution_m;
+  const double oy = (origin.y() - grid.y_min_m) / grid.resolution_m;
+  for (const Eigen::Vector3f& p : points)
+    TraceRay(ox, oy, (p.x() - grid.x_min_m) / grid.resolution_m,
+             (p.y() - grid.y_min_m) / grid.resolution_m, grid.size,
+             [&](int row, int col) { every[static_cast<std::size_t>(row) * grid.size + col] = 1; });
+  std::size_t binned = 0, exact = 0, binned_only = 0;
+  for (std::size_t i = 0; i < every.size(); ++i) {
+    binned += grid.observed[i];
+    exact += every[i];
+    binned_only += grid.observed[i] && !every[i];
+  }
+  EXPECT_EQ(binned_only, 0u);
+  EXPECT_GT(exact, 20000u);
+  EXPECT_GT(static_cast<double>(binned), 0.99 * static_cast<double>(exact));
+}
+
 TEST(ObservedMaskTest, SamplesCameraCellsThroughTheBevAffine) {
   const std::vector<Eigen::Vector3f> points = WallScene();
   // World = LiDAR frame here; camera 1 m ahead of the LiDAR looking along +x.
