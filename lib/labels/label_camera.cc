@@ -197,15 +197,21 @@ LabelBits LabelRoddick(const scene::Sample& sample, const scene::Camera& camera,
       spec, sample.sweep.points,
       camera.world_from_camera.inverse() * sample.sweep.world_from_points);
 
+  // Layer by layer, each a sequential pass the compiler vectorises (cell by
+  // cell across 15 layers was a strided walk, slower than the fills).
   LabelBits label(spec, 0);
-  for (std::size_t i = 0; i < label.size(); ++i) {
-    std::uint16_t bits = 0;
-    for (int c = 0; c < num_classes; ++c)
-      if (layers[c].data()[i]) bits |= static_cast<std::uint16_t>(1u << c);
-    if (layers[num_classes].data()[i] || !fov.data()[i] || occluded.data()[i])
-      bits |= static_cast<std::uint16_t>(1u << num_classes);
-    label.data()[i] = bits;
+  std::uint16_t* bits = label.data();
+  const std::size_t cells = label.size();
+  for (int c = 0; c < num_classes; ++c) {
+    const std::uint8_t* layer = layers[c].data();
+    for (std::size_t i = 0; i < cells; ++i)
+      bits[i] |= static_cast<std::uint16_t>((layer[i] != 0) << c);
   }
+  const std::uint8_t* unmapped = layers[num_classes].data();
+  const std::uint8_t* in_view = fov.data();
+  const std::uint8_t* hidden = occluded.data();
+  for (std::size_t i = 0; i < cells; ++i)
+    bits[i] |= static_cast<std::uint16_t>((unmapped[i] || !in_view[i] || hidden[i]) << num_classes);
   return label;
 }
 
