@@ -166,6 +166,25 @@ def main():
             generate(data, killed, "--jobs", 2, "--format", "png,shards", "--shard-samples", 10,
                      "--embed-images")
             assert shard_digest(killed) == shard_digest(one), f"kill -9 after {delay} s"
+        # Without the PNG layout the shards alone are the resume record: the same
+        # bytes as png,shards, and again after kill -9 and a rerun.
+        only = tmp / "only"
+        generate(data, only, "--jobs", 2, "--format", "shards", "--shard-samples", 10,
+                 "--embed-images")
+        assert shard_digest(only) == shard_digest(one)
+        for delay in (0.05, 0.07, 0.09):  # mid-run on this machine: open and closing shards
+            killed = tmp / f"killed-shards-{delay}"
+            proc = subprocess.Popen([BINARY, "generate", "nuscenes", "--dataroot", str(data),
+                                     "--version", VERSION, "--out", str(killed), "--quiet",
+                                     "--jobs", "2", "--format", "shards", "--shard-samples", "10",
+                                     "--embed-images"],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            time.sleep(delay)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            generate(data, killed, "--jobs", 2, "--format", "shards", "--shard-samples", 10,
+                     "--embed-images")
+            assert shard_digest(killed) == shard_digest(one), f"shards only, kill -9 after {delay} s"
         print("shards e2e: ok")
         return 0
     finally:
