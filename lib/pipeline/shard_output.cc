@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <string_view>
 #include <future>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -17,14 +19,39 @@ namespace {
 
 using ojson = nlohmann::ordered_json;
 
-ojson Matrix(const Eigen::MatrixXd& m) {
-  ojson rows = ojson::array();
-  for (int r = 0; r < m.rows(); ++r) {
-    ojson row = ojson::array();
-    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    rows.push_back(row);
+// Appends to *out what ojson(v).dump() would write, for the per-sample
+// fields: the same number formatter (nlohmann's, Grisu2) and string escaping,
+// without building a DOM per sample.
+void AppendJson(std::string* out, double v) {
+  if (!std::isfinite(v)) {
+    *out += "null";
+    return;
   }
-  return rows;
+  char digits[64];
+  *out += std::string_view(digits, nlohmann::detail::to_chars(digits, digits + sizeof digits, v) - digits);
+}
+void AppendJson(std::string* out, std::int64_t v) { *out += std::to_string(v); }
+void AppendJson(std::string* out, const std::string& v) { *out += ojson(v).dump(); }
+template <typename Derived>
+void AppendJson(std::string* out, const Eigen::MatrixBase<Derived>& m) {
+  *out += '[';
+  for (int r = 0; r < m.rows(); ++r) {
+    *out += r ? ",[" : "[";
+    for (int c = 0; c < m.cols(); ++c) {
+      if (c) *out += ',';
+      AppendJson(out, m(r, c));
+    }
+    *out += ']';
+  }
+  *out += ']';
+}
+// `"name":value` after a comma, or after the opening brace for the first.
+template <typename T>
+void AppendMember(std::string* out, std::string_view name, const T& value) {
+  *out += out->back() == '{' ? "\"" : ",\"";
+  *out += name;
+  *out += "\":";
+  AppendJson(out, value);
 }
 
 std::string ShardUrl(const ShardOptions& options, std::size_t number) {
@@ -89,23 +116,27 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
                                const SampleRecordContext& context) {
   // ego -> world at this camera's pose: world_from_camera * camera_from_ego.
   const geom::Rigid3 world_from_ego = camera.world_from_camera * camera.ego_from_camera.inverse();
-  ojson j;
-  j["format"] = "bevforge-sample-v1";
-  j["key"] = camera.key;
-  j["dataset"] = sample.dataset;
-  j["dataset_version"] = context.dataset_version;
-  j["group"] = sample.group;
-  j["sample_token"] = sample.token;
-  j["sample_data_token"] = camera.key;
-  j["camera"] = camera.channel;
-  j["timestamp"] = camera.timestamp;
-  j["timestamp_unit"] = context.timestamp_unit;
-  j["image_path"] = camera.image_path;
-  j["image_size"] = {{"width", camera.width_px}, {"height", camera.height_px}};
-  j["intrinsics"] = Matrix(camera.intrinsics);
-  j["ego_from_camera"] = Matrix(camera.ego_from_camera.matrix());
-  j["world_from_ego"] = Matrix(world_from_ego.matrix());
-  j["world_from_camera"] = Matrix(camera.world_from_camera.matrix());
+  std::string text = "{";
+  text.reserve(2048);
+  AppendMember(&text, "format", std::string("bevforge-sample-v1"));
+  AppendMember(&text, "key", camera.key);
+  AppendMember(&text, "dataset", sample.dataset);
+  AppendMember(&text, "dataset_version", context.dataset_version);
+  AppendMember(&text, "group", sample.group);
+  AppendMember(&text, "sample_token", sample.token);
+  AppendMember(&text, "sample_data_token", camera.key);
+  AppendMember(&text, "camera", camera.channel);
+  AppendMember(&text, "timestamp", camera.timestamp);
+  AppendMember(&text, "timestamp_unit", context.timestamp_unit);
+  AppendMember(&text, "image_path", camera.image_path);
+  text += ",\"image_size\":{";
+  AppendMember(&text, "width", std::int64_t{camera.width_px});
+  AppendMember(&text, "height", std::int64_t{camera.height_px});
+  text += '}';
+  AppendMember(&text, "intrinsics", camera.intrinsics);
+  AppendMember(&text, "ego_from_camera", camera.ego_from_camera.matrix());
+  AppendMember(&text, "world_from_ego", world_from_ego.matrix());
+  AppendMember(&text, "world_from_camera", camera.world_from_camera.matrix());
   // The fields every sample of the run shares, serialised once.
   std::call_once(context.constant_fields_once, [&context] {
     ojson shared;
@@ -129,8 +160,7 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
     const std::string dumped = shared.dump();
     context.constant_fields_json = dumped.substr(1, dumped.size() - 2);  // without { }
   });
-  std::string text = j.dump();
-  text.back() = ',';  // the closing brace
+  text += ',';
   text += context.constant_fields_json;
   text += "}\n";
   return text;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include "core/files.h"
 #include "records/tar_shards.h"
 #include "testing/testing.h"
@@ -35,6 +37,74 @@ TEST(ShardOutputTest, PartitionsDealSortedNamesRoundRobin) {
     for (std::size_t g = 0; g < names.size(); ++g) owners[g] += in[g];
   }
   EXPECT_EQ(owners, (std::vector<int>{1, 1, 1, 1}));
+}
+
+// The metadata as a DOM, the straightforward way, for the writer to match.
+nlohmann::ordered_json Matrix(const Eigen::MatrixXd& m) {
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+  for (int r = 0; r < m.rows(); ++r) {
+    nlohmann::ordered_json row = nlohmann::ordered_json::array();
+    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+constexpr std::array<std::string_view, 2> kTwoClasses = {"drivable_area", "car"};
+
+TEST(SampleMetadataJsonTest, EqualsTheDomDumpByteForByte) {
+  scene::Sample sample;
+  sample.dataset = "nuscenes";
+  sample.group = "scene-\"0061\"\\ é";  // quote, backslash and UTF-8 need escaping or not
+  sample.token = "ca9a282c9e77460f8360f564131a8af5";
+  scene::Camera camera;
+  camera.channel = "CAM_FRONT";
+  camera.key = "e3d495d4ac534d54b321f50006683844";
+  camera.image_path = "samples/CAM_FRONT/n015\t.jpg";
+  camera.timestamp = 1531883530412470;
+  camera.width_px = 1600;
+  camera.height_px = 900;
+  camera.intrinsics << 1266.417203046554, 0.0, 816.2670197447984, -0.0, 1e-7, 1e20, 0.1, 1.0 / 3, 1;
+  camera.ego_from_camera.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  camera.ego_from_camera.translation() << 1.70079118954, 0.0159456324149, 1.51095763913;
+  camera.world_from_camera.linear() = Eigen::AngleAxisd(-2.1, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  camera.world_from_camera.translation() << 411.4199861830012, 1180.8977828908664, 1.5;
+  SampleRecordContext context{.dataset_version = "v1.0-mini", .semantics = "bevforge",
+                              .tool_version = "test", .timestamp_unit = "us", .grid = GridSpec{},
+                              .classes = ClassList{"test", kTwoClasses}};
+
+  const geom::Rigid3 world_from_ego = camera.world_from_camera * camera.ego_from_camera.inverse();
+  nlohmann::ordered_json j;
+  j["format"] = "bevforge-sample-v1";
+  j["key"] = camera.key;
+  j["dataset"] = sample.dataset;
+  j["dataset_version"] = context.dataset_version;
+  j["group"] = sample.group;
+  j["sample_token"] = sample.token;
+  j["sample_data_token"] = camera.key;
+  j["camera"] = camera.channel;
+  j["timestamp"] = camera.timestamp;
+  j["timestamp_unit"] = context.timestamp_unit;
+  j["image_path"] = camera.image_path;
+  j["image_size"] = {{"width", camera.width_px}, {"height", camera.height_px}};
+  j["intrinsics"] = Matrix(camera.intrinsics);
+  j["ego_from_camera"] = Matrix(camera.ego_from_camera.matrix());
+  j["world_from_ego"] = Matrix(world_from_ego.matrix());
+  j["world_from_camera"] = Matrix(camera.world_from_camera.matrix());
+  const GridSpec& g = context.grid;
+  j["grid"] = {{"frame", "camera: x right, z forward (depth), metres"},
+               {"x_min_m", g.x_min_m},         {"x_max_m", g.x_max_m()},
+               {"z_min_m", g.z_min_m},         {"z_max_m", g.z_max_m()},
+               {"resolution_m", g.resolution_m}, {"rows", g.rows}, {"cols", g.cols}};
+  j["classes"] = {{{"name", "drivable_area"}, {"bit", 0}}, {{"name", "car"}, {"bit", 1}}};
+  j["invalid_bit"] = 2;
+  j["label_encoding"] = "16-bit greyscale PNG, value = sum of 2^bit, row 0 nearest (z_min)";
+  j["semantics"] = "bevforge";
+  j["tool"] = "bevforge";
+  j["tool_version"] = "test";
+  const std::string expected = j.dump() + "\n";
+  EXPECT_EQ(SampleMetadataJson(sample, camera, context), expected);
+  EXPECT_EQ(SampleMetadataJson(sample, camera, context), expected);  // the cached shared part
 }
 
 records::ShardSample Sample(const std::string& key, std::size_t png_bytes) {
