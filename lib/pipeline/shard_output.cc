@@ -3,15 +3,15 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <string_view>
-#include <future>
 #include <cstdio>
+#include <future>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <stdexcept>
+#include <string_view>
 
-#include "core/files.h"
 #include "core/check.h"
+#include "core/files.h"
 #include "core/input_error.h"
 
 namespace bev::pipeline {
