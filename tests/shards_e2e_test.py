@@ -10,25 +10,18 @@ import json
 import os
 import pathlib
 import shutil
-import signal
 import subprocess
 import sys
 import tarfile
 import tempfile
-import time
 
 import jsonschema
+
+from e2e_common import kill_after, run
 
 BINARY = os.environ["BEV_BINARY"]
 VERSION = "v1.0-mini"
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def run(*args, check=True):
-    proc = subprocess.run([BINARY, *map(str, args)], capture_output=True, text=True)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{args} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
-    return proc
 
 
 def generate(dataroot, out, *extra, check=True):
@@ -152,39 +145,22 @@ def main():
         assert "0 written, 5 kept" in rerun.stdout, rerun.stdout
         assert shard_digest(out) == shard_digest(one)
 
-        # kill -9 at several moments, rerun, compare with one uninterrupted run.
-        for delay in (0.15, 0.4, 0.8):
-            killed = tmp / f"killed-{delay}"
-            proc = subprocess.Popen([BINARY, "generate", "nuscenes", "--dataroot", str(data),
-                                     "--version", VERSION, "--out", str(killed), "--quiet",
-                                     "--jobs", "2", "--format", "png,shards", "--shard-samples",
-                                     "10", "--embed-images"],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            time.sleep(delay)
-            proc.send_signal(signal.SIGKILL)
-            proc.wait()
-            generate(data, killed, "--jobs", 2, "--format", "png,shards", "--shard-samples", 10,
-                     "--embed-images")
-            assert shard_digest(killed) == shard_digest(one), f"kill -9 after {delay} s"
-        # Without the PNG layout the shards alone are the resume record: the same
-        # bytes as png,shards, and again after kill -9 and a rerun.
+        # kill -9 at several moments, rerun, compare with one uninterrupted run;
+        # without the PNG layout the shards alone are the resume record, and
+        # they are the same bytes as png,shards writes.
         only = tmp / "only"
         generate(data, only, "--jobs", 2, "--format", "shards", "--shard-samples", 10,
                  "--embed-images")
         assert shard_digest(only) == shard_digest(one)
-        for delay in (0.05, 0.07, 0.09):  # mid-run on this machine: open and closing shards
-            killed = tmp / f"killed-shards-{delay}"
-            proc = subprocess.Popen([BINARY, "generate", "nuscenes", "--dataroot", str(data),
-                                     "--version", VERSION, "--out", str(killed), "--quiet",
-                                     "--jobs", "2", "--format", "shards", "--shard-samples", "10",
-                                     "--embed-images"],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            time.sleep(delay)
-            proc.send_signal(signal.SIGKILL)
-            proc.wait()
-            generate(data, killed, "--jobs", 2, "--format", "shards", "--shard-samples", 10,
-                     "--embed-images")
-            assert shard_digest(killed) == shard_digest(one), f"shards only, kill -9 after {delay} s"
+        # The shards-only delays land mid-run on this machine (open and closing shards).
+        for fmt, delay in (("png,shards", 0.15), ("png,shards", 0.4), ("png,shards", 0.8),
+                           ("shards", 0.05), ("shards", 0.07), ("shards", 0.09)):
+            killed = tmp / f"killed-{fmt}-{delay}"
+            args = ("--jobs", 2, "--format", fmt, "--shard-samples", 10, "--embed-images")
+            kill_after(("generate", "nuscenes", "--dataroot", data, "--version", VERSION,
+                        "--out", killed, "--quiet", *args), delay)
+            generate(data, killed, *args)
+            assert shard_digest(killed) == shard_digest(one), f"{fmt}: kill -9 after {delay} s"
         print("shards e2e: ok")
         return 0
     finally:
