@@ -45,16 +45,26 @@ TEST(TarShardsTest, SampleBytesCountHeadersAndPadding) {
   EXPECT_EQ(TarSampleBytes(sizes), 4 * 512 + 4 * 512u);
 }
 
-TEST(TarShardsTest, PlanClosesAtCountAndBytes) {
+// The first sample index of each shard the cutter opens over `sample_bytes`.
+std::vector<std::size_t> ShardStarts(std::span<const std::uint64_t> sample_bytes,
+                                     const ShardLimits& limits) {
+  ShardCutter cutter(limits);
+  std::vector<std::size_t> starts;
+  for (std::size_t i = 0; i < sample_bytes.size(); ++i)
+    if (cutter.StartsShard(sample_bytes[i])) starts.push_back(i);
+  return starts;
+}
+
+TEST(TarShardsTest, CutterClosesAtCountAndBytes) {
   const std::uint64_t five[] = {1024, 1024, 1024, 1024, 1024};
-  EXPECT_EQ(PlanShards(five, {.max_samples = 2, .max_bytes = 1'000'000}),
+  EXPECT_EQ(ShardStarts(five, {.max_samples = 2, .max_bytes = 1'000'000}),
             (std::vector<std::size_t>{0, 2, 4}));
   // 1024 end marker + 3 samples = 4096 fits; a 4th would make 5120 > 4096.
-  EXPECT_EQ(PlanShards(five, {.max_samples = 100, .max_bytes = 4096}),
+  EXPECT_EQ(ShardStarts(five, {.max_samples = 100, .max_bytes = 4096}),
             (std::vector<std::size_t>{0, 3}));
   // A sample bigger than the limit still gets its own shard.
   const std::uint64_t big[] = {10'000, 512};
-  EXPECT_EQ(PlanShards(big, {.max_samples = 100, .max_bytes = 2048}),
+  EXPECT_EQ(ShardStarts(big, {.max_samples = 100, .max_bytes = 2048}),
             (std::vector<std::size_t>{0, 1}));
 }
 

@@ -97,15 +97,6 @@ bool ShardCutter::StartsShard(std::uint64_t sample_bytes) {
   return starts;
 }
 
-std::vector<std::size_t> PlanShards(std::span<const std::uint64_t> sample_bytes,
-                                    const ShardLimits& limits) {
-  std::vector<std::size_t> starts;
-  ShardCutter cutter(limits);
-  for (std::size_t i = 0; i < sample_bytes.size(); ++i)
-    if (cutter.StartsShard(sample_bytes[i])) starts.push_back(i);
-  return starts;
-}
-
 struct TarShardWriter::State {
   Sink sink;
   std::unique_ptr<struct archive, ArchiveWriteDeleter> archive;
@@ -145,7 +136,9 @@ TarShardWriter::~TarShardWriter() { Abandon(); }
 
 void TarShardWriter::Abandon() {
   if (!state_) return;
-  state_->archive.reset();  // frees without closing: nothing more is written
+  // archive_write_free also closes the archive; what that writes goes to the
+  // sink of the temp file, which is removed next.
+  state_->archive.reset();
   if (state_->sink.fd >= 0) ::close(state_->sink.fd);
   std::error_code ignored;
   std::filesystem::remove(temp_, ignored);

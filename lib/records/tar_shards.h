@@ -62,11 +62,6 @@ class ShardCutter {
   std::uint64_t shard_bytes_ = kTarEndBytes;
 };
 
-// Splits samples of the given tar sizes into shards by ShardCutter; returns
-// each shard's first sample index, in order.
-std::vector<std::size_t> PlanShards(std::span<const std::uint64_t> sample_bytes,
-                                    const ShardLimits& limits);
-
 // Writes one tar sample by sample, so a shard never has to fit in memory: to a
 // temp name; Close() fsyncs and renames it to `path`, so `path` is never half
 // written; destroyed unclosed, the temp file is removed. Deterministic bytes:
