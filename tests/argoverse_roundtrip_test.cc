@@ -10,7 +10,7 @@
 #include <set>
 #include <string>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "dataset/argoverse/log.h"
 #include "dataset/argoverse/log_files.h"

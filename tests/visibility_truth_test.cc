@@ -9,7 +9,7 @@
 #include <cstdio>
 
 #include "geom/bev_frame.h"
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
 #include "synth/lidar_sim.h"
 #include "synth/world.h"
 
@@ -47,15 +47,17 @@ Agreement MeasureFrontCamera(const std::string& location, std::uint64_t seed, do
   camera.world_from_camera = world_from_ego * camera.ego_from_camera;
   sample.cameras.push_back(camera);
 
+  const LayerSet no_layers;      // visibility only: INVALID is bit 0
   labels::LabelContext context;  // no map, no boxes drawn
   context.semantics = semantics;
-  const LabelBits label = labels::LabelCamera(sample, 0, context);
-  const int invalid_bit = context.classes.invalid_bit();
+  context.layers = &no_layers;
+  const GridSpec spec;  // the paper's camera grid
+  const LabelBits label = labels::LabelCamera(sample, 0, spec, context);
+  const int invalid_bit = no_layers.invalid_bit();
 
   const geom::Affine2 world_from_bev = geom::WorldFromBevAffine(camera.world_from_camera);
   const Eigen::Vector3d origin = world_from_lidar.translation();
   Agreement a;
-  const GridSpec& spec = context.grid;
   for (int row = 0; row < spec.rows; ++row) {
     for (int col = 0; col < spec.cols; ++col) {
       const double x = spec.CenterX(col), z = spec.CenterZ(row);

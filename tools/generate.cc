@@ -24,6 +24,14 @@ struct CommonFlags {
   std::uint64_t shard_bytes = 1'000'000'000;
   bool embed_images = false;
   std::string partition = "0/1";
+  // What to label: a preset, optionally changed.
+  std::string preset = "pon";
+  std::string view;
+  std::string extent;
+  double resolution_m = 0;
+  std::string classes_file;
+  std::string fov = "none";
+  bool force_grid = false;
 };
 
 void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) {
@@ -54,13 +62,39 @@ void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) 
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   sub->add_flag("--embed-images", flags->embed_images, "Put each camera JPEG into the shards as <key>.jpg");
+  sub->add_option("--preset", flags->preset,
+                  "pon: the paper's camera grid and classes; lss: ego-centred 100 m x 100 m at "
+                  "0.5 m (Lift-Splat-Shoot / CVT layers)")
+      ->capture_default_str();
+  sub->add_option("--view", flags->view, "camera | ego | lidar: the label's frame (overrides the preset)")
+      ->check(CLI::IsMember({"camera", "ego", "lidar"}));
+  sub->add_option("--extent", flags->extent,
+                  "x_min,x_max,y_min,y_max in metres of the view (camera view: x = depth, y = camera x)");
+  sub->add_option("--resolution", flags->resolution_m, "Cell size in metres")->check(CLI::PositiveNumber);
+  sub->add_option("--classes", flags->classes_file,
+                  "A layer set file (schemas/layer-set.schema.json) instead of the preset's");
+  sub->add_option("--fov", flags->fov,
+                  "ego/lidar views: 'cameras' marks cells outside every camera's horizontal field of "
+                  "view INVALID; 'none' (default) keeps the LiDAR rule only")
+      ->check(CLI::IsMember({"none", "cameras"}));
+  sub->add_flag("--force-grid", flags->force_grid, "Allow a grid of more than 4096 x 4096 cells");
   sub->add_option("--partition", flags->partition,
                   "I/N: label only worker I's share of N (whole " + unit +
                       "s, round-robin over sorted names); merge with `bevforge merge`")
       ->capture_default_str();
 }
 
-void ApplyCommonFlags(const CommonFlags& flags, pipeline::LabelRunOptions* run) {
+void ApplyCommonFlags(const CommonFlags& flags, const std::string& dataset,
+                      pipeline::LabelRunOptions* run) {
+  pipeline::LabelSpecRequest request;
+  request.preset = flags.preset;
+  if (!flags.view.empty()) request.view = flags.view;
+  if (!flags.extent.empty()) request.extent = flags.extent;
+  if (flags.resolution_m > 0) request.resolution_m = flags.resolution_m;
+  if (!flags.classes_file.empty()) request.classes_file = flags.classes_file;
+  request.force_grid = flags.force_grid;
+  run->spec = pipeline::ResolveLabelSpec(request, dataset);
+  run->fov_of_cameras = flags.fov == "cameras";
   run->out_dir = flags.out_dir;
   run->cameras = flags.cameras;
   run->parallel = {.jobs = flags.jobs, .keep_going = flags.keep_going};
@@ -107,7 +141,7 @@ void RegisterGenerate(CLI::App& app, Action* action) {
       ->check(CLI::NonNegativeNumber);
   nuscenes->callback([=] {
     *action = [=] {
-      ApplyCommonFlags(*nu_flags, &nu->run);
+      ApplyCommonFlags(*nu_flags, "nuscenes", &nu->run);
       if (!nu_flags->list_file.empty()) nu->scene_list = pipeline::ReadNameList(nu_flags->list_file);
       if (!nu_flags->split_name.empty())
         nu->scene_list = pipeline::ReadNameList(pipeline::SplitFile("nuscenes", nu_flags->split_name));
@@ -134,7 +168,7 @@ void RegisterGenerate(CLI::App& app, Action* action) {
   AddCommonFlags(argoverse, av_flags, "log");
   argoverse->callback([=] {
     *action = [=] {
-      ApplyCommonFlags(*av_flags, &av->run);
+      ApplyCommonFlags(*av_flags, "argoverse", &av->run);
       if (!av_flags->list_file.empty()) av->log_list = pipeline::ReadNameList(av_flags->list_file);
       if (!av_flags->split_name.empty())
         av->log_list = pipeline::ReadNameList(pipeline::SplitFile("argoverse", av_flags->split_name));

@@ -4,7 +4,7 @@
 #include <map>
 #include <set>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/log.h"
@@ -62,7 +62,7 @@ std::vector<splits::SceneInfo> NuScenesScenes(const DatasetFlags& flags) {
     splits::SceneInfo info;
     info.name = scene.name;
     info.location = t.logs[scene.log].location;
-    info.class_counts.assign(kNuScenesClasses.names.size(), 0);
+    info.class_counts.assign(dataset::kNuScenesClasses.names.size(), 0);
     info.conditions = splits::ConditionWordsIn(scene.description, splits::DefaultConditionWords());
     for (const nu::Index s : scene.samples) {
       const nu::SampleRecord& sample = t.samples[s];
@@ -117,7 +117,7 @@ std::vector<splits::SceneInfo> ArgoverseScenes(const DatasetFlags& flags) {
     splits::SceneInfo info;
     info.name = log_id;
     info.location = log.city;
-    info.class_counts.assign(kArgoverseClasses.names.size(), 0);
+    info.class_counts.assign(dataset::kArgoverseClasses.names.size(), 0);
     for (std::size_t k = 0; k < log.lidar_timestamps_ns.size();
          k += static_cast<std::size_t>(flags.sweep_stride)) {
       const std::int64_t lidar_ns = log.lidar_timestamps_ns[k];
@@ -151,7 +151,7 @@ std::vector<splits::SceneInfo> LoadScenes(const DatasetFlags& flags) {
 }
 
 std::vector<std::string_view> ClassNames(const std::string& dataset) {
-  const ClassList& list = dataset == "nuscenes" ? kNuScenesClasses : kArgoverseClasses;
+  const dataset::ClassList& list = dataset == "nuscenes" ? dataset::kNuScenesClasses : dataset::kArgoverseClasses;
   return {list.names.begin(), list.names.end()};
 }
 

@@ -2,7 +2,7 @@
 
 #include <filesystem>
 
-#include "core/class_list.h"
+#include "core/layer_set.h"
 #include "core/files.h"
 #include "core/grid.h"
 #include "core/input_error.h"
@@ -39,12 +39,28 @@ TEST(RoundingTest, HalfGoesToEvenLikeNumpy) {
   EXPECT_EQ(RoundHalfEven(2.5000001), 3.0);
 }
 
-TEST(ClassListTest, InvalidBitFollowsTheClasses) {
-  EXPECT_EQ(kNuScenesClasses.invalid_bit(), 14);
-  EXPECT_EQ(kArgoverseClasses.invalid_bit(), 8);
-  EXPECT_EQ(kNuScenesClasses.IndexOf("barrier"), 13);
-  EXPECT_EQ(kArgoverseClasses.IndexOf("motorcycle"), 7);
-  EXPECT_EQ(kArgoverseClasses.IndexOf("car"), -1);
+TEST(LayerSetTest, CategoryPatternsMatchExactlyOrByPrefix) {
+  EXPECT_TRUE(CategoryMatches("vehicle.car", "vehicle.car"));
+  EXPECT_FALSE(CategoryMatches("vehicle.car", "vehicle.car.x"));
+  EXPECT_TRUE(CategoryMatches("vehicle.*", "vehicle.bus.rigid"));
+  EXPECT_FALSE(CategoryMatches("vehicle.*", "vehicle"));
+  EXPECT_FALSE(CategoryMatches("vehicle.*", "vehicles.car"));
+  EXPECT_TRUE(CategoryMatches("*", "animal"));
+}
+
+TEST(LayerSetTest, BoxesOfAUnionAndOverlappingLayersSetEveryBit) {
+  LayerSet set;
+  set.layers = {{"vehicle", {.boxes = {"vehicle.*"}}},
+                {"car", {.boxes = {"vehicle.car"}}},
+                {"ground", {.map_polygons = {"drivable_area", "carpark_area"}}}};
+  EXPECT_EQ(set.invalid_bit(), 3);
+  EXPECT_EQ(set.BoxLayers("vehicle.car"), 0b011u);
+  EXPECT_EQ(set.BoxLayers("vehicle.truck"), 0b001u);
+  EXPECT_EQ(set.BoxLayers("animal"), 0u);
+  EXPECT_EQ(set.MapPolygonLayers("carpark_area"), 0b100u);
+  EXPECT_EQ(set.MapPolygonLayers("walkway"), 0u);
+  EXPECT_EQ(set.IndexOf("car"), 1);
+  EXPECT_TRUE(set.FitsSixteenBits());
 }
 
 TEST(InputErrorTest, MessageNamesFileRecordAndField) {

@@ -5,7 +5,7 @@
 #include <random>
 #include <vector>
 
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
 
 namespace bev::labels {
 namespace {
@@ -18,8 +18,32 @@ namespace {
 struct Scene {
   scene::Sample sample;
   std::vector<scene::MapPolygon> polygons;
-  std::unique_ptr<geom::PolygonIndex> index;
+  std::unique_ptr<MapIndex> index;
+  LayerSet paper_layers;  // the 14 of layersets/nuscenes-pon.json
+  LayerSet lss_layers;    // the 6 of layersets/nuscenes-lss.json
 };
+
+constexpr const char* kCategories[10] = {
+    "vehicle.car",       "vehicle.truck", "vehicle.bus.rigid", "vehicle.trailer",
+    "vehicle.construction", "human.pedestrian.adult", "vehicle.motorcycle",
+    "vehicle.bicycle", "movable_object.trafficcone", "movable_object.barrier"};
+
+LayerSet PaperLayers() {
+  LayerSet set;
+  for (const char* map : {"drivable_area", "ped_crossing", "walkway", "carpark_area"})
+    set.layers.push_back({map, {.map_polygons = {map}}});
+  for (const char* category : kCategories) set.layers.push_back({category, {.boxes = {category}}});
+  return set;
+}
+
+LayerSet LssLayers() {
+  LayerSet set;
+  set.layers = {{"vehicle", {.boxes = {"vehicle.*"}}},
+                {"pedestrian", {.boxes = {"human.pedestrian.*"}}}};
+  for (const char* map : {"drivable_area", "ped_crossing", "walkway", "carpark_area"})
+    set.layers.push_back({map, {.map_polygons = {map}}});
+  return set;
+}
 
 Scene MakeScene() {
   Scene s;
@@ -71,13 +95,13 @@ Scene MakeScene() {
     box.length_m = 4.5;
     box.width_m = 1.9;
     box.height_m = 1.6;
-    box.class_index = i % 10 == 9 ? -1 : 4 + i % 10;
+    box.category = i % 10 == 9 ? "animal" : kCategories[i % 10];
     s.sample.boxes.push_back(box);
   }
   // Star-shaped concave polygons with many vertices over the block area.
   for (int i = 0; i < 600; ++i) {
     scene::MapPolygon p;
-    p.class_index = i % 3 == 0 ? 2 : 0;
+    p.layer = i % 3 == 0 ? "walkway" : "drivable_area";
     const Eigen::Vector2d centre(300 + 400 * unit(rng), 100 + 400 * unit(rng));
     const double radius = 10 + 30 * unit(rng);
     const int n = 40 + static_cast<int>(360 * unit(rng));
@@ -92,7 +116,9 @@ Scene MakeScene() {
     }
     s.polygons.push_back(std::move(p));
   }
-  s.index = BuildMapIndex(s.polygons);
+  s.index = std::make_unique<MapIndex>(s.polygons);
+  s.paper_layers = PaperLayers();
+  s.lss_layers = LssLayers();
   return s;
 }
 
@@ -100,10 +126,11 @@ void BM_LabelSample(benchmark::State& state, Semantics semantics) {
   const Scene s = MakeScene();
   LabelContext context;
   context.semantics = semantics;
-  context.map_index = s.index.get();
+  context.layers = &s.paper_layers;
+  context.map = s.index.get();
   LabelStats stats;
   for (auto _ : state) {
-    std::vector<LabelBits> labels = LabelSample(s.sample, context, &stats);
+    std::vector<LabelBits> labels = LabelSample(s.sample, GridSpec{}, context, &stats);
     benchmark::DoNotOptimize(labels.data());
   }
   state.counters["labels/s"] =
@@ -117,12 +144,34 @@ void BM_LabelSample(benchmark::State& state, Semantics semantics) {
     const geom::Quad window = {
         world_from_bev({g.x_max_m(), g.z_min_m}), world_from_bev({g.x_max_m(), g.z_max_m()}),
         world_from_bev({g.x_min_m, g.z_max_m()}), world_from_bev({g.x_min_m, g.z_min_m})};
-    for (int c = 0; c < 3; ++c) met += static_cast<int>(s.index->Query(c, window).ids.size());
+    for (int g = 0; g < 2; ++g) met += static_cast<int>(s.index->polygons().Query(g, window).ids.size());
   }
   state.counters["polygons/sample"] = met;
 }
 BENCHMARK_CAPTURE(BM_LabelSample, default, Semantics::kDefault)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_LabelSample, roddick, Semantics::kRoddick)->Unit(benchmark::kMillisecond);
+
+// One ego-centred label per sample (the `lss` preset: 200 x 200 at 0.5 m over
+// [-50, 50)^2, 6 layers), LiDAR traced to the grid's corners.
+void BM_LabelEgo(benchmark::State& state) {
+  const Scene s = MakeScene();
+  LabelContext context;
+  context.layers = &s.lss_layers;
+  context.map = s.index.get();
+  scene::Sample sample = s.sample;
+  sample.world_from_ego = sample.sweep.world_from_points;
+  sample.world_from_ego.translation().z() = 0;
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, geom::GroundGrid{})};
+  LabelStats stats;
+  for (auto _ : state) {
+    const SampleLabeler labeler(sample, context, views, &stats);
+    LabelBits label = labeler.Label<std::uint16_t>(0, -1);
+    benchmark::DoNotOptimize(label.data());
+  }
+  state.counters["labels/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_LabelEgo)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace bev::labels

@@ -5,7 +5,7 @@
 #include <numbers>
 #include <vector>
 
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
 
 namespace bev::labels {
 namespace {
@@ -20,6 +20,62 @@ constexpr std::uint16_t kClassBits = (1u << kInvalidBit) - 1;
 
 // A 10 m x 10 m grid of 0.5 m cells: camera x in [-5, 5), z in [1, 11).
 const GridSpec kGrid{.x_min_m = -5, .z_min_m = 1, .resolution_m = 0.5, .rows = 20, .cols = 20};
+
+// The paper's nuScenes layers, as layersets/nuscenes-pon.json has them (that
+// file itself is checked by the pipeline tests): layer k takes the map layer
+// or box category kSourceOf[k].
+constexpr const char* kSourceOf[14] = {
+    "drivable_area",     "ped_crossing", "walkway",        "carpark_area",
+    "vehicle.car",       "vehicle.truck", "vehicle.bus.rigid", "vehicle.trailer",
+    "vehicle.construction", "human.pedestrian.adult", "vehicle.motorcycle", "vehicle.bicycle",
+    "movable_object.trafficcone", "movable_object.barrier"};
+
+LayerSet PaperLayers() {
+  LayerSet set;
+  set.name = "test-pon";
+  for (int k = 0; k < 14; ++k) {
+    Layer layer{"layer" + std::to_string(k), {}};
+    if (k < 4)
+      layer.sources.map_polygons = {kSourceOf[k]};
+    else
+      layer.sources.boxes = {kSourceOf[k]};
+    set.layers.push_back(layer);
+  }
+  return set;
+}
+const LayerSet kPaperLayers = PaperLayers();
+
+// Argoverse's: the drivable raster then 7 box classes.
+LayerSet ArgoverseLayers() {
+  LayerSet set;
+  set.layers.push_back({"drivable_area", {.rasters = {"drivable_area"}}});
+  for (const char* name : {"VEHICLE", "PEDESTRIAN", "LARGE_VEHICLE", "BICYCLE", "BUS", "TRAILER", "MOTORCYCLE"})
+    set.layers.push_back({name, {.boxes = {name}}});
+  return set;
+}
+const LayerSet kArgoverseLayers = ArgoverseLayers();
+
+// LabelContext with the grid and map of these tests, so each test states only
+// what it changes.
+struct TestContext : LabelContext {
+  TestContext() { layers = &kPaperLayers; }
+  GridSpec grid = kGrid;
+  const MapIndex* map_index = nullptr;
+  LabelContext Resolved() const {
+    LabelContext c = *this;
+    c.map = map_index;
+    return c;
+  }
+};
+
+LabelBits LabelCamera(const scene::Sample& sample, int camera, const TestContext& context,
+                      LabelStats* stats = nullptr) {
+  return labels::LabelCamera(sample, camera, context.grid, context.Resolved(), stats);
+}
+std::vector<LabelBits> LabelSample(const scene::Sample& sample, const TestContext& context) {
+  return labels::LabelSample(sample, context.grid, context.Resolved());
+}
+
 
 // A level camera at world (0, 0, 1.5) looking along world +x: camera x
 // (right) = world -y, y (down) = world -z, z (forward) = world +x. So BEV
@@ -73,7 +129,7 @@ scene::Box MakeBox(double x, double y, double yaw_rad, double length, double wid
   box.length_m = length;
   box.width_m = width;
   box.height_m = 1.6;
-  box.class_index = class_index;
+  box.category = class_index >= 0 ? kSourceOf[class_index] : "animal";
   return box;
 }
 
@@ -105,7 +161,7 @@ bool InBox(const scene::Box& box, const Point2& p) {
 
 struct MapFixture {
   std::vector<scene::MapPolygon> polygons;
-  std::unique_ptr<geom::PolygonIndex> index;
+  std::unique_ptr<MapIndex> index;
 };
 
 // World polygons with edges off the cell lattice (centres sit at world x =
@@ -118,14 +174,14 @@ const Polygon2 kHoled = {{{6.3, -1.1}, {10.4, -0.4}, {10.2, 4.6}, {5.9, 4.1}},
 MapFixture MakeMap(std::vector<scene::MapPolygon> polygons) {
   MapFixture f;
   f.polygons = std::move(polygons);
-  f.index = BuildMapIndex(f.polygons);
+  f.index = std::make_unique<MapIndex>(f.polygons);
   return f;
 }
 
 TEST(LabelCameraTest, MapPolygonsFillExactCellSets) {
-  const MapFixture map = MakeMap({{kDrivable, kLShape, true}, {kWalkway, kHoled, true}});
+  const MapFixture map = MakeMap({{kSourceOf[kDrivable], kLShape, true}, {kSourceOf[kWalkway], kHoled, true}});
   scene::Sample sample = MakeSample();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.map_index = map.index.get();
   const LabelBits label = LabelCamera(sample, 0, context);
@@ -150,7 +206,7 @@ TEST(LabelCameraTest, MapPolygonsFillExactCellSets) {
 TEST(LabelCameraTest, RotatedBoxFillsCellsWhoseCentreIsInside) {
   scene::Sample sample = MakeSample();
   sample.boxes.push_back(MakeBox(6.1, 0.7, std::numbers::pi / 6, 4.2, 1.9, kCar));
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   LabelStats stats;
   const LabelBits label = LabelCamera(sample, 0, context, &stats);
@@ -168,7 +224,7 @@ TEST(LabelCameraTest, RotatedBoxFillsCellsWhoseCentreIsInside) {
 
 TEST(LabelCameraTest, FieldOfViewEdgesAreInvalid) {
   scene::Sample sample = MakeSample();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   const LabelBits label = LabelCamera(sample, 0, context);
   // Visible iff -2 <= x / z < 2. Row 0 centre z = 1.25: |x| < 2.5, centres
@@ -187,7 +243,7 @@ TEST(LabelCameraTest, FieldOfViewEdgesAreInvalid) {
 TEST(LabelCameraTest, UnmappedObjectIsInvalidUnlessDropped) {
   scene::Sample sample = MakeSample();
   sample.boxes.push_back(MakeBox(7.3, -0.4, 0.2, 2.1, 1.3, -1));
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   LabelStats stats;
   const LabelBits as_invalid = LabelCamera(sample, 0, context, &stats);
@@ -210,7 +266,7 @@ TEST(LabelCameraTest, MinLidarPointsDropsSparseBoxesAndKeepsUnknownCounts) {
   sample.boxes.push_back(MakeBox(6, 0, 0, 2, 2, kCar));
   sample.boxes.back().num_lidar_points = 0;
   sample.boxes.push_back(MakeBox(9, 2, 0, 1, 1, kPedestrian));  // count unknown (-1)
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.min_lidar_points = 1;
   LabelStats stats;
@@ -237,7 +293,7 @@ TEST(LabelCameraTest, WallHidesTheGroundBehindIt) {
     for (double h : {0.2, 0.5, 1.5, 2.5})
       points.emplace_back(6.0f, static_cast<float>(y), static_cast<float>(h));
   sample.sweep.points = points;
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   const LabelBits label = LabelCamera(sample, 0, context);
   // BEV column 10 (x 0.25) is world y -0.25. Row r centre z = 1.25 + r / 2.
@@ -257,7 +313,7 @@ TEST(LabelCameraTest, PreviousSweepsFillWhatTheCurrentOneMissed) {
   for (Eigen::Vector3f& p : older.points) p.x() += 2;  // same world points
   std::erase_if(sample.sweep.points, [](const Eigen::Vector3f& p) { return p.x() >= 6; });
   sample.previous_sweeps.push_back(older);
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   const LabelBits current_only = LabelCamera(sample, 0, context);
   context.num_previous_sweeps = 1;
@@ -270,7 +326,7 @@ TEST(LabelCameraTest, PreviousSweepsFillWhatTheCurrentOneMissed) {
 }
 
 TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
-  const MapFixture map = MakeMap({{kDrivable, kLShape, true}, {kWalkway, kHoled, true}});
+  const MapFixture map = MakeMap({{kSourceOf[kDrivable], kLShape, true}, {kSourceOf[kWalkway], kHoled, true}});
   scene::Sample sample = MakeSample();
   geom::Rigid3 yawed = geom::Rigid3::Identity();
   yawed.linear() =
@@ -279,7 +335,7 @@ TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
   sample.cameras.push_back(MakeCamera(yawed));
   sample.boxes.push_back(MakeBox(6.1, 0.7, 0.5, 4.2, 1.9, kCar));
   for (Semantics semantics : {Semantics::kDefault, Semantics::kRoddick}) {
-    LabelContext context;
+    TestContext context;
     context.grid = kGrid;
     context.semantics = semantics;
     context.map_index = map.index.get();
@@ -293,10 +349,10 @@ TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
 
 TEST(LabelCameraTest, InvalidMapPolygonsAreSkippedAndCounted) {
   const Polygon2 bowtie = {{{3, -2}, {8, 2}, {8, -2}, {3, 2}}, {}};
-  const MapFixture map = MakeMap({{kDrivable, bowtie, true}, {kDrivable, kLShape, false}});
+  const MapFixture map = MakeMap({{kSourceOf[kDrivable], bowtie, true}, {kSourceOf[kDrivable], kLShape, false}});
   EXPECT_EQ(map.index->num_invalid(), 2);
   scene::Sample sample = MakeSample();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.map_index = map.index.get();
   LabelStats stats;
@@ -349,7 +405,7 @@ TEST(RoddickSemanticsTest, MatchesIndependentReferenceImplementation) {
   Polygon2 walk = WorldRect(3.0, -2.0, 8.0, 2.0);
   walk.holes.push_back({{4.75, -1.25}, {6.25, -1.25}, {6.25, 0.75}, {4.75, 0.75}});
   const MapFixture map =
-      MakeMap({{kDrivable, WorldRect(2.25, -9.0, 14.0, 3.25), true}, {kWalkway, walk, true}});
+      MakeMap({{kSourceOf[kDrivable], WorldRect(2.25, -9.0, 14.0, 3.25), true}, {kSourceOf[kWalkway], walk, true}});
   scene::Sample sample = MakeSample();
   sample.boxes.push_back(MakeBox(9.0, 1.0, 0, 2.0, 1.0, kCar));  // x 8..10, y 0.5..1.5
   sample.boxes.push_back(
@@ -360,7 +416,7 @@ TEST(RoddickSemanticsTest, MatchesIndependentReferenceImplementation) {
                          {3.0f, 1.0f, -1.0f},
                          {9.0f, -0.2f, 0.0f},
                          {-4.0f, 0.0f, 0.0f}};
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.semantics = Semantics::kRoddick;
   context.map_index = map.index.get();
@@ -416,9 +472,9 @@ TEST(RoddickSemanticsTest, ConcaveMapPolygonDiffersFromDefault) {
                            {9.9, 4.1},
                            {2.1, 4.1}},
                           {}};
-  const MapFixture map = MakeMap({{kDrivable, bay_u, true}});
+  const MapFixture map = MakeMap({{kSourceOf[kDrivable], bay_u, true}});
   scene::Sample sample = MakeSample();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.map_index = map.index.get();
   const LabelBits exact = LabelCamera(sample, 0, context);
@@ -446,7 +502,7 @@ TEST(RoddickSemanticsTest, TopCornersThroughExtrinsicSeeCameraPitch) {
   sample.cameras[0] = MakeCamera(pitched);
   const scene::Box box = MakeBox(8.0, 0.0, 0, 2.0, 2.0, kCar);  // x 7..9, |y| < 1, top z 1.6
   sample.boxes.push_back(box);
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
   context.semantics = Semantics::kRoddick;
   context.box_corners = BoxCornerRule::kTopThroughExtrinsic;
@@ -480,7 +536,7 @@ namespace {
 // centres crosses 0.5 at x = 3.5 and x = 7.5 exactly.
 std::shared_ptr<const scene::RasterMap> StripeRaster() {
   auto map = std::make_shared<scene::RasterMap>();
-  map->class_index = 0;
+  map->layer = "drivable_area";
   map->rows = 20;
   map->cols = 20;
   map->values.assign(400, 0);
@@ -493,9 +549,9 @@ std::shared_ptr<const scene::RasterMap> StripeRaster() {
 TEST(LabelRasterMapTest, DefaultSamplesBilinearAtCellCentres) {
   scene::Sample sample = MakeSample();
   sample.raster_map = StripeRaster();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
-  context.classes = kArgoverseClasses;
+  context.layers = &kArgoverseLayers;
   const LabelBits label = LabelCamera(sample, 0, context);
   // BEV z = world x; cell centres z = 1.25 + 0.5 r lie in [3.5, 7.5] for r = 5..12.
   for (int row = 0; row < kGrid.rows; ++row)
@@ -506,9 +562,9 @@ TEST(LabelRasterMapTest, DefaultSamplesBilinearAtCellCentres) {
 TEST(LabelRasterMapTest, CompatSplineMatchesWithOrWithoutPreparedRasters) {
   scene::Sample sample = MakeSample();
   sample.raster_map = StripeRaster();
-  LabelContext context;
+  TestContext context;
   context.grid = kGrid;
-  context.classes = kArgoverseClasses;
+  context.layers = &kArgoverseLayers;
   context.semantics = Semantics::kRoddick;
   const LabelBits unprepared = LabelCamera(sample, 0, context);
   PreparedRasters prepared;

@@ -22,15 +22,17 @@ struct SweepItem {
 };
 
 std::filesystem::path LabelPath(const std::filesystem::path& out, const av::Log& log,
-                                const std::string& camera, std::int64_t image_timestamp_ns) {
+                                const std::string& camera, std::int64_t image_timestamp_ns,
+                                const std::string& extension) {
   return out / log.split / log.log_id / camera /
-         (camera + "_" + std::to_string(image_timestamp_ns) + ".png");
+         (camera + "_" + std::to_string(image_timestamp_ns) + extension);
 }
 
 }  // namespace
 
 GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
   const LabelRunOptions& run = options.run;
+  CheckRunOptions(run);
   GenerateSummary summary;
   const auto load_start = std::chrono::steady_clock::now();
 
@@ -86,38 +88,38 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
   }
   av::CityMaps maps(options.map_dir.empty() ? options.root / "map_files" : options.map_dir);
 
-  records::LabelSetDescription description;
-  description.dataset = "argoverse";
-  description.dataset_version = "argoverse-1.1";
-  description.semantics = SemanticsName(run.semantics);
-  description.tool_version = BEV_VERSION;
-  description.layout = "<out>/<split>/<log>/<camera>/<camera>_<image timestamp>.png";
-  description.grid = run.grid;
-  description.classes = kArgoverseClasses;
-  description.cameras = sample_options.cameras;
-  description.options = {
+  const LabelSpec& spec = run.spec;
+  records::LabelSetDescription description = DescribeLabels(
+      run, "argoverse", "argoverse-1.1", sample_options.cameras,
+      spec.is_camera() ? "<out>/<split>/<log>/<camera>/<camera>_<image timestamp>"
+                       : "<out>/<split>/<log>/<log>_<lidar timestamp>");
+  description.options.insert(description.options.end(), {
       "unmapped=" + std::string(run.unmapped == labels::UnmappedPolicy::kInvalid ? "invalid" : "drop"),
       "max_camera_offset_ns=" + std::to_string(options.max_camera_offset_ns),
       "drivable_area=" + std::string(run.semantics == labels::Semantics::kDefault
                                          ? "bilinear, threshold 0.5, cell centres"
-                                         : "cubic B-spline at cell corners (reference)")};
+                                         : "cubic B-spline at cell corners (reference)")});
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();
 
   labels::PreparedRasters prepared_rasters;  // the spline of each city, once
-  labels::LabelContext context = BaseLabelContext(run, kArgoverseClasses);
+  labels::LabelContext context = BaseLabelContext(run);
   context.prepared_rasters = &prepared_rasters;
   context.box_corners = run.semantics == labels::Semantics::kRoddick
                             ? labels::BoxCornerRule::kTopThroughExtrinsic
                             : labels::BoxCornerRule::kBottomThroughBevAffine;
 
-  SampleRecordContext record_context{.dataset_version = description.dataset_version,
-                                     .semantics = description.semantics,
-                                     .tool_version = BEV_VERSION,
-                                     .timestamp_unit = "ns",
-                                     .grid = run.grid,
-                                     .classes = kArgoverseClasses};
+  const SampleRecordContext record_context = RecordContext(description, "ns");
+  const std::string extension = std::string(".") + records::EncodingExtension(spec.encoding());
+  // An ego/lidar label of sweep i: one per sweep, beside the log's cameras.
+  const auto sweep_key = [&](std::size_t i) {
+    return logs[work[i].log].log_id + "_" + std::to_string(work[i].lidar_timestamp_ns);
+  };
+  const auto sweep_path = [&](std::size_t i) {
+    const av::Log& log = logs[work[i].log];
+    return run.out_dir / log.split / log.log_id / (sweep_key(i) + extension);
+  };
   // The images of item i: (camera, image timestamp), in camera order.
   const auto images_of = [&](std::size_t i) {
     const av::Log& log = logs[work[i].log];
@@ -145,8 +147,9 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
   jobs.outputs = [&](std::size_t i) {
     const av::Log& log = logs[work[i].log];
     std::vector<std::filesystem::path> paths;
+    if (!spec.is_camera()) return std::vector{sweep_path(i)};
     for (const auto& [camera, ts] : images_of(i))
-      paths.push_back(LabelPath(run.out_dir, log, camera, ts));
+      paths.push_back(LabelPath(run.out_dir, log, camera, ts, extension));
     // Counted here, not in build(): this runs for skipped items too.
     images_missing += sample_options.cameras.size() - paths.size();
     return paths;
@@ -155,19 +158,24 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
     const av::Log& log = logs[work[i].log];
     const scene::Sample sample =
         av::BuildSample(log, work[i].lidar_timestamp_ns, sample_options, &maps, nullptr);
-    std::vector<LabelBits> labels = labels::LabelSample(sample, context, stats);
-    std::vector<LabelOutput> outputs;
-    for (std::size_t c = 0; c < labels.size(); ++c) {
-      const scene::Camera& camera = sample.cameras[c];
-      outputs.push_back({LabelPath(run.out_dir, log, camera.channel, camera.timestamp),
-                         std::move(labels[c]), camera.key,
-                         run.format.shards ? SampleMetadataJson(sample, camera, record_context) : "",
-                         camera.image_path});
-    }
-    return outputs;
+    return LabelSampleOutputs(
+        sample, sweep_key(i), run, context, stats,
+        [&](const std::string&, const scene::Camera* camera) {
+          return camera != nullptr
+                     ? LabelPath(run.out_dir, log, camera->channel, camera->timestamp, extension)
+                     : sweep_path(i);
+        },
+        [&](const scene::Camera* camera) {
+          return camera != nullptr ? SampleMetadataJson(sample, *camera, record_context)
+                                   : GroundSampleMetadataJson(
+                                         sample, sweep_key(i),
+                                         labels::GroundViewOf(sample, spec.frame, spec.ground),
+                                         record_context);
+        });
   };
   jobs.keys = [&](std::size_t i) {
     std::vector<std::string> keys;
+    if (!spec.is_camera()) return std::vector{sweep_key(i)};
     for (const auto& [camera, ts] : images_of(i)) keys.push_back(key_of(logs[work[i].log], camera, ts));
     return keys;
   };

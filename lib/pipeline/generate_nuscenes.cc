@@ -46,6 +46,7 @@ std::vector<std::string> SceneNames(const std::filesystem::path& dataroot,
 
 GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
   const LabelRunOptions& run = options.run;
+  CheckRunOptions(run);
   GenerateSummary summary;
   const auto load_start = std::chrono::steady_clock::now();
 
@@ -68,20 +69,16 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
       cameras.push_back(channel);
 
   // Maps only for the locations of the selected scenes, each indexed once.
-  nu::MapPolygonsByLocation maps;
-  std::map<std::string, std::unique_ptr<geom::PolygonIndex>> map_indices;
+  std::map<std::string, std::unique_ptr<labels::MapIndex>> map_indices;
   for (nu::Index scene : tables.selected_scenes) {
     if (options.without_map) break;
     const std::string& location = tables.logs[tables.scenes[scene].log].location;
-    if (maps.count(location)) continue;
-    auto polygons = std::make_shared<const std::vector<scene::MapPolygon>>(
+    if (map_indices.count(location)) continue;
+    auto index = std::make_unique<labels::MapIndex>(
         nu::LoadMapExpansion(nu::MapExpansionPath(tables.dataroot, location)));
-    auto index = labels::BuildMapIndex(*polygons);
     summary.map_polygons_invalid += index->num_invalid();
-    maps.emplace(location, polygons);
     map_indices.emplace(location, std::move(index));
   }
-  sample_options.maps = &maps;
 
   // Whole scenes per partition; group_index keeps each scene's place in the
   // unpartitioned order so `bevforge merge` can restore it.
@@ -101,71 +98,65 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     }
   }
 
-  records::LabelSetDescription description;
-  description.dataset = "nuscenes";
-  description.dataset_version = options.version;
-  description.semantics = SemanticsName(run.semantics);
-  description.tool_version = BEV_VERSION;
-  description.layout = "<out>/<camera sample_data token>.png";
-  description.grid = run.grid;
-  description.classes = kNuScenesClasses;
-  description.cameras = cameras;
-  description.options = {
+  const LabelSpec& spec = run.spec;
+  records::LabelSetDescription description =
+      DescribeLabels(run, "nuscenes", options.version, cameras,
+                     spec.is_camera() ? "<out>/<camera sample_data token>" : "<out>/<sample token>");
+  description.options.insert(description.options.end(), {
       "unmapped=" + std::string(run.unmapped == labels::UnmappedPolicy::kInvalid ? "invalid" : "drop"),
       "min_lidar_points=" + std::to_string(run.min_lidar_points),
       "lidar_sweeps=" + std::to_string(sample_options.lidar_sweeps),
       "boxes=sample annotations at the LiDAR keyframe time",
-      std::string("map=") + (options.without_map ? "none (map layers empty)" : "expansion")};
+      std::string("map=") + (options.without_map ? "none (map layers empty)" : "expansion")});
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();
 
-  labels::LabelContext base_context = BaseLabelContext(run, kNuScenesClasses);
+  labels::LabelContext base_context = BaseLabelContext(run);
   base_context.box_corners = labels::BoxCornerRule::kBottomThroughBevAffine;
   base_context.num_previous_sweeps = sample_options.lidar_sweeps;
 
   LabelJobs jobs;
   jobs.count = work.size();
   jobs.what = "label nuscenes samples";
+  const std::string extension = std::string(".") + records::EncodingExtension(spec.encoding());
   jobs.outputs = [&](std::size_t i) {
     std::vector<std::filesystem::path> paths;
+    if (!spec.is_camera()) return std::vector{run.out_dir / (tables.samples[work[i]].token.Hex() + extension)};
     for (const std::string& channel : cameras) {
       const nu::Index data = tables.SampleDataOf(work[i], channel);
       // Unknown without the record: build() reports the missing keyframe.
       if (data == nu::kNone) return std::vector<std::filesystem::path>{run.out_dir / ".missing"};
       const std::string key = tables.sample_data[data].token.Hex();
-      paths.push_back(run.out_dir / (key + ".png"));
+      paths.push_back(run.out_dir / (key + extension));
     }
     return paths;
   };
   jobs.keys = [&](std::size_t i) {
     std::vector<std::string> keys;
+    if (!spec.is_camera()) return std::vector{tables.samples[work[i]].token.Hex()};
     for (const std::string& channel : cameras) {
       const nu::Index data = tables.SampleDataOf(work[i], channel);
       if (data != nu::kNone) keys.push_back(tables.sample_data[data].token.Hex());
     }
     return keys;
   };
-  SampleRecordContext record_context{.dataset_version = options.version,
-                                     .semantics = description.semantics,
-                                     .tool_version = BEV_VERSION,
-                                     .timestamp_unit = "us",
-                                     .grid = run.grid,
-                                     .classes = kNuScenesClasses};
+  const SampleRecordContext record_context = RecordContext(description, "us");
   jobs.build = [&](std::size_t i, labels::LabelStats* stats) {
     const scene::Sample sample = nu::BuildSample(tables, work[i], sample_options);
     labels::LabelContext context = base_context;
     const auto index = map_indices.find(sample.location);
-    context.map_index = index == map_indices.end() ? nullptr : index->second.get();
-    std::vector<LabelBits> labels = labels::LabelSample(sample, context, stats);
-    std::vector<LabelOutput> outputs;
-    for (std::size_t c = 0; c < labels.size(); ++c) {
-      const scene::Camera& camera = sample.cameras[c];
-      outputs.push_back({run.out_dir / (camera.key + ".png"), std::move(labels[c]), camera.key,
-                         run.format.shards ? SampleMetadataJson(sample, camera, record_context) : "",
-                         camera.image_path});
-    }
-    return outputs;
+    context.map = index == map_indices.end() ? nullptr : index->second.get();
+    return LabelSampleOutputs(
+        sample, sample.token, run, context, stats,
+        [&](const std::string& key, const scene::Camera*) { return run.out_dir / (key + extension); },
+        [&](const scene::Camera* camera) {
+          return camera != nullptr ? SampleMetadataJson(sample, *camera, record_context)
+                                   : GroundSampleMetadataJson(
+                                         sample, sample.token,
+                                         labels::GroundViewOf(sample, spec.frame, spec.ground),
+                                         record_context);
+        });
   };
   jobs.name = [&](std::size_t i) { return "sample " + tables.samples[work[i]].token.Hex(); };
   jobs.group = [&](std::size_t i) { return work_group[i]; };

@@ -8,9 +8,15 @@
 
 #include "core/files.h"
 #include "pipeline/progress.h"
+#include "records/label_npy.h"
 #include "records/label_png.h"
 
+#ifndef BEV_VERSION
+#define BEV_VERSION "dev"
+#endif
+
 namespace bev::pipeline {
+
 void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary) {
   std::optional<ShardStream> shards;
   if (options.format.shards) {
@@ -27,6 +33,15 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
   std::atomic<std::size_t> already_done{0};
   std::mutex stats_mutex;
   Progress progress(jobs.what, jobs.count, stderr, options.show_progress);
+  const GridSpec grid = options.spec.label_grid();
+  const records::LabelEncoding encoding = options.spec.encoding();
+  const std::string label_member =
+      std::string("labels.") + records::EncodingExtension(encoding);
+  const int max_bit = options.spec.layers.invalid_bit();
+  const auto is_complete = [&](const std::filesystem::path& path) {
+    return encoding == records::LabelEncoding::kPng16 ? records::IsCompleteLabelPng(path, grid)
+                                                      : records::IsCompleteLabelNpy(path, grid, max_bit);
+  };
   const auto start = std::chrono::steady_clock::now();
 
   const auto label_item = [&](std::size_t i) {
@@ -34,7 +49,7 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
     bool complete = !shards || shards->ItemPacked(i);
     if (options.format.png)
       for (const auto& path : paths)
-        if (!(complete = complete && records::IsCompleteLabelPng(path, options.grid))) break;
+        if (!(complete = complete && is_complete(path))) break;
     if (complete) {
       already_done += paths.size();
       if (shards) shards->SubmitNothing(i);
@@ -44,15 +59,16 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
     std::vector<LabelOutput> outputs = jobs.build(i, &stats);
     std::vector<records::ShardSample> samples;
     for (LabelOutput& output : outputs) {
-      std::vector<std::uint8_t> png = records::EncodeLabelPng(output.label);
-      if (options.format.png) records::WriteEncodedLabelPng(output.path, png);
+      if (options.format.png)
+        WriteFileAtomic(output.path, output.encoded, Durability::kProcessCrashSafe);
       if (shards) {
         records::ShardSample sample{output.key, {}};
-        sample.members.push_back({"labels.png", std::move(png)});
+        sample.members.push_back({label_member, std::move(output.encoded)});
         sample.members.push_back(
             {"json", std::vector<std::uint8_t>(output.metadata_json.begin(), output.metadata_json.end())});
         if (shards->embeds_images())
-          sample.members.push_back({"jpg", shards->ImageBytes(output.image_path)});
+          for (const EmbeddedImage& image : output.images)
+            sample.members.push_back({image.member, shards->ImageBytes(image.path)});
         samples.push_back(std::move(sample));
       }
     }
@@ -123,14 +139,102 @@ int SummaryExitCode(const GenerateSummary& summary) {
   return summary.interrupted ? 130 : 0;
 }
 
-labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes) {
+labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
   labels::LabelContext context;
-  context.grid = options.grid;
   context.semantics = options.semantics;
-  context.classes = classes;
+  context.layers = &options.spec.layers;
+  context.fov_of_cameras = options.fov_of_cameras;
   context.unmapped = options.unmapped;
   context.min_lidar_points = options.min_lidar_points;
   return context;
+}
+
+void CheckRunOptions(const LabelRunOptions& options) {
+  if (options.semantics == labels::Semantics::kRoddick && !options.spec.is_camera())
+    throw std::invalid_argument(
+        "--compat roddick reproduces the paper's camera labels: it needs the camera view");
+  if (options.fov_of_cameras && options.spec.is_camera())
+    throw std::invalid_argument("--fov cameras is for ego/lidar views (a camera view has its own)");
+}
+
+records::LabelSetDescription DescribeLabels(const LabelRunOptions& options,
+                                            const std::string& dataset,
+                                            const std::string& dataset_version,
+                                            const std::vector<std::string>& cameras,
+                                            const std::string& layout_stem) {
+  const LabelSpec& spec = options.spec;
+  records::LabelSetDescription d;
+  d.dataset = dataset;
+  d.dataset_version = dataset_version;
+  d.semantics = SemanticsName(options.semantics);
+  d.tool_version = BEV_VERSION;
+  d.layout = layout_stem + "." + records::EncodingExtension(spec.encoding());
+  d.grid = spec.camera_grid;
+  d.layers = spec.layers;
+  d.cameras = cameras;
+  if (!spec.is_paper_label()) {
+    d.view = records::LabelSetDescription::View{
+        .preset = spec.preset, .frame = spec.frame, .ground = spec.ground, .camera_grid = spec.camera_grid};
+    if (!spec.is_camera())
+      d.options.push_back(std::string("fov=") + (options.fov_of_cameras ? "cameras" : "none"));
+  }
+  return d;
+}
+
+SampleRecordContext RecordContext(const records::LabelSetDescription& description,
+                                  const std::string& timestamp_unit) {
+  std::optional<records::LabelSetDescription::View> ground_view;
+  if (description.view && description.view->frame != geom::ViewFrame::kCamera)
+    ground_view = description.view;
+  // A prvalue: the context holds a once_flag and cannot be moved.
+  return SampleRecordContext{.dataset_version = description.dataset_version,
+                             .semantics = description.semantics,
+                             .tool_version = description.tool_version,
+                             .timestamp_unit = timestamp_unit,
+                             .grid = description.grid,
+                             .classes = description.layers.LayerNames(),
+                             .view = ground_view,
+                             .encoding = description.encoding()};
+}
+
+std::vector<LabelOutput> LabelSampleOutputs(
+    const scene::Sample& sample, const std::string& sample_key, const LabelRunOptions& options,
+    const labels::LabelContext& context, labels::LabelStats* stats,
+    const std::function<std::filesystem::path(const std::string&, const scene::Camera*)>& path_of,
+    const std::function<std::string(const scene::Camera*)>& metadata) {
+  const LabelSpec& spec = options.spec;
+  const int num_cameras = static_cast<int>(sample.cameras.size());
+  std::vector<geom::View> views;
+  if (spec.is_camera()) {
+    for (int c = 0; c < num_cameras; ++c) views.push_back(labels::CameraViewOf(sample, c, spec.camera_grid));
+  } else {
+    views.push_back(labels::GroundViewOf(sample, spec.frame, spec.ground));
+  }
+  const labels::SampleLabeler labeler(sample, context, views, stats);
+  const records::LabelEncoding encoding = spec.encoding();
+  const auto encode = [&](int view, int camera) {
+    if (encoding == records::LabelEncoding::kPng16)
+      return records::EncodeLabelPng(labeler.Label<std::uint16_t>(view, camera));
+    return records::EncodeLabelNpy(labeler.Label<std::uint64_t>(view, camera), encoding);
+  };
+  std::vector<LabelOutput> outputs;
+  if (spec.is_camera()) {
+    for (int c = 0; c < num_cameras; ++c) {
+      const scene::Camera& camera = sample.cameras[c];
+      outputs.push_back({path_of(camera.key, &camera), encode(c, c), camera.key,
+                         options.format.shards ? metadata(&camera) : "",
+                         {{"jpg", camera.image_path}}});
+    }
+  } else {
+    LabelOutput output{path_of(sample_key, nullptr), encode(0, -1), sample_key,
+                       options.format.shards ? metadata(nullptr) : "", {}};
+    // One member per camera, named by its channel: webdataset decodes by the
+    // last extension, so <key>.CAM_FRONT.jpg is a JPEG.
+    for (const scene::Camera& camera : sample.cameras)
+      output.images.push_back({camera.channel + ".jpg", camera.image_path});
+    outputs.push_back(std::move(output));
+  }
+  return outputs;
 }
 
 std::string SemanticsName(labels::Semantics semantics) {

@@ -8,7 +8,8 @@
 #include <vector>
 
 #include "core/grid.h"
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
+#include "pipeline/label_spec.h"
 #include "pipeline/output_dir.h"
 #include "pipeline/parallel.h"
 #include "pipeline/shard_output.h"
@@ -19,7 +20,8 @@ namespace bev::pipeline {
 struct LabelRunOptions {
   std::filesystem::path out_dir;
   std::vector<std::string> cameras;  // empty = every camera of the dataset
-  GridSpec grid;
+  LabelSpec spec;                    // the view and the layer set
+  bool fov_of_cameras = false;       // ego/lidar views: `--fov cameras`
   labels::Semantics semantics = labels::Semantics::kDefault;
   labels::UnmappedPolicy unmapped = labels::UnmappedPolicy::kInvalid;
   int min_lidar_points = 0;
@@ -45,13 +47,21 @@ struct GenerateSummary {
   std::vector<FailedItem> failures;
 };
 
-// One labelled camera image: where it goes and what it holds.
+// A camera image to embed in the shards: member <key>.<member>, the file
+// relative to the dataset root.
+struct EmbeddedImage {
+  std::string member;  // "jpg" (camera views), "CAM_FRONT.jpg" (ego views)
+  std::string path;
+};
+
+// One label (a camera image's, or a sample's for ego/lidar views): where it
+// goes and what it holds.
 struct LabelOutput {
   std::filesystem::path path;
-  LabelBits label;
-  std::string key;            // scene::Camera::key
-  std::string metadata_json;  // <key>.json of the shards (when format.shards)
-  std::string image_path;     // the camera image, relative to the dataset root
+  std::vector<std::uint8_t> encoded;  // the label file's bytes (PNG or .npy)
+  std::string key;                    // scene::Camera::key / the sample's key
+  std::string metadata_json;          // <key>.json of the shards (when format.shards)
+  std::vector<EmbeddedImage> images;  // --embed-images
 };
 
 // How a generator describes its work items to RunLabelJobs.
@@ -90,7 +100,34 @@ std::string FormatSummary(const GenerateSummary& summary);
 int SummaryExitCode(const GenerateSummary& summary);
 
 // Label context fields that come straight from the shared options.
-labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes);
+labels::LabelContext BaseLabelContext(const LabelRunOptions& options);
+
+// Refuses option combinations no protocol defines (std::invalid_argument):
+// --compat roddick outside the camera view, --fov cameras on a camera view.
+void CheckRunOptions(const LabelRunOptions& options);
+
+// labels.json's description of the run's labels: v1 for the paper's label,
+// v2 (view, layers with sources, encoding) otherwise. `layout_stem` is the
+// label path without its extension ("<out>/<sample token>").
+records::LabelSetDescription DescribeLabels(const LabelRunOptions& options,
+                                            const std::string& dataset,
+                                            const std::string& dataset_version,
+                                            const std::vector<std::string>& cameras,
+                                            const std::string& layout_stem);
+
+// What every sample's <key>.json shares, from the description.
+SampleRecordContext RecordContext(const records::LabelSetDescription& description,
+                                  const std::string& timestamp_unit);
+
+// The labels of one sample in the run's view: one per camera for camera
+// views (key = the camera's key), one for ego/lidar views (key = sample_key);
+// encoded as the run's encoding, paths from `path_of(key, camera or nullptr)`,
+// metadata from `metadata(sample, camera or nullptr)` when shards are written.
+std::vector<LabelOutput> LabelSampleOutputs(
+    const scene::Sample& sample, const std::string& sample_key, const LabelRunOptions& options,
+    const labels::LabelContext& context, labels::LabelStats* stats,
+    const std::function<std::filesystem::path(const std::string&, const scene::Camera*)>& path_of,
+    const std::function<std::string(const scene::Camera*)>& metadata);
 
 // "bevforge" | "roddick", as written in labels.json.
 std::string SemanticsName(labels::Semantics semantics);

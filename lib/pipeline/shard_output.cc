@@ -149,11 +149,16 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
                  {"rows", context.grid.rows},
                  {"cols", context.grid.cols}};
     ojson classes = ojson::array();
-    for (int i = 0; i < context.classes.num_classes(); ++i)
-      classes.push_back({{"name", std::string(context.classes.names[i])}, {"bit", i}});
+    for (std::size_t i = 0; i < context.classes.size(); ++i)
+      classes.push_back({{"name", context.classes[i]}, {"bit", i}});
     shared["classes"] = classes;
-    shared["invalid_bit"] = context.classes.invalid_bit();
-    shared["label_encoding"] = "16-bit greyscale PNG, value = sum of 2^bit, row 0 nearest (z_min)";
+    shared["invalid_bit"] = context.classes.size();
+    shared["label_encoding"] =
+        context.encoding == records::LabelEncoding::kPng16
+            ? "16-bit greyscale PNG, value = sum of 2^bit, row 0 nearest (z_min)"
+            : std::string(".npy ") +
+                  (context.encoding == records::LabelEncoding::kNpyU32 ? "<u4" : "<u8") +
+                  " [rows, cols], value = sum of 2^bit, row 0 nearest (z_min)";
     shared["semantics"] = context.semantics;
     shared["tool"] = "bevforge";
     shared["tool_version"] = context.tool_version;
@@ -164,6 +169,60 @@ std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera&
   text += context.constant_fields_json;
   text += "}\n";
   return text;
+}
+
+std::string GroundSampleMetadataJson(const scene::Sample& sample, const std::string& key,
+                                     const geom::View& view, const SampleRecordContext& context) {
+  const auto matrix = [](const auto& m) {
+    ojson rows = ojson::array();
+    for (int r = 0; r < m.rows(); ++r) {
+      ojson row = ojson::array();
+      for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+      rows.push_back(row);
+    }
+    return rows;
+  };
+  ojson j;
+  j["format"] = "bevforge-sample-v2";
+  j["key"] = key;
+  j["dataset"] = sample.dataset;
+  j["dataset_version"] = context.dataset_version;
+  j["group"] = sample.group;
+  j["location"] = sample.location;
+  j["sample_token"] = sample.token;
+  j["timestamp"] = sample.timestamp;
+  j["timestamp_unit"] = context.timestamp_unit;
+  j["world_from_ego"] = matrix(sample.world_from_ego.matrix());
+  j["ego_from_lidar"] = matrix(sample.ego_from_lidar.matrix());
+  j["world_from_view"] = matrix(view.world_from_view.matrix());
+  ojson cameras = ojson::array();
+  for (const scene::Camera& camera : sample.cameras)
+    cameras.push_back({{"channel", camera.channel},
+                       {"key", camera.key},
+                       {"image_path", camera.image_path},
+                       {"timestamp", camera.timestamp},
+                       {"image_size", {{"width", camera.width_px}, {"height", camera.height_px}}},
+                       {"intrinsics", matrix(camera.intrinsics)},
+                       {"ego_from_camera", matrix(camera.ego_from_camera.matrix())},
+                       {"world_from_camera", matrix(camera.world_from_camera.matrix())}});
+  j["cameras"] = cameras;
+  if (context.view) {
+    const geom::GroundGrid& g = context.view->ground;
+    j["view"] = {{"frame", std::string(geom::ViewFrameName(context.view->frame))},
+                 {"x_min_m", g.x_min_m}, {"x_max_m", g.x_max_m},
+                 {"y_min_m", g.y_min_m}, {"y_max_m", g.y_max_m},
+                 {"resolution_m", g.resolution_m}, {"nx", g.nx()}, {"ny", g.ny()},
+                 {"index", "[i, j]: i along x from x_min, j along y from y_min"}};
+  }
+  j["layers"] = context.classes;
+  j["invalid_bit"] = context.classes.size();
+  j["label_encoding"] = context.encoding == records::LabelEncoding::kPng16 ? "png16"
+                        : context.encoding == records::LabelEncoding::kNpyU32 ? "npy-uint32"
+                                                                               : "npy-uint64";
+  j["semantics"] = context.semantics;
+  j["tool"] = "bevforge";
+  j["tool_version"] = context.tool_version;
+  return j.dump() + "\n";
 }
 
 void DescribeManifest(const records::LabelSetDescription& description,

@@ -11,7 +11,6 @@
 #include <string>
 #include <vector>
 
-#include "core/class_list.h"
 #include "core/grid_spec.h"
 #include "records/labels_json.h"
 #include "records/shard_manifest.h"
@@ -57,15 +56,26 @@ struct SampleRecordContext {
   std::string semantics;
   std::string tool_version;
   std::string timestamp_unit;  // "us" (nuScenes) | "ns" (Argoverse)
-  GridSpec grid;
-  ClassList classes;
+  GridSpec grid;                     // camera views
+  std::vector<std::string> classes;  // the layer names, in bit order
+  // For ego/lidar views (bevforge-sample-v2): the view and the encoding, as in
+  // labels.json.
+  std::optional<records::LabelSetDescription::View> view;
+  records::LabelEncoding encoding = records::LabelEncoding::kPng16;
   // Filled by the first SampleMetadataJson call: the grid, class, semantics
   // and tool fields every sample shares, as JSON members.
   mutable std::once_flag constant_fields_once{};
   mutable std::string constant_fields_json{};
 };
+// <key>.json of a camera view's label (bevforge-sample-v1).
 std::string SampleMetadataJson(const scene::Sample& sample, const scene::Camera& camera,
                                const SampleRecordContext& context);
+// <key>.json of an ego/lidar view's label (bevforge-sample-v2): the sample's
+// poses, the view and its world_from_view, the layers, and every camera (image
+// path, intrinsics, ego_from_camera, world_from_camera, timestamp), which is
+// what a multi-camera trainer reads.
+std::string GroundSampleMetadataJson(const scene::Sample& sample, const std::string& key,
+                                     const geom::View& view, const SampleRecordContext& context);
 
 struct PackReport {
   std::size_t shards_written = 0;

@@ -71,7 +71,7 @@ TEST(SampleMetadataJsonTest, EqualsTheDomDumpByteForByte) {
   camera.world_from_camera.translation() << 411.4199861830012, 1180.8977828908664, 1.5;
   SampleRecordContext context{.dataset_version = "v1.0-mini", .semantics = "bevforge",
                               .tool_version = "test", .timestamp_unit = "us", .grid = GridSpec{},
-                              .classes = ClassList{"test", kTwoClasses}};
+                              .classes = {kTwoClasses.begin(), kTwoClasses.end()}};
 
   const geom::Rigid3 world_from_ego = camera.world_from_camera * camera.ego_from_camera.inverse();
   nlohmann::ordered_json j;

@@ -66,7 +66,10 @@ TEST(LabelsJsonTest, DescribesGridClassesAndBits) {
   d.dataset = "nuscenes";
   d.dataset_version = "v1.0-mini";
   d.semantics = "roddick";
-  d.classes = kNuScenesClasses;
+  for (const char* name : {"drivable_area", "ped_crossing", "walkway", "carpark", "car", "truck", "bus",
+                           "trailer", "construction_vehicle", "pedestrian", "motorcycle", "bicycle",
+                           "traffic_cone", "barrier"})
+    d.layers.layers.push_back({name, {.boxes = {name}}});
   d.cameras = {"CAM_FRONT"};
   const nlohmann::json j = nlohmann::json::parse(LabelSetJson(d));
   EXPECT_EQ(j["grid"]["rows"], 196);
@@ -77,6 +80,36 @@ TEST(LabelsJsonTest, DescribesGridClassesAndBits) {
   EXPECT_EQ(j["classes"][13]["bit"], 13);
   EXPECT_EQ(j["invalid_bit"], 14);
   EXPECT_EQ(j["semantics"], "roddick");
+  EXPECT_EQ(j["format"], "bevforge-labels-v1");
+}
+
+TEST(LabelsJsonTest, V2DescribesTheViewLayersAndEncoding) {
+  LabelSetDescription d;
+  d.dataset = "nuscenes";
+  for (int k = 0; k < 20; ++k) d.layers.layers.push_back({"l" + std::to_string(k), {.boxes = {"x"}}});
+  d.view = LabelSetDescription::View{.preset = "custom",
+                                     .frame = geom::ViewFrame::kEgo,
+                                     .ground = geom::GroundGrid{-30, 30, -15, 15, 0.15}};
+  const nlohmann::json j = nlohmann::json::parse(LabelSetJson(d));
+  EXPECT_EQ(j["format"], "bevforge-labels-v2");
+  EXPECT_EQ(j["view"]["frame"], "ego");
+  EXPECT_EQ(j["view"]["nx"], 400);  // 60 m / 0.15 m
+  EXPECT_EQ(j["view"]["ny"], 200);  // 30 m / 0.15 m
+  EXPECT_EQ(j["layers"].size(), 20u);
+  EXPECT_EQ(j["layers"][19]["bit"], 19);
+  EXPECT_EQ(j["invalid_bit"], 20);
+  // 21 bits do not fit the 16-bit PNG: uint32 .npy.
+  EXPECT_EQ(j["encoding"]["kind"], "npy");
+  EXPECT_EQ(j["encoding"]["dtype"], "uint32");
+  EXPECT_FALSE(j.contains("grid"));
+}
+
+TEST(LabelEncodingTest, SmallestThatHoldsTheLayersAndInvalid) {
+  EXPECT_EQ(EncodingFor(14), LabelEncoding::kPng16);
+  EXPECT_EQ(EncodingFor(15), LabelEncoding::kPng16);
+  EXPECT_EQ(EncodingFor(16), LabelEncoding::kNpyU32);
+  EXPECT_EQ(EncodingFor(31), LabelEncoding::kNpyU32);
+  EXPECT_EQ(EncodingFor(32), LabelEncoding::kNpyU64);
 }
 
 }  // namespace

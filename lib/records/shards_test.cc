@@ -282,7 +282,8 @@ TEST(ClassStatsTest, PngDirAndShardsGiveTheSameCounts) {
   const GridSpec grid{.x_min_m = 0, .z_min_m = 0, .resolution_m = 1, .rows = 2, .cols = 2};
   LabelSetDescription description;
   description.grid = grid;
-  description.classes = kArgoverseClasses;  // 8 classes, INVALID = bit 8
+  for (int k = 0; k < 8; ++k)  // 8 classes, INVALID = bit 8
+    description.layers.layers.push_back({"class" + std::to_string(k), {.boxes = {"x"}}});
   WriteLabelSetJson(dir / "labels.json", description);
   LabelBits a(grid), b(grid);
   const std::uint16_t va[] = {1, 1 | 2, 256, 0};

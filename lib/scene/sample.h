@@ -6,7 +6,6 @@
 #include <string>
 #include <vector>
 
-#include "core/class_list.h"
 #include "geom/polygon.h"
 #include "geom/pose.h"
 
@@ -40,8 +39,10 @@ struct Box {
   double length_m = 0;
   double width_m = 0;
   double height_m = 0;
-  std::string category;     // the dataset's own name (vehicle.car, VEHICLE, ...)
-  int class_index = -1;     // into the dataset's ClassList; -1 = unmapped
+  std::string category;     // the dataset's own name (vehicle.car, VEHICLE, ...): what
+                            // a layer set's box sources match
+  int class_index = -1;     // the dataset's detection class (its reader's table), for
+                            // statistics; labels go by category; -1 = none
   int num_lidar_points = -1;  // -1 = unknown
   int visibility_bin = 0;     // nuScenes 1..4, 0 = unknown
 };
@@ -56,9 +57,9 @@ struct Sweep {
   std::int64_t timestamp = 0;
 };
 
-// A map polygon of one class, in world x, y.
+// A map polygon of one map layer, in world x, y.
 struct MapPolygon {
-  int class_index = 0;
+  std::string layer;  // the map's layer name: drivable_area, ped_crossing, carpark_area, ...
   geom::Polygon2 world;
   bool valid = true;  // false: self-intersecting or otherwise invalid (GEOS isValid)
 };
@@ -66,7 +67,7 @@ struct MapPolygon {
 // A class raster in world coordinates (Argoverse drivable area): pixel (col, row)
 // = pixel_from_world * (x, y, 1). Values are 0/1 (or 0..255), row-major.
 struct RasterMap {
-  int class_index = 0;
+  std::string layer;  // drivable_area
   int rows = 0;
   int cols = 0;
   std::vector<std::uint8_t> values;
@@ -79,12 +80,18 @@ struct Sample {
   std::string group;        // scene name / log id
   std::string token;        // sample token / "<log>_<lidar timestamp>"
   std::string location;     // map location / city
+  std::int64_t timestamp = 0;  // the LiDAR keyframe's, dataset units (µs / ns)
+  // The ego pose at the LiDAR keyframe time and the LiDAR's mount, the same
+  // convention for both datasets (nuScenes: LIDAR_TOP's ego_pose and
+  // calibrated_sensor; Argoverse: the sweep's city pose and the up LiDAR).
+  geom::Rigid3 world_from_ego = geom::Rigid3::Identity();
+  geom::Rigid3 ego_from_lidar = geom::Rigid3::Identity();
   std::vector<Camera> cameras;
   std::vector<Box> boxes;
   Sweep sweep;
   std::vector<Sweep> previous_sweeps;  // optional accumulation, newest first
-  // Map content near the sample; shared across the samples of a location.
-  std::shared_ptr<const std::vector<MapPolygon>> map_polygons;
+  // The city raster (Argoverse); shared across the samples of a city. Map
+  // polygons are not here: a location's are indexed once (labels::MapIndex).
   std::shared_ptr<const RasterMap> raster_map;
 };
 

@@ -4,7 +4,6 @@
 
 #include <string>
 
-#include "core/class_list.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "imageio/png.h"
@@ -16,9 +15,14 @@ namespace bev::viewer {
 namespace {
 
 std::string NuScenesJson() {
+  LayerSet layers;
+  for (const char* name : {"drivable_area", "ped_crossing", "walkway", "carpark", "car", "truck", "bus",
+                           "trailer", "construction_vehicle", "pedestrian", "motorcycle", "bicycle",
+                           "traffic_cone", "barrier"})
+    layers.layers.push_back({name, {.boxes = {name}}});
   records::LabelSetDescription description{"nuscenes", "v1.0-mini", "bevforge", "0.1.0",
-                                           "<token>.png", GridSpec{}, kNuScenesClasses,
-                                           {"CAM_FRONT"}, {}};
+                                           "<token>.png", GridSpec{}, layers,
+                                           {"CAM_FRONT"}, {}, std::nullopt};
   return records::LabelSetJson(description);
 }
 

@@ -6,7 +6,6 @@
 #include <string>
 #include <vector>
 
-#include "core/class_list.h"
 #include "core/input_error.h"
 #include "imageio/jpeg.h"
 #include "viewer/palette.h"
@@ -14,7 +13,10 @@
 namespace bev::viewer {
 namespace {
 
-const std::vector<std::string> kNames(kNuScenesClassNames.begin(), kNuScenesClassNames.end());
+const std::vector<std::string> kNames = {
+    "drivable_area", "ped_crossing", "walkway",      "carpark", "car",      "truck",   "bus",
+    "trailer",       "construction_vehicle", "pedestrian", "motorcycle", "bicycle", "traffic_cone",
+    "barrier"};
 constexpr int kNum = 14;                        // nuScenes classes
 constexpr std::uint16_t kInvalid = 1u << kNum;  // bit 14
 constexpr int kRows = 196;

@@ -49,4 +49,16 @@ Mask FieldOfViewMask(const GridSpec& spec, double fu_px, double cu_px, int width
   return mask;
 }
 
+void MarkFieldOfView(const GridSpec& spec, const geom::Affine2& camera_from_grid, double fu_px,
+                     double cu_px, int width_px, Mask* mask) {
+  for (int row = 0; row < spec.rows; ++row) {
+    std::uint8_t* out = mask->row_data(row);
+    const double z_grid = spec.CenterZ(row);
+    for (int col = 0; col < spec.cols; ++col) {
+      const geom::Point2 c = camera_from_grid(geom::Point2(spec.CenterX(col), z_grid));
+      if (c.y() > 0 && InView(c.x(), c.y(), fu_px, cu_px, width_px)) out[col] = 1;
+    }
+  }
+}
+
 }  // namespace bev::visibility

@@ -2,6 +2,7 @@
 
 #include "core/grid.h"
 #include "core/grid_spec.h"
+#include "geom/bev_frame.h"
 
 namespace bev::visibility {
 
@@ -15,5 +16,12 @@ enum class CellPoint { kCenter, kCorner };
 // fu, cu in pixels (intrinsics K(0,0), K(0,2)).
 Mask FieldOfViewMask(const GridSpec& spec, double fu_px, double cu_px, int width_px,
                      CellPoint point);
+
+// The same test for the cell centres of any grid whose plane maps into the
+// camera's BEV plane (x, z) by `camera_from_grid`: sets the cells in view to 1
+// and leaves the others. For ground views seen by several cameras (OR of the
+// masks of every camera = inside some camera's horizontal field of view).
+void MarkFieldOfView(const GridSpec& spec, const geom::Affine2& camera_from_grid, double fu_px,
+                     double cu_px, int width_px, Mask* mask);
 
 }  // namespace bev::visibility

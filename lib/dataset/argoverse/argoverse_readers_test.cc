@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/calibration.h"
@@ -527,7 +527,7 @@ TEST(BuildSampleTest, CityMapsLoadOncePerCity) {
   EXPECT_EQ(first->cols, 3);
   EXPECT_EQ(first->values, (std::vector<std::uint8_t>{0, 1, 1, 0, 0, 1}));
   EXPECT_EQ(first->pixel_from_world(1, 2), -200.0);
-  EXPECT_EQ(first->class_index, 0);
+  EXPECT_EQ(first->layer, "drivable_area");
   ExpectInputError([&] { maps.DrivableArea("MIA"); }, {"MIA", "driveable_area_mat"});
   fs::remove_all(dir);
 }

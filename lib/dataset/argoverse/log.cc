@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <charconv>
 
-#include "core/class_list.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/log_files.h"
 #include "dataset/argoverse/npy.h"
@@ -132,7 +131,7 @@ scene::RasterMap MakeDrivableRaster(const NpyArray& raster, const Eigen::Matrix3
     throw InputError(raster.source(), "header", "descr",
                      "expected uint8 or bool, got '" + raster.dtype().descr + "'");
   scene::RasterMap map;
-  map.class_index = kArgoverseClasses.IndexOf("drivable_area");
+  map.layer = "drivable_area";
   map.rows = static_cast<int>(raster.shape()[0]);
   map.cols = static_cast<int>(raster.shape()[1]);
   map.pixel_from_world = pixel_from_city;
@@ -210,6 +209,9 @@ scene::Sample BuildSample(const Log& log, std::int64_t lidar_timestamp_ns,
   sample.sweep.world_from_points = city_from_ego;
   sample.sweep.origin_in_points = log.calibration.ego_from_up_lidar.translation();
   sample.sweep.timestamp = lidar_timestamp_ns;
+  sample.timestamp = lidar_timestamp_ns;
+  sample.world_from_ego = city_from_ego;
+  sample.ego_from_lidar = log.calibration.ego_from_up_lidar;
 
   if (maps != nullptr) sample.raster_map = maps->DrivableArea(log.city);
   return sample;

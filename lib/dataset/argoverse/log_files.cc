@@ -2,7 +2,7 @@
 
 #include <array>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/json_fields.h"

@@ -40,7 +40,7 @@ std::vector<TrackedObject> ParseTrackedObjects(std::string_view json_text,
 std::vector<TrackedObject> ReadTrackedObjects(const std::filesystem::path& path);
 
 // label-semantics.md: the Argoverse label_class -> index into
-// bev::kArgoverseClasses, or -1 for classes the labels leave unmapped
+// dataset::kArgoverseClasses (dataset/class_tables.h), or -1 for classes the labels leave unmapped
 // (ON_ROAD_OBSTACLE, OTHER_MOVER, STROLLER, ANIMAL, ...).
 int ArgoverseClassIndex(std::string_view label_class);
 

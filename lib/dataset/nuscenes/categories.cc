@@ -3,7 +3,7 @@
 #include <array>
 #include <utility>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 
 namespace bev::dataset::nuscenes {
 

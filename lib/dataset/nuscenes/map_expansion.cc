@@ -208,11 +208,11 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     });
 
     const ValidityChecker checker;
-    const auto emit = [&](const std::string& polygon_token, int class_index) {
+    const auto emit = [&](const std::string& polygon_token, const char* layer) {
       const auto it = polygons.find(polygon_token);
       if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
       scene::MapPolygon polygon;
-      polygon.class_index = class_index;
+      polygon.layer = layer;
       polygon.world = it->second;
       polygon.valid = checker.IsValid(polygon.world);
       out.push_back(std::move(polygon));
@@ -220,14 +220,12 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
       const std::vector<std::string> tokens =
           RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
-      for (const std::string& token : tokens) emit(token, 0);
+      for (const std::string& token : tokens) emit(token, "drivable_area");
     });
-    static constexpr std::array<std::pair<const char*, int>, 3> kSingleLayers = {
-        {{"ped_crossing", 1}, {"walkway", 2}, {"carpark_area", 3}}};
-    for (const auto& [layer, class_index] : kSingleLayers) {
+    for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, class_index);
+        emit(token, layer);
       });
     }
   } catch (const simdjson::simdjson_error& e) {

@@ -12,9 +12,9 @@ namespace bev::dataset::nuscenes {
 // The polygon layers of a nuScenes map expansion file
 // (maps/expansion/<location>.json, versions 1.0 .. 1.3; 1.0 may lack the
 // "version" key; unlike the devkit, which refuses < 1.3, every version is
-// read). Layers and their class_index (core/class_list.h):
-//   drivable_area 0 (every polygon of polygon_tokens), ped_crossing 1,
-//   walkway 2, carpark_area 3 (polygon_token).
+// read). Layers (MapPolygon::layer, the file's layer names):
+//   drivable_area (every polygon of polygon_tokens), ped_crossing,
+//   walkway, carpark_area (polygon_token).
 // Order: layer by layer as above, records in file order, a drivable_area
 // record's polygons in list order. Coordinates are the global frame, metres;
 // rings are not closed (last vertex != first). `valid` is GEOS isValid of

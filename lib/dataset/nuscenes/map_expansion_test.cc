@@ -75,25 +75,25 @@ void ExpectRing(const geom::Ring& ring, const std::vector<geom::Point2>& expecte
 void ExpectHandMapPolygons(const std::vector<scene::MapPolygon>& polygons) {
   ASSERT_EQ(polygons.size(), 6u);
   // drivable_area: L, bowtie, tri
-  EXPECT_EQ(polygons[0].class_index, 0);
+  EXPECT_EQ(polygons[0].layer, "drivable_area");
   ExpectRing(polygons[0].world.exterior, {{0, 0}, {10, 0}, {10, 4}, {4, 4}, {4, 10}, {0, 10}});
   ASSERT_EQ(polygons[0].world.holes.size(), 1u);
   ExpectRing(polygons[0].world.holes[0], {{1, 1}, {3, 1}, {3, 3}, {1, 3}});
   EXPECT_TRUE(polygons[0].valid);
-  EXPECT_EQ(polygons[1].class_index, 0);
+  EXPECT_EQ(polygons[1].layer, "drivable_area");
   EXPECT_FALSE(polygons[1].valid);  // bow-tie
-  EXPECT_EQ(polygons[2].class_index, 0);
+  EXPECT_EQ(polygons[2].layer, "drivable_area");
   ExpectRing(polygons[2].world.exterior, {{50, 0}, {52, 0}, {51, 3}});
   EXPECT_TRUE(polygons[2].valid);
   // ped_crossing: tri
-  EXPECT_EQ(polygons[3].class_index, 1);
+  EXPECT_EQ(polygons[3].layer, "ped_crossing");
   EXPECT_TRUE(polygons[3].valid);
   // walkway: the shell whose hole lies outside it
-  EXPECT_EQ(polygons[4].class_index, 2);
+  EXPECT_EQ(polygons[4].layer, "walkway");
   EXPECT_EQ(polygons[4].world.holes.size(), 1u);
   EXPECT_FALSE(polygons[4].valid);
   // carpark: L again
-  EXPECT_EQ(polygons[5].class_index, 3);
+  EXPECT_EQ(polygons[5].layer, "carpark_area");
   EXPECT_EQ(polygons[5].world.exterior.size(), 6u);
   EXPECT_TRUE(polygons[5].valid);
 }

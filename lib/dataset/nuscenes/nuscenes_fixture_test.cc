@@ -10,7 +10,7 @@
 #include <numbers>
 #include <regex>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/input_error.h"
 #include "dataset/nuscenes/sample_builder.h"
 #include "dataset/nuscenes/tables.h"

@@ -110,6 +110,9 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
                      "sample " + sample_name + " has no key frame of LIDAR_TOP");
   const SampleData& lidar = tables.sample_data[lidar_index];
   sample.sweep = MakeSweep(tables, lidar, options.load_points);
+  sample.timestamp = lidar.timestamp_us;
+  sample.world_from_ego = GlobalFromEgo(tables, lidar);
+  sample.ego_from_lidar = EgoFromSensor(tables, lidar);
 
   Index previous = lidar.prev;
   for (int i = 0; i < options.lidar_sweeps && previous != kNone; ++i) {
@@ -121,10 +124,6 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
     previous = data.prev;
   }
 
-  if (options.maps != nullptr) {
-    const auto it = options.maps->find(sample.location);
-    if (it != options.maps->end()) sample.map_polygons = it->second;
-  }
   return sample;
 }
 

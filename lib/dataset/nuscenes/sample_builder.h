@@ -35,8 +35,6 @@ struct SampleOptions {
   // chain, sweeps/ folder) as previous_sweeps, newest first. A sweep whose
   // file is absent ends the chain there (sweeps/ is optional).
   int lidar_sweeps = 0;
-  // Optional: sample.map_polygons = (*maps)[location] when present.
-  const MapPolygonsByLocation* maps = nullptr;
 };
 
 // Fills scene::Sample for keyframe `sample` (an index into tables.samples,
@@ -47,7 +45,8 @@ struct SampleOptions {
 // - boxes: the sample's annotations (global frame, size [w, l, h] -> width,
 //   length, height), class_index from DetectionClassIndex;
 // - sweep: the LIDAR_TOP keyframe in its sensor frame, world_from_points =
-//   global_from_ego(the lidar's ego pose) * ego_from_lidar.
+//   global_from_ego(the lidar's ego pose) * ego_from_lidar; the sample's
+//   world_from_ego and ego_from_lidar are those two factors.
 // Throws InputError when the sample lacks a keyframe of a requested camera or
 // of LIDAR_TOP, a camera has no intrinsics, or a point file is bad.
 scene::Sample BuildSample(const Tables& tables, Index sample, const SampleOptions& options);

@@ -59,7 +59,7 @@ struct Scene {
 struct Category {
   Token token;
   std::string name;  // vehicle.car, human.pedestrian.adult, ...
-  int class_index = -1;  // into kNuScenesClasses, -1 = unmapped
+  int class_index = -1;  // into dataset::kNuScenesClasses, -1 = unmapped
 };
 
 struct Instance {

@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/input_error.h"
 #include "dataset/nuscenes/categories.h"
 #include "dataset/nuscenes/json_records.h"

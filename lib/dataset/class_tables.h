@@ -4,10 +4,12 @@
 #include <span>
 #include <string_view>
 
-namespace bev {
+namespace bev::dataset {
 
-// The layers of a label, in bit order (label-semantics.md). Bit `invalid_bit()`
-// marks cells that are not observable.
+// The classes each dataset's reader assigns to annotations (scene::Box::class_index,
+// for statistics such as split balancing), in the order of the paper's label
+// layers (label-semantics.md). Labels do not use these: they map categories
+// through a layer set (labels/layer_set.h, layersets/*.json).
 struct ClassList {
   std::string_view dataset;  // "nuscenes" | "argoverse"
   std::span<const std::string_view> names;
@@ -33,4 +35,4 @@ inline constexpr std::array<std::string_view, 8> kArgoverseClassNames = {
 inline constexpr ClassList kNuScenesClasses{"nuscenes", kNuScenesClassNames};
 inline constexpr ClassList kArgoverseClasses{"argoverse", kArgoverseClassNames};
 
-}  // namespace bev
+}  // namespace bev::dataset

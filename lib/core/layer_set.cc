@@ -1,0 +1,61 @@
+#include "core/layer_set.h"
+
+#include <algorithm>
+
+namespace bev {
+namespace {
+
+std::uint64_t LayersNaming(const std::vector<Layer>& layers, std::string_view name,
+                           std::vector<std::string> LayerSources::*field) {
+  std::uint64_t bits = 0;
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const std::vector<std::string>& names = layers[k].sources.*field;
+    if (std::find(names.begin(), names.end(), name) != names.end()) bits |= std::uint64_t{1} << k;
+  }
+  return bits;
+}
+
+}  // namespace
+
+bool CategoryMatches(std::string_view pattern, std::string_view category) {
+  if (pattern == "*") return true;
+  if (pattern.size() >= 2 && pattern.substr(pattern.size() - 2) == ".*") {
+    // "vehicle.*" matches "vehicle.car", not "vehicles" nor "vehicle" itself.
+    const std::string_view prefix = pattern.substr(0, pattern.size() - 1);
+    return category.size() > prefix.size() && category.substr(0, prefix.size()) == prefix;
+  }
+  return pattern == category;
+}
+
+int LayerSet::IndexOf(std::string_view layer_name) const {
+  for (int k = 0; k < num_layers(); ++k)
+    if (layers[k].name == layer_name) return k;
+  return -1;
+}
+
+std::vector<std::string> LayerSet::LayerNames() const {
+  std::vector<std::string> names;
+  for (const Layer& layer : layers) names.push_back(layer.name);
+  return names;
+}
+
+std::uint64_t LayerSet::BoxLayers(std::string_view category) const {
+  std::uint64_t bits = 0;
+  for (std::size_t k = 0; k < layers.size(); ++k)
+    for (const std::string& pattern : layers[k].sources.boxes)
+      if (CategoryMatches(pattern, category)) {
+        bits |= std::uint64_t{1} << k;
+        break;
+      }
+  return bits;
+}
+
+std::uint64_t LayerSet::MapPolygonLayers(std::string_view layer) const {
+  return LayersNaming(layers, layer, &LayerSources::map_polygons);
+}
+
+std::uint64_t LayerSet::RasterLayers(std::string_view layer) const {
+  return LayersNaming(layers, layer, &LayerSources::rasters);
+}
+
+}  // namespace bev

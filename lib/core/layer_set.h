@@ -1,0 +1,59 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace bev {
+
+// What feeds one output layer. A layer may list several sources (a union):
+// `divider` = road_divider ∪ lane_divider, `vehicle` = every vehicle.* box.
+struct LayerSources {
+  // Map polygon layers by the map's own names (drivable_area, ped_crossing,
+  // walkway, carpark_area, ...): scene::MapPolygon::layer.
+  std::vector<std::string> map_polygons;
+  // Box categories by the dataset's names (vehicle.car, VEHICLE, ...); an
+  // entry ending in ".*" matches every category under that prefix
+  // ("vehicle.*" matches vehicle.car and vehicle.bus.rigid), "*" matches all.
+  std::vector<std::string> boxes;
+  // Raster maps by layer name (scene::RasterMap::layer: drivable_area).
+  std::vector<std::string> rasters;
+
+  bool empty() const { return map_polygons.empty() && boxes.empty() && rasters.empty(); }
+};
+
+struct Layer {
+  std::string name;
+  LayerSources sources;
+};
+
+// The ordered layers of a label: bit k of a cell is layer k, the bit after the
+// last layer is INVALID (views-and-layers.md). Layers are non-exclusive: a box
+// whose category two layers name sets both bits.
+struct LayerSet {
+  // Up to 63 layers + INVALID fit a 64-bit cell.
+  static constexpr int kMaxLayers = 63;
+
+  std::string name;     // "nuscenes-pon", "nuscenes-lss", a user file's name
+  std::string dataset;  // "nuscenes" | "argoverse" | "" (any)
+  std::vector<Layer> layers;
+
+  int num_layers() const { return static_cast<int>(layers.size()); }
+  int invalid_bit() const { return num_layers(); }
+  // Index of the layer called `name`, or -1.
+  int IndexOf(std::string_view name) const;
+  std::vector<std::string> LayerNames() const;
+  // Bit mask of the layers whose box sources match `category`; 0 = unmapped.
+  std::uint64_t BoxLayers(std::string_view category) const;
+  // Bit mask of the layers fed by map polygon layer / raster `layer`.
+  std::uint64_t MapPolygonLayers(std::string_view layer) const;
+  std::uint64_t RasterLayers(std::string_view layer) const;
+  // True when every cell value fits the paper's 16-bit PNG (<= 15 layers).
+  bool FitsSixteenBits() const { return num_layers() + 1 <= 16; }
+};
+
+// Whether a box source entry matches a category (exact, "prefix.*" or "*").
+bool CategoryMatches(std::string_view pattern, std::string_view category);
+
+}  // namespace bev

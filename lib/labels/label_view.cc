@@ -1,0 +1,385 @@
+#include "labels/label_view.h"
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
+#include "core/check.h"
+#include "geom/bev_frame.h"
+#include "raster/fill_polygon.h"
+#include "visibility/field_of_view.h"
+#include "visibility/roddick_occlusion.h"
+
+namespace bev::labels {
+namespace {
+
+geom::Polygon2 MapPolygon(const geom::Polygon2& world, const geom::Affine2& plane_from_world) {
+  geom::Polygon2 plane;
+  plane.exterior.reserve(world.exterior.size());
+  for (const geom::Point2& p : world.exterior) plane.exterior.push_back(plane_from_world(p));
+  plane.holes.resize(world.holes.size());
+  for (std::size_t h = 0; h < world.holes.size(); ++h) {
+    plane.holes[h].reserve(world.holes[h].size());
+    for (const geom::Point2& p : world.holes[h]) plane.holes[h].push_back(plane_from_world(p));
+  }
+  return plane;
+}
+
+// The box's footprint in the view's plane by the chosen corner rule.
+geom::Ring BoxRing(const scene::Box& box, const scene::Camera* camera,
+                   const geom::Affine2& plane_from_world, BoxCornerRule rule) {
+  geom::Ring ring;
+  ring.reserve(4);
+  if (rule == BoxCornerRule::kBottomThroughBevAffine || camera == nullptr) {
+    for (const geom::Point2& p : geom::BoxFootprint(box.center_world, box.world_from_box_rotation,
+                                                    box.length_m, box.width_m, box.height_m))
+      ring.push_back(plane_from_world(p));
+  } else {
+    const geom::Rigid3 camera_from_world = camera->world_from_camera.inverse();
+    for (const Eigen::Vector3d& p :
+         geom::BoxFaceCorners(box.center_world, box.world_from_box_rotation, box.length_m,
+                              box.width_m, box.height_m, geom::BoxFace::kTop)) {
+      const Eigen::Vector3d c = camera_from_world * p;
+      ring.emplace_back(c.x(), c.z());
+    }
+  }
+  return ring;
+}
+
+// The view's rectangle in world (x, y), vertices in Shapely box() order (the
+// reference builds it with box(*extents) and maps it by the affine).
+geom::Quad WorldWindow(const GridSpec& spec, const geom::Affine2& world_from_plane) {
+  const double x1 = spec.x_min_m, z1 = spec.z_min_m, x2 = spec.x_max_m(), z2 = spec.z_max_m();
+  return {world_from_plane(geom::Point2(x2, z1)), world_from_plane(geom::Point2(x2, z2)),
+          world_from_plane(geom::Point2(x1, z2)), world_from_plane(geom::Point2(x1, z1))};
+}
+
+raster::RasterView RasterViewOf(const scene::RasterMap& map) {
+  return {map.rows, map.cols, map.values, map.pixel_from_world};
+}
+
+Eigen::Matrix3d Homogeneous(const geom::Affine2& affine) {
+  Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+  m.topLeftCorner<2, 2>() = affine.linear;
+  m.topRightCorner<2, 1>() = affine.translation;
+  return m;
+}
+
+// The layers a box goes to (0 = none), counting it in *stats.
+std::uint64_t BoxBits(const scene::Box& box, const LabelContext& context, LabelStats* stats) {
+  if (context.min_lidar_points > 0 && box.num_lidar_points >= 0 &&
+      box.num_lidar_points < context.min_lidar_points) {
+    ++stats->boxes_dropped_few_points;
+    return 0;
+  }
+  const std::uint64_t bits = context.layers->BoxLayers(box.category);
+  if (bits == 0) {
+    ++stats->boxes_unmapped;
+    return context.unmapped == UnmappedPolicy::kInvalid
+               ? std::uint64_t{1} << context.layers->invalid_bit()
+               : 0;
+  }
+  ++stats->boxes_drawn;
+  return bits;
+}
+
+// Where the label of one view is drawn, by the rule of the semantics.
+// kDefault: exact fills at cell centres straight into the bits. kRoddick: one
+// uint8 mask per layer plus INVALID, as the reference renders them (a hole
+// clears cells of its own layer only), combined at the end.
+template <typename Bits>
+class Canvas {
+ public:
+  Canvas(const GridSpec& spec, Semantics semantics, int num_layers)
+      : semantics_(semantics), num_layers_(num_layers), bits_(spec, 0) {
+    if (semantics_ == Semantics::kRoddick)
+      masks_.assign(static_cast<std::size_t>(num_layers) + 1, Mask(spec, 0));
+  }
+  const GridSpec& spec() const { return bits_.spec(); }
+
+  void MapPolygon(const geom::Polygon2& plane_polygon, std::uint64_t layers) {
+    if (semantics_ == Semantics::kDefault) {
+      OrPolygon(plane_polygon, static_cast<Bits>(layers));
+    } else {
+      ForEachBit(layers, [&](int k) { raster::FillPolygonRoddick(plane_polygon, &masks_[k]); });
+    }
+  }
+
+  void Box(const geom::Ring& ring, std::uint64_t layers) {
+    if (semantics_ == Semantics::kDefault) {
+      geom::Polygon2 footprint;
+      footprint.exterior = ring;
+      OrPolygon(footprint, static_cast<Bits>(layers));
+    } else {
+      ForEachBit(layers, [&](int k) { raster::FillConvexPolyRoddick(ring, 1, &masks_[k]); });
+    }
+  }
+
+  // ORs a 0/1 mask into `layers`.
+  void OrMask(const Mask& mask, std::uint64_t layers) {
+    if (semantics_ == Semantics::kDefault) {
+      const Bits value = static_cast<Bits>(layers);
+      Bits* out = bits_.data();
+      for (std::size_t i = 0; i < bits_.size(); ++i)
+        if (mask.data()[i]) out[i] |= value;
+    } else {
+      ForEachBit(layers, [&](int k) {
+        std::uint8_t* layer = masks_[k].data();
+        for (std::size_t i = 0; i < masks_[k].size(); ++i) layer[i] |= mask.data()[i];
+      });
+    }
+  }
+
+  // The label: `valid` holds 1 where the cell is observable (field of view and
+  // visibility combined by the caller).
+  Grid<Bits> Finish(const Mask& valid) && {
+    const Bits invalid = static_cast<Bits>(Bits{1} << num_layers_);
+    Bits* bits = bits_.data();
+    const std::size_t cells = bits_.size();
+    if (semantics_ == Semantics::kRoddick) {
+      // Layer by layer, each a sequential pass the compiler vectorises (cell
+      // by cell across 15 layers was a strided walk, slower than the fills).
+      for (int c = 0; c < num_layers_; ++c) {
+        const std::uint8_t* layer = masks_[c].data();
+        for (std::size_t i = 0; i < cells; ++i) bits[i] |= static_cast<Bits>(Bits{layer[i] != 0} << c);
+      }
+      const std::uint8_t* unmapped = masks_[num_layers_].data();
+      for (std::size_t i = 0; i < cells; ++i) bits[i] |= unmapped[i] ? invalid : Bits{0};
+    }
+    const std::uint8_t* ok = valid.data();
+    for (std::size_t i = 0; i < cells; ++i)
+      if (!ok[i]) bits[i] |= invalid;
+    return std::move(bits_);
+  }
+
+ private:
+  template <typename F>
+  static void ForEachBit(std::uint64_t layers, F f) {
+    for (int k = 0; layers != 0; ++k, layers >>= 1)
+      if (layers & 1) f(k);
+  }
+  void OrPolygon(const geom::Polygon2& polygon, Bits value) {
+    thread_local std::vector<raster::Span> spans;
+    spans.clear();
+    raster::PolygonSpans(polygon, bits_.spec(), &spans);
+    for (const raster::Span& s : spans) {
+      Bits* row = bits_.row_data(s.row);
+      for (int col = s.col_begin; col < s.col_end; ++col) row[col] |= value;
+    }
+  }
+
+  Semantics semantics_;
+  int num_layers_;
+  Grid<Bits> bits_;
+  std::vector<Mask> masks_;  // kRoddick
+};
+
+// Max-norm distance from `origin` to the farthest corner of any view: the
+// half extent an axis-aligned trace grid centred there needs to cover them.
+double HalfExtentCovering(std::span<const geom::View> views, const Eigen::Vector2d& origin) {
+  double extent = 0;
+  for (const geom::View& view : views)
+    for (const geom::Point2& corner : geom::WorldCorners(view))
+      extent = std::max({extent, std::abs(corner.x() - origin.x()), std::abs(corner.y() - origin.y())});
+  return extent;
+}
+
+}  // namespace
+
+MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons) {
+  std::vector<geom::IndexedPolygon> indexed;
+  indexed.reserve(polygons.size());
+  for (const scene::MapPolygon& p : polygons) {
+    int group = LayerGroup(p.layer);
+    if (group < 0) {
+      group = static_cast<int>(layer_names_.size());
+      layer_names_.push_back(p.layer);
+    }
+    indexed.push_back({p.world, group, p.valid});
+  }
+  index_ = std::make_unique<geom::PolygonIndex>(indexed);
+}
+
+int MapIndex::LayerGroup(std::string_view name) const {
+  for (std::size_t g = 0; g < layer_names_.size(); ++g)
+    if (layer_names_[g] == name) return static_cast<int>(g);
+  return -1;
+}
+
+const raster::PreparedSplineRaster& PreparedRasters::Spline(const scene::RasterMap& map) {
+  std::lock_guard lock(mutex_);
+  std::unique_ptr<raster::PreparedSplineRaster>& spline = splines_[&map];
+  if (!spline) spline = std::make_unique<raster::PreparedSplineRaster>(RasterViewOf(map));
+  return *spline;
+}
+
+LabelStats& LabelStats::operator+=(const LabelStats& o) {
+  polygons_skipped_invalid += o.polygons_skipped_invalid;
+  boxes_drawn += o.boxes_drawn;
+  boxes_unmapped += o.boxes_unmapped;
+  boxes_dropped_few_points += o.boxes_dropped_few_points;
+  points_traced += o.points_traced;
+  return *this;
+}
+
+geom::View CameraViewOf(const scene::Sample& sample, int camera_index, const GridSpec& grid) {
+  BEV_CHECK(camera_index >= 0 && camera_index < static_cast<int>(sample.cameras.size()));
+  return geom::CameraView(grid, sample.cameras[camera_index].world_from_camera);
+}
+
+geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
+                        const geom::GroundGrid& grid) {
+  const geom::Rigid3 world_from_frame = frame == geom::ViewFrame::kLidar
+                                            ? sample.world_from_ego * sample.ego_from_lidar
+                                            : sample.world_from_ego;
+  return geom::GroundView(frame, grid, world_from_frame);
+}
+
+SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& context,
+                             std::span<const geom::View> views, LabelStats* stats)
+    : sample_(sample), context_(context), views_(views), stats_(stats) {
+  BEV_CHECK(context.layers != nullptr);
+  if (context.semantics != Semantics::kDefault) return;
+  std::vector<visibility::SweepView> sweeps;
+  sweeps.push_back(
+      {sample.sweep.points, sample.sweep.world_from_points, sample.sweep.origin_in_points});
+  const int num_previous =
+      std::min<int>(context.num_previous_sweeps, static_cast<int>(sample.previous_sweeps.size()));
+  for (int i = 0; i < num_previous; ++i) {
+    const scene::Sweep& s = sample.previous_sweeps[i];
+    sweeps.push_back({s.points, s.world_from_points, s.origin_in_points});
+  }
+  // The trace grid is centred on the keyframe sensor; grow it (never shrink
+  // it) to reach every view's corners: an ego grid's are 70.7 m away.
+  visibility::TraceOptions trace = context.trace;
+  const Eigen::Vector3d origin = sample.sweep.world_from_points * sample.sweep.origin_in_points;
+  const double needed = HalfExtentCovering(views, origin.head<2>()) + trace.resolution_m;
+  trace.half_extent_m = std::max(trace.half_extent_m, needed);
+  visibility::TraceStats trace_stats;
+  observed_ = visibility::TraceObservations(sweeps, trace, &trace_stats);
+  stats_->points_traced += trace_stats.num_traced;
+}
+
+template <typename Bits>
+Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
+  BEV_CHECK(view_index >= 0 && view_index < static_cast<int>(views_.size()));
+  BEV_CHECK(camera_index >= -1 && camera_index < static_cast<int>(sample_.cameras.size()));
+  const LayerSet& layers = *context_.layers;
+  BEV_CHECK(layers.invalid_bit() < static_cast<int>(8 * sizeof(Bits)));
+  const geom::View& view = views_[view_index];
+  const scene::Camera* camera = camera_index >= 0 ? &sample_.cameras[camera_index] : nullptr;
+  // The reference's protocol is defined for camera views only.
+  BEV_CHECK(context_.semantics == Semantics::kDefault || camera != nullptr);
+  const GridSpec& spec = view.grid;
+  const geom::Affine2& world_from_plane = view.world_from_plane;
+  const geom::Affine2 plane_from_world = world_from_plane.Inverse();
+  const bool exact = context_.semantics == Semantics::kDefault;
+  Canvas<Bits> canvas(spec, context_.semantics, layers.num_layers());
+
+  // Map polygons, layer by layer and source by source (a union's sources in
+  // the order the layer set lists them).
+  if (context_.map != nullptr) {
+    const geom::PolygonIndex& index = context_.map->polygons();
+    const geom::Quad window = WorldWindow(spec, world_from_plane);
+    for (int k = 0; k < layers.num_layers(); ++k)
+      for (const std::string& source : layers.layers[k].sources.map_polygons) {
+        const int group = context_.map->LayerGroup(source);
+        if (group < 0) continue;
+        const geom::PolygonQuery query = index.Query(group, window);
+        stats_->polygons_skipped_invalid += query.num_invalid;
+        const std::uint64_t bit = std::uint64_t{1} << k;
+        for (int id : query.ids) {
+          if (exact) {  // no clipping needed: the exact fill ignores what is off the grid
+            canvas.MapPolygon(MapPolygon(index.polygon(id), plane_from_world), bit);
+          } else {
+            for (const geom::Polygon2& part : index.ClipToQuad(id, window))
+              canvas.MapPolygon(MapPolygon(part, plane_from_world), bit);
+          }
+        }
+      }
+  }
+
+  if (sample_.raster_map != nullptr) {
+    const scene::RasterMap& map = *sample_.raster_map;
+    const std::uint64_t bits = layers.RasterLayers(map.layer);
+    if (bits != 0) {
+      if (exact) {
+        canvas.OrMask(raster::ResampleRaster(RasterViewOf(map), Homogeneous(world_from_plane), spec,
+                                             {context_.raster_sampling, raster::CellPoint::kCenter, 0.5}),
+                      bits);
+      } else {
+        std::optional<PreparedRasters> local;
+        PreparedRasters* prepared = context_.prepared_rasters;
+        if (prepared == nullptr) prepared = &local.emplace();
+        canvas.OrMask(raster::ResampleSpline(prepared->Spline(map), Homogeneous(world_from_plane),
+                                             spec, raster::CellPoint::kCorner),
+                      bits);
+      }
+    }
+  }
+
+  for (const scene::Box& box : sample_.boxes) {
+    const std::uint64_t bits = BoxBits(box, context_, stats_);
+    if (bits != 0) canvas.Box(BoxRing(box, camera, plane_from_world, context_.box_corners), bits);
+  }
+
+  // valid = in the field of view AND visible.
+  Mask valid(spec, 1);
+  const auto and_into = [&](const Mask& mask) {
+    for (std::size_t i = 0; i < valid.size(); ++i) valid.data()[i] &= mask.data()[i];
+  };
+  const visibility::CellPoint point =
+      exact ? visibility::CellPoint::kCenter : visibility::CellPoint::kCorner;
+  if (camera != nullptr) {
+    and_into(visibility::FieldOfViewMask(spec, camera->intrinsics(0, 0), camera->intrinsics(0, 2),
+                                         camera->width_px, point));
+  } else if (context_.fov_of_cameras) {
+    Mask in_some_view(spec, 0);
+    for (const scene::Camera& c : sample_.cameras) {
+      const geom::Affine2 camera_from_world = geom::BevFromWorldAffine(c.world_from_camera);
+      const geom::Affine2 camera_from_grid{camera_from_world.linear * world_from_plane.linear,
+                                           camera_from_world(world_from_plane.translation)};
+      visibility::MarkFieldOfView(spec, camera_from_grid, c.intrinsics(0, 0), c.intrinsics(0, 2),
+                                  c.width_px, &in_some_view);
+    }
+    and_into(in_some_view);
+  }
+  if (exact) {
+    and_into(visibility::ObservedMask(*observed_, spec, world_from_plane, point));
+  } else {
+    const Mask occluded = visibility::RoddickOcclusionMask(
+        spec, sample_.sweep.points, camera->world_from_camera.inverse() * sample_.sweep.world_from_points);
+    for (std::size_t i = 0; i < valid.size(); ++i) valid.data()[i] &= !occluded.data()[i];
+  }
+  return std::move(canvas).Finish(valid);
+}
+
+template Grid<std::uint16_t> SampleLabeler::Label<std::uint16_t>(int, int) const;
+template Grid<std::uint64_t> SampleLabeler::Label<std::uint64_t>(int, int) const;
+
+LabelBits LabelCamera(const scene::Sample& sample, int camera_index, const GridSpec& grid,
+                      const LabelContext& context, LabelStats* stats) {
+  LabelStats local;
+  const geom::View views[] = {CameraViewOf(sample, camera_index, grid)};
+  const SampleLabeler labeler(sample, context, views, &local);
+  LabelBits label = labeler.Label<std::uint16_t>(0, camera_index);
+  if (stats != nullptr) *stats += local;
+  return label;
+}
+
+std::vector<LabelBits> LabelSample(const scene::Sample& sample, const GridSpec& grid,
+                                   const LabelContext& context, LabelStats* stats) {
+  LabelStats local;
+  std::vector<geom::View> views;
+  for (int i = 0; i < static_cast<int>(sample.cameras.size()); ++i)
+    views.push_back(CameraViewOf(sample, i, grid));
+  const SampleLabeler labeler(sample, context, views, &local);
+  std::vector<LabelBits> labels;
+  labels.reserve(sample.cameras.size());
+  for (int i = 0; i < static_cast<int>(sample.cameras.size()); ++i)
+    labels.push_back(labeler.Label<std::uint16_t>(i, i));
+  if (stats != nullptr) *stats += local;
+  return labels;
+}
+
+}  // namespace bev::labels

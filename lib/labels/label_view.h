@@ -1,0 +1,163 @@
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/grid.h"
+#include "core/grid_spec.h"
+#include "geom/polygon_index.h"
+#include "geom/view.h"
+#include "core/layer_set.h"
+#include "raster/raster_resample.h"
+#include "scene/sample.h"
+#include "visibility/lidar_trace.h"
+
+namespace bev::labels {
+
+// Which label semantics (label-semantics.md, views-and-layers.md).
+enum class Semantics {
+  kDefault,  // bevforge: exact fills at cell centres, ray-traced LiDAR visibility
+  kRoddick,  // the reference scripts pixel for pixel (camera views only)
+};
+
+// What an annotation whose category no layer takes becomes.
+enum class UnmappedPolicy {
+  kInvalid,  // its footprint is drawn into the INVALID bit (the reference does this)
+  kDrop,     // ignored: its cells are background
+};
+
+// Which corners of a box make its footprint (the reference differs by dataset,
+// but the label code never asks which dataset it has).
+enum class BoxCornerRule {
+  // The four bottom corners in world (x, y), through the view's plane map
+  // (nuScenes reference; the bevforge default for both datasets).
+  kBottomThroughBevAffine,
+  // The four top-face corners moved into the camera frame by the full 3-D
+  // camera_from_world, taking (x, z) (Argoverse reference, camera views).
+  kTopThroughExtrinsic,
+};
+
+// The cubic-spline coefficients of the samples' raster maps (Argoverse
+// drivable area), computed once per raster and shared by every label and
+// thread: the reference recomputes them over the whole city for every label.
+class PreparedRasters {
+ public:
+  const raster::PreparedSplineRaster& Spline(const scene::RasterMap& map);
+
+ private:
+  std::mutex mutex_;
+  std::map<const scene::RasterMap*, std::unique_ptr<raster::PreparedSplineRaster>> splines_;
+};
+
+// One location's map polygons, indexed once and shared by threads: one
+// spatial index group per map layer name.
+class MapIndex {
+ public:
+  explicit MapIndex(const std::vector<scene::MapPolygon>& polygons);
+  const geom::PolygonIndex& polygons() const { return *index_; }
+  // The index group of map layer `name`, or -1 when this map has none.
+  int LayerGroup(std::string_view name) const;
+  int num_invalid() const { return index_->num_invalid(); }
+
+ private:
+  std::vector<std::string> layer_names_;  // group g = layer_names_[g]
+  std::unique_ptr<geom::PolygonIndex> index_;
+};
+
+// Run options and per-location resources of the labelling. The per-location
+// pointers (map, prepared_rasters) are set per sample by the caller.
+struct LabelContext {
+  Semantics semantics = Semantics::kDefault;
+  const LayerSet* layers = nullptr;  // required
+  UnmappedPolicy unmapped = UnmappedPolicy::kInvalid;
+  BoxCornerRule box_corners = BoxCornerRule::kBottomThroughBevAffine;
+  // Boxes with a known num_lidar_points below this are dropped; 0 keeps all.
+  // Boxes with an unknown count (-1) are always kept.
+  int min_lidar_points = 0;
+  // Ego/lidar views: also mark INVALID the cells outside every camera's
+  // horizontal field of view (`--fov cameras`). Camera views always apply
+  // their own camera's.
+  bool fov_of_cameras = false;
+  // kDefault visibility: trace options (the extent grows to cover the views
+  // a sample is labelled in), and how many of the sample's previous_sweeps to
+  // accumulate (they are already in the world frame).
+  visibility::TraceOptions trace;
+  int num_previous_sweeps = 0;
+  // sample.raster_map, kDefault: sampled at cell centres by this rule, set
+  // where the value >= 0.5. kRoddick: the prefiltered cubic spline at cell
+  // corners, from `prepared_rasters` (a private one is built per call when
+  // null, which is correct but slow).
+  raster::RasterSampling raster_sampling = raster::RasterSampling::kBilinear;
+  // Per location:
+  const MapIndex* map = nullptr;  // nullptr = no map
+  PreparedRasters* prepared_rasters = nullptr;
+};
+
+struct LabelStats {
+  int polygons_skipped_invalid = 0;  // invalid map polygons met by a view window
+  int boxes_drawn = 0;
+  int boxes_unmapped = 0;  // drawn as INVALID or dropped, per `unmapped`
+  int boxes_dropped_few_points = 0;
+  int points_traced = 0;  // kDefault: returns inside the ground band
+
+  LabelStats& operator+=(const LabelStats& o);
+};
+
+// A label of up to 63 layers + INVALID; LabelBits (16-bit) when it fits.
+using WideLabelBits = Grid<std::uint64_t>;
+
+// The views of a sample.
+geom::View CameraViewOf(const scene::Sample& sample, int camera_index, const GridSpec& grid);
+// frame kEgo: world_from_ego at the keyframe; kLidar: world_from_ego * ego_from_lidar.
+geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
+                        const geom::GroundGrid& grid);
+
+// Labels one sample in any number of views, sharing the work the views have in
+// common (the LiDAR trace, traced far enough to cover every view given here).
+//
+// Cell value: bit k = layer k of context.layers, bit layers->invalid_bit() =
+// INVALID = unmapped box footprints OR (camera views) outside the camera's
+// horizontal field of view OR not observed by the LiDAR (kDefault: ray-traced
+// ground visibility; kRoddick: the reference's angular max-depth bins) OR
+// (ground views with fov_of_cameras) outside every camera's field of view.
+// One skeleton for every view and semantics: each source (map polygons,
+// boxes, raster, visibility) applies the rule of context.semantics.
+class SampleLabeler {
+ public:
+  // `views` must outlive the labeler; counts are ADDED to *stats.
+  SampleLabeler(const scene::Sample& sample, const LabelContext& context,
+                std::span<const geom::View> views, LabelStats* stats);
+  // The label in views[v]; `camera_index` is the camera a camera view belongs
+  // to (its field of view, and kRoddick's occlusion), -1 for ground views.
+  // Bits must hold layers + INVALID (BEV_CHECK).
+  template <typename Bits>
+  Grid<Bits> Label(int view, int camera_index) const;
+
+ private:
+  const scene::Sample& sample_;
+  const LabelContext& context_;
+  std::span<const geom::View> views_;
+  LabelStats* stats_;
+  std::optional<visibility::ObservationGrid> observed_;  // kDefault only
+};
+
+extern template Grid<std::uint16_t> SampleLabeler::Label<std::uint16_t>(int, int) const;
+extern template Grid<std::uint64_t> SampleLabeler::Label<std::uint64_t>(int, int) const;
+
+// Camera camera_index of `sample` on `grid` (the paper's label).
+LabelBits LabelCamera(const scene::Sample& sample, int camera_index, const GridSpec& grid,
+                      const LabelContext& context, LabelStats* stats = nullptr);
+
+// All cameras of `sample`, in sample.cameras order, sharing the trace; the
+// results equal LabelCamera's.
+std::vector<LabelBits> LabelSample(const scene::Sample& sample, const GridSpec& grid,
+                                   const LabelContext& context, LabelStats* stats = nullptr);
+
+}  // namespace bev::labels
