@@ -580,3 +580,157 @@ TEST(LabelRasterMapTest, CompatSplineMatchesWithOrWithoutPreparedRasters) {
 
 }  // namespace
 }  // namespace bev::labels
+
+namespace bev::labels {
+namespace {
+
+// An ego pose at world (100, 50) with yaw 30 degrees and a roll and pitch the
+// ground views must ignore.
+geom::Rigid3 TiltedEgo(double yaw_deg) {
+  const double d = std::numbers::pi / 180;
+  geom::Rigid3 pose = geom::Rigid3::Identity();
+  pose.linear() = (Eigen::AngleAxisd(yaw_deg * d, Eigen::Vector3d::UnitZ()) *
+                   Eigen::AngleAxisd(-3 * d, Eigen::Vector3d::UnitY()) *
+                   Eigen::AngleAxisd(5 * d, Eigen::Vector3d::UnitX()))
+                      .toRotationMatrix();
+  pose.translation() = Eigen::Vector3d(100, 50, 0.4);
+  return pose;
+}
+
+// World (x, y) of ego-frame (x, y) under a yaw-only pose, written out by hand.
+Point2 WorldOfEgo(double x, double y, double yaw_deg) {
+  const double a = yaw_deg * std::numbers::pi / 180;
+  return Point2(100 + std::cos(a) * x - std::sin(a) * y, 50 + std::sin(a) * x + std::cos(a) * y);
+}
+
+// Cell centres of a [-10, 10)^2 ego grid at 0.5 m, index [i, j].
+constexpr double kEgoRes = 0.5;
+double EgoCentre(int index) { return -10 + (index + 0.5) * kEgoRes; }
+
+TEST(LabelGroundViewTest, PolygonAndBoxAtAYawedTiltedPoseGiveExactCells) {
+  const double yaw = 30;
+  // A rectangle x in [2.1, 6.3], y in [-1.4, 3.2] of the ego frame, in world.
+  Polygon2 square;
+  for (const auto& [x, y] : {std::pair{2.1, -1.4}, {6.3, -1.4}, {6.3, 3.2}, {2.1, 3.2}})
+    square.exterior.push_back(WorldOfEgo(x, y, yaw));
+  const MapFixture map = MakeMap({{kSourceOf[kDrivable], square, true}});
+  scene::Sample sample = MakeSample();
+  sample.world_from_ego = TiltedEgo(yaw);
+  // A car at ego (-4, -5), 10 degrees off the ego's heading, 4 m x 2 m.
+  scene::Box box = MakeBox(0, 0, (yaw + 10) * std::numbers::pi / 180, 4.0, 2.0, kCar);
+  const Point2 centre = WorldOfEgo(-4, -5, yaw);
+  box.center_world = Eigen::Vector3d(centre.x(), centre.y(), 0.8);
+  sample.boxes.push_back(box);
+
+  TestContext context;
+  context.map_index = map.index.get();
+  const geom::GroundGrid grid{-10, 10, -10, 10, kEgoRes};
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, grid)};
+  LabelStats stats;
+  const SampleLabeler labeler(sample, context.Resolved(), views, &stats);
+  const LabelBits label = labeler.Label<std::uint16_t>(0, -1);
+  ASSERT_EQ(label.spec().rows, 40);
+  ASSERT_EQ(label.spec().cols, 40);
+  const double b = 10 * std::numbers::pi / 180;
+  int drivable = 0, cars = 0;
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) {
+      const double x = EgoCentre(i), y = EgoCentre(j);
+      const bool in_square = x > 2.1 && x < 6.3 && y > -1.4 && y < 3.2;
+      // The car's own frame: rotate (x, y) - (-4, -5) by -10 degrees.
+      const double u = std::cos(b) * (x + 4) + std::sin(b) * (y + 5);
+      const double v = -std::sin(b) * (x + 4) + std::cos(b) * (y + 5);
+      const bool in_car = std::abs(u) < 2 && std::abs(v) < 1;
+      EXPECT_EQ((label.at(i, j) >> kDrivable) & 1, in_square) << i << "," << j;
+      EXPECT_EQ((label.at(i, j) >> kCar) & 1, in_car) << i << "," << j;
+      drivable += in_square;
+      cars += in_car;
+    }
+  // 9 x 9 centres of 0.5 m inside 4.2 m x 4.6 m; the car: ~8 m^2 of 0.25 m^2 cells.
+  EXPECT_EQ(drivable, 81);
+  EXPECT_NEAR(cars, 32, 4);
+  EXPECT_EQ(stats.boxes_drawn, 1);
+}
+
+TEST(LabelGroundViewTest, TheTraceReachesCornersSeventyMetresAway) {
+  scene::Sample sample;
+  sample.world_from_ego = geom::Rigid3::Identity();
+  sample.world_from_ego.linear() =
+      Eigen::AngleAxisd(std::numbers::pi / 4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  sample.sweep.world_from_points = sample.world_from_ego;
+  sample.sweep.origin_in_points = Eigen::Vector3d(0, 0, 1.8);
+  // Ground returns along the ray to the centre of cell [199, 198], ego
+  // (49.75, 49.25): world (0.35, 70.0), 70 m away. (Not the exact corner
+  // diagonal: that ray runs along a trace-cell border, where a view cell's
+  // world x of ~1e-15 would pick a side by rounding.)
+  for (int k = 8; k <= 200; ++k)
+    sample.sweep.points.emplace_back(static_cast<float>(49.75 * k / 200),
+                                     static_cast<float>(49.25 * k / 200), 0.0f);
+  const LayerSet no_layers;
+  LabelContext context;
+  context.layers = &no_layers;
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, geom::GroundGrid{})};
+  LabelStats stats;
+  const LabelBits label = SampleLabeler(sample, context, views, &stats).Label<std::uint16_t>(0, -1);
+  EXPECT_EQ(label.at(199, 198), 0) << "the far corner's cell holds a return: observed";
+  EXPECT_EQ(label.at(199, 0), 1) << "no ray went there: INVALID";
+  // The paper's 60 m trace would not reach it: the extent must follow the view.
+  EXPECT_GT(std::hypot(49.75, 49.25), 60.0);
+  // The ray's cells beyond the old 60 m (a ray marks 0.25 m trace cells, so
+  // the 0.5 m view cells whose centres it passes: a few per metre).
+  int observed_far = 0;
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j) {
+      const double x = -50 + (i + 0.5) * 0.5, y = -50 + (j + 0.5) * 0.5;
+      observed_far += label.at(i, j) == 0 && std::hypot(x, y) > 60;
+    }
+  EXPECT_GE(observed_far, 5);
+}
+
+TEST(LabelGroundViewTest, FovOfCamerasInvalidatesWhatNoCameraSees) {
+  scene::Sample sample = MakeSample();  // one camera looking along world +x
+  sample.world_from_ego = geom::Rigid3::Identity();
+  TestContext context;
+  context.fov_of_cameras = true;
+  const geom::GroundGrid grid{-10, 10, -10, 10, kEgoRes};
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, grid)};
+  LabelStats stats;
+  const LabelBits label =
+      SampleLabeler(sample, context.Resolved(), views, &stats).Label<std::uint16_t>(0, -1);
+  // fu 200, cu 400, width 800: visible iff |camera x / z| < 2, z > 0, i.e.
+  // ego x > 0 and |y| < 2 x (the camera sits at the ego origin).
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) {
+      const double x = EgoCentre(i), y = EgoCentre(j);
+      const bool seen = x > 0 && -y / x >= -2 && -y / x < 2;
+      if (!seen) EXPECT_EQ(label.at(i, j) >> kInvalidBit, 1) << i << "," << j;
+    }
+  EXPECT_EQ(label.at(30, 20) >> kInvalidBit, 0) << "ahead, on the ground lattice";
+}
+
+TEST(LabelGroundViewTest, WideLayerSetsSetBitsAboveFifteen) {
+  LayerSet wide;
+  for (int k = 0; k < 19; ++k) wide.layers.push_back({"filler" + std::to_string(k), {.boxes = {"none"}}});
+  wide.layers.push_back({"car", {.boxes = {"vehicle.*"}}});  // bit 19, INVALID = bit 20
+  scene::Sample sample = MakeSample();
+  sample.world_from_ego = geom::Rigid3::Identity();
+  sample.boxes.push_back(MakeBox(5, 0, 0, 2, 2, kCar));  // vehicle.car, x 4..6, y -1..1
+  LabelContext context;
+  context.layers = &wide;
+  const geom::GroundGrid grid{-10, 10, -10, 10, kEgoRes};
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, grid)};
+  LabelStats stats;
+  const WideLabelBits label = SampleLabeler(sample, context, views, &stats).Label<std::uint64_t>(0, -1);
+  int cars = 0;
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) {
+      const std::uint64_t v = label.at(i, j);
+      EXPECT_EQ(v & ~((std::uint64_t{1} << 19) | (std::uint64_t{1} << 20)), 0u);
+      cars += (v >> 19) & 1;
+    }
+  EXPECT_EQ(cars, 16);  // 4 x 4 centres of 0.5 m inside 2 m x 2 m
+  EXPECT_EQ((label.at(29, 20) >> 19) & 1, 1u);  // ego (4.75, 0.25)
+}
+
+}  // namespace
+}  // namespace bev::labels

@@ -12,7 +12,22 @@ Networks trainer consumes it:
 * ``mask``   bool tensor 196 x 200: True where the INVALID bit is clear.
 
 Row 0 of the grids is nearest to the camera (z_min), column 0 is x_min.
-Only numpy, Pillow and torch are needed.
+
+Ego/lidar-view shards (``bevforge generate --preset lss`` or ``--view ego``,
+sample JSON ``bevforge-sample-v2``) give a dict per sample instead, what a
+multi-camera trainer (Lift-Splat-Shoot, CVT, BEVFusion) reads:
+
+* ``labels``  bool tensor L x nx x ny: layer k of the label, index [i, j] with
+  i along the view's x (ego: forward) from x_min and j along y (left) from y_min.
+* ``mask``    bool tensor nx x ny: True where the INVALID bit is clear.
+* ``images``  float32 tensor N x 3 x H x W of the cameras in ``meta["cameras"]``
+  order when the shards embed them (``--embed-images``), else N x 3 x 0 x 0.
+* ``intrinsics`` float32 N x 3 x 3; ``ego_from_camera`` float32 N x 4 x 4;
+  ``world_from_ego`` float32 4 x 4 (the ego pose at the LiDAR keyframe).
+
+Labels of more than 15 layers come as ``<key>.labels.npy`` ('<u4' or '<u8')
+instead of the 16-bit PNG; both decode the same way (bit k = layer k, the bit
+after the last layer = INVALID). Only numpy, Pillow and torch are needed.
 """
 
 import io
@@ -25,7 +40,12 @@ import torch
 from PIL import Image
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
-__all__ = ["ShardDataset", "ManifestDataset", "decode_label_png", "decode_labels", "read_index"]
+__all__ = ["ShardDataset", "ManifestDataset", "decode_label_png", "decode_label_npy",
+           "decode_labels", "read_index", "SAMPLE_FORMATS"]
+
+# The <key>.json formats this reader understands; a newer major version is
+# refused rather than misread.
+SAMPLE_FORMATS = ("bevforge-sample-v1", "bevforge-sample-v2")
 
 
 def read_index(path):
@@ -41,9 +61,10 @@ def read_index(path):
 
 
 def decode_labels(value, num_classes):
-    """uint16 H x W label values -> (C x H x W bool labels, H x W bool mask)."""
-    value = np.asarray(value).astype(np.uint16)
-    bits = (value[None, :, :] >> np.arange(num_classes + 1, dtype=np.uint16)[:, None, None]) & 1
+    """uint16/32/64 H x W label values -> (C x H x W bool labels, H x W bool mask)."""
+    dtype = np.uint16 if num_classes + 1 <= 16 else np.uint64
+    value = np.asarray(value).astype(dtype)
+    bits = (value[None, :, :] >> np.arange(num_classes + 1, dtype=dtype)[:, None, None]) & 1
     labels = torch.from_numpy(bits[:num_classes].astype(bool))
     mask = torch.from_numpy(bits[num_classes] == 0)
     return labels, mask
@@ -57,15 +78,69 @@ def decode_label_png(data):
         return np.array(image, dtype=np.uint16)
 
 
+def decode_label_npy(data):
+    """The H x W array of a bevforge label .npy (bytes): '<u4' or '<u8'."""
+    value = np.load(io.BytesIO(data), allow_pickle=False)
+    if value.dtype not in (np.dtype("<u4"), np.dtype("<u8")) or value.ndim != 2:
+        raise ValueError(f"label .npy has dtype {value.dtype} and {value.ndim} dims, expected 2-D <u4/<u8")
+    return value
+
+
+def _decode_image(data):
+    with Image.open(io.BytesIO(data)) as image:
+        rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
+    return torch.from_numpy(rgb).permute(2, 0, 1).contiguous()
+
+
+def _label_value(members, key):
+    if "labels.png" in members:
+        return decode_label_png(members["labels.png"])
+    if "labels.npy" in members:
+        return decode_label_npy(members["labels.npy"])
+    raise KeyError(f"sample {key}: no labels.png or labels.npy member")
+
+
+def _make_ground_sample(key, members, meta, return_meta):
+    layers = meta["layers"]
+    labels, mask = decode_labels(_label_value(members, key), len(layers))
+    view = meta["view"]
+    if tuple(labels.shape[1:]) != (view["nx"], view["ny"]):
+        raise ValueError(f"sample {key}: label is {tuple(labels.shape[1:])}, view says "
+                         f"({view['nx']}, {view['ny']})")
+    cameras = meta["cameras"]
+    images = [members.get(c["channel"] + ".jpg") for c in cameras]
+    if cameras and all(images):
+        image_stack = torch.stack([_decode_image(data) for data in images])
+    else:
+        image_stack = torch.zeros(len(cameras), 3, 0, 0)
+    sample = {
+        "labels": labels,
+        "mask": mask,
+        "images": image_stack,
+        "intrinsics": torch.tensor([c["intrinsics"] for c in cameras], dtype=torch.float32).reshape(-1, 3, 3),
+        "ego_from_camera": torch.tensor([c["ego_from_camera"] for c in cameras],
+                                        dtype=torch.float32).reshape(-1, 4, 4),
+        "world_from_ego": torch.tensor(meta["world_from_ego"], dtype=torch.float32),
+    }
+    if return_meta:
+        sample["meta"] = meta
+    return sample
+
+
 def _make_sample(key, members, return_meta):
     meta = json.loads(members["json"])
+    fmt = meta.get("format")
+    if fmt not in SAMPLE_FORMATS:
+        raise ValueError(f"sample {key}: format {fmt!r} is not one this reader knows "
+                         f"({', '.join(SAMPLE_FORMATS)}); it was written by a newer bevforge: "
+                         "update python/bevforge_data")
+    if fmt == "bevforge-sample-v2":
+        return _make_ground_sample(key, members, meta, return_meta)
     num_classes = len(meta["classes"])
-    labels, mask = decode_labels(decode_label_png(members["labels.png"]), num_classes)
+    labels, mask = decode_labels(_label_value(members, key), num_classes)
     calib = torch.tensor(meta["intrinsics"], dtype=torch.float32)
     if "jpg" in members:
-        with Image.open(io.BytesIO(members["jpg"])) as image:
-            rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
-        image = torch.from_numpy(rgb).permute(2, 0, 1).contiguous()
+        image = _decode_image(members["jpg"])
     else:
         image = torch.zeros(3, 0, 0)
     sample = (image, calib, labels, mask)

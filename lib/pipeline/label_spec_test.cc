@@ -1,0 +1,143 @@
+#include "pipeline/label_spec.h"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+
+#include "core/files.h"
+#include "core/input_error.h"
+#include "dataset/argoverse/log_files.h"
+#include "dataset/class_tables.h"
+#include "dataset/nuscenes/categories.h"
+#include "testing/testing.h"
+
+namespace bev::pipeline {
+namespace {
+
+std::string ErrorOf(const std::string& json) {
+  const auto dir = testing::MakeTempDir("layerset");
+  WriteFileAtomic(dir / "set.json", json);
+  try {
+    ReadLayerSetFile(dir / "set.json", "nuscenes");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The shipped paper set must map every category exactly as the dataset
+// reader's detection-class table (nuscenes-devkit's category_to_detection_name
+// and the paper's Argoverse list) does: two independent statements of one rule.
+TEST(ShippedLayerSetTest, PonSetsAgreeWithTheDatasetTables) {
+  const LayerSet nu = ShippedLayerSet("nuscenes-pon", "nuscenes");
+  ASSERT_EQ(nu.num_layers(), 14);
+  for (int k = 0; k < nu.num_layers(); ++k) {
+    EXPECT_EQ(nu.layers[k].name, dataset::kNuScenesClasses.names[k]);
+    for (const std::string& category : nu.layers[k].sources.boxes)
+      EXPECT_EQ(dataset::nuscenes::DetectionClassIndex(category), k) << category;
+  }
+  for (const char* category : {"vehicle.car", "vehicle.bus.bendy", "human.pedestrian.police_officer",
+                               "movable_object.barrier", "animal", "vehicle.emergency.police",
+                               "movable_object.debris", "static_object.bicycle_rack"}) {
+    const int index = dataset::nuscenes::DetectionClassIndex(category);
+    EXPECT_EQ(nu.BoxLayers(category), index < 0 ? 0u : std::uint64_t{1} << index) << category;
+  }
+  const LayerSet av = ShippedLayerSet("argoverse-pon", "argoverse");
+  ASSERT_EQ(av.num_layers(), 8);
+  for (int k = 0; k < av.num_layers(); ++k) EXPECT_EQ(av.layers[k].name, dataset::kArgoverseClasses.names[k]);
+  for (const char* label : {"VEHICLE", "EMERGENCY_VEHICLE", "BICYCLIST", "MOPED", "BUS", "ANIMAL",
+                            "ON_ROAD_OBSTACLE", "STROLLER"}) {
+    const int index = dataset::argoverse::ArgoverseClassIndex(label);
+    EXPECT_EQ(av.BoxLayers(label), index < 0 ? 0u : std::uint64_t{1} << index) << label;
+  }
+  EXPECT_EQ(av.RasterLayers("drivable_area"), 1u);
+}
+
+TEST(ShippedLayerSetTest, LssTakesEveryVehicleAndPedestrian) {
+  const LayerSet lss = ShippedLayerSet("nuscenes-lss", "nuscenes");
+  EXPECT_EQ(lss.BoxLayers("vehicle.emergency.ambulance"), 1u);
+  EXPECT_EQ(lss.BoxLayers("vehicle.bus.rigid"), 1u);
+  EXPECT_EQ(lss.BoxLayers("human.pedestrian.wheelchair"), 2u);
+  EXPECT_EQ(lss.BoxLayers("movable_object.barrier"), 0u);
+  EXPECT_EQ(lss.MapPolygonLayers("carpark_area"), 1u << 5);
+}
+
+TEST(LayerSetFileTest, BadFilesNameTheLayerAndField) {
+  EXPECT_NE(ErrorOf("[1]").find("expected a JSON object"), std::string::npos);
+  EXPECT_NE(ErrorOf(R"({"format":"bevforge-layer-set-v1","name":"x","layers":[],"extra":1})")
+                .find("'extra'"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(R"({"format":"bevforge-layer-set-v1","name":"x","layers":[{"name":"a"}]})")
+                .find("has no source"),
+            std::string::npos);
+  const std::string duplicate =
+      ErrorOf(R"({"format":"bevforge-layer-set-v1","name":"x","layers":[{"name":"a","boxes":["b"]},)"
+              R"({"name":"a","boxes":["c"]}]})");
+  EXPECT_NE(duplicate.find("layers[1]"), std::string::npos) << duplicate;
+  EXPECT_NE(duplicate.find("duplicate"), std::string::npos) << duplicate;
+  EXPECT_NE(ErrorOf(R"({"format":"bevforge-layer-set-v1","name":"x","layers":[{"name":"a","boxes":[]}]})")
+                .find("'boxes'"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(R"({"format":"bevforge-layer-set-v1","name":"x","dataset":"argoverse",)"
+                    R"("layers":[{"name":"a","boxes":["VEHICLE"]}]})")
+                .find("not nuscenes"),
+            std::string::npos);
+  std::string many = R"({"format":"bevforge-layer-set-v1","name":"x","layers":[)";
+  for (int k = 0; k < 64; ++k) many += (k ? "," : "") + std::string(R"({"name":"l)") + std::to_string(k) + R"(","boxes":["c"]})";
+  EXPECT_NE(ErrorOf(many + "]}").find("at most 63"), std::string::npos);
+}
+
+TEST(LayerSetFileTest, AUnionOfSourcesIsOneLayer) {
+  const auto dir = testing::MakeTempDir("layerset");
+  WriteFileAtomic(dir / "set.json",
+                  std::string(R"({"format":"bevforge-layer-set-v1","name":"u","layers":[)"
+                              R"({"name":"ground","map_polygons":["drivable_area","carpark_area"]},)"
+                              R"({"name":"vehicle","boxes":["vehicle.*"],"map_polygons":["parked"]}]})"));
+  const LayerSet set = ReadLayerSetFile(dir / "set.json", "nuscenes");
+  EXPECT_EQ(set.MapPolygonLayers("drivable_area"), 1u);
+  EXPECT_EQ(set.MapPolygonLayers("carpark_area"), 1u);
+  EXPECT_EQ(set.MapPolygonLayers("parked"), 2u);
+  EXPECT_EQ(set.BoxLayers("vehicle.car"), 2u);
+}
+
+TEST(ResolveLabelSpecTest, PresetsAndOverrides) {
+  const LabelSpec pon = ResolveLabelSpec({}, "nuscenes");
+  EXPECT_TRUE(pon.is_paper_label());
+  EXPECT_EQ(pon.label_grid(), GridSpec{});
+  LabelSpecRequest lss_request;
+  lss_request.preset = "lss";
+  const LabelSpec lss = ResolveLabelSpec(lss_request, "nuscenes");
+  EXPECT_EQ(lss.frame, geom::ViewFrame::kEgo);
+  EXPECT_EQ(lss.label_grid().rows, 200);
+  EXPECT_EQ(lss.label_grid().cols, 200);
+  EXPECT_EQ(lss.layers.name, "nuscenes-lss");
+  EXPECT_EQ(ResolveLabelSpec(lss_request, "argoverse").layers.name, "argoverse-pon");
+
+  LabelSpecRequest custom;
+  custom.view = "lidar";
+  custom.extent = "-30,30,-15,15";
+  custom.resolution_m = 0.15;
+  const LabelSpec c = ResolveLabelSpec(custom, "nuscenes");
+  EXPECT_EQ(c.preset, "custom");
+  EXPECT_EQ(c.frame, geom::ViewFrame::kLidar);
+  EXPECT_EQ(c.label_grid().rows, 400);  // x: 60 m / 0.15
+  EXPECT_EQ(c.label_grid().cols, 200);  // y: 30 m / 0.15
+
+  LabelSpecRequest bad = custom;
+  bad.extent = "-30,30,-15,15.1";
+  EXPECT_THROW(ResolveLabelSpec(bad, "nuscenes"), std::invalid_argument);
+  bad.extent = "30,-30,-15,15";
+  EXPECT_THROW(ResolveLabelSpec(bad, "nuscenes"), std::invalid_argument);
+  LabelSpecRequest huge;
+  huge.view = "ego";
+  huge.resolution_m = 0.01;  // 10 000 x 10 000 cells
+  EXPECT_THROW(ResolveLabelSpec(huge, "nuscenes"), std::invalid_argument);
+  huge.force_grid = true;
+  EXPECT_EQ(ResolveLabelSpec(huge, "nuscenes").label_grid().rows, 10000);
+  LabelSpecRequest unknown;
+  unknown.preset = "bevfusion-map";
+  EXPECT_THROW(ResolveLabelSpec(unknown, "nuscenes"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace bev::pipeline
