@@ -21,6 +21,10 @@ step "nuScenes labels (--compat roddick: the reference scripts, pixel for pixel)
 "$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
   --out "$out/labels/nuscenes-roddick" --compat roddick --quiet
 
+step "ego-centred 360-degree labels (--preset lss: 200 x 200 at 0.5 m, LSS/CVT layers), shards with the six cameras"
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes-lss" \
+  --preset lss --format png,shards --embed-images --quiet
+
 step "Argoverse labels, PNG layout and shards"
 "$bin" generate argoverse --root "$out/argoverse" --splits train1,val --out "$out/labels/argoverse" \
   --format png,shards
@@ -49,6 +53,7 @@ cat <<MSG
 Demo finished. Results:
   datasets:          $out/nuscenes  $out/argoverse
   nuScenes labels:   $out/labels/nuscenes  (and -roddick; shards in labels/nuscenes/shards)
+  ego labels (lss):  $out/labels/nuscenes-lss
   Argoverse labels:  $out/labels/argoverse
   class statistics:  $out/labels/*/stats.json, stats.yaml
   splits:            $out/naive-overlap.json, $out/splits/

@@ -65,22 +65,14 @@ Eigen::Matrix3d Homogeneous(const geom::Affine2& affine) {
   return m;
 }
 
-// The layers a box goes to (0 = none), counting it in *stats.
-std::uint64_t BoxBits(const scene::Box& box, const LabelContext& context, LabelStats* stats) {
-  if (context.min_lidar_points > 0 && box.num_lidar_points >= 0 &&
-      box.num_lidar_points < context.min_lidar_points) {
-    ++stats->boxes_dropped_few_points;
-    return 0;
-  }
-  const std::uint64_t bits = context.layers->BoxLayers(box.category);
-  if (bits == 0) {
-    ++stats->boxes_unmapped;
-    return context.unmapped == UnmappedPolicy::kInvalid
-               ? std::uint64_t{1} << context.layers->invalid_bit()
-               : 0;
-  }
-  ++stats->boxes_drawn;
-  return bits;
+// AND of two masks in place. Pointers in locals and restrict: uint8 stores
+// may alias anything, so through the Grid members every iteration would
+// reload them and the loop would not vectorise.
+void AndInto(const Mask& mask, Mask* into) {
+  std::uint8_t* __restrict out = into->data();
+  const std::uint8_t* __restrict in = mask.data();
+  const std::size_t n = into->size();
+  for (std::size_t i = 0; i < n; ++i) out[i] &= in[i];
 }
 
 // Where the label of one view is drawn, by the rule of the semantics.
@@ -146,9 +138,8 @@ class Canvas {
       const std::uint8_t* unmapped = masks_[num_layers_].data();
       for (std::size_t i = 0; i < cells; ++i) bits[i] |= unmapped[i] ? invalid : Bits{0};
     }
-    const std::uint8_t* ok = valid.data();
-    for (std::size_t i = 0; i < cells; ++i)
-      if (!ok[i]) bits[i] |= invalid;
+    const std::uint8_t* __restrict ok = valid.data();
+    for (std::size_t i = 0; i < cells; ++i) bits[i] |= ok[i] ? Bits{0} : invalid;
     return std::move(bits_);
   }
 
@@ -239,6 +230,22 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
                              std::span<const geom::View> views, LabelStats* stats)
     : sample_(sample), context_(context), views_(views), stats_(stats) {
   BEV_CHECK(context.layers != nullptr);
+  // The layers of each box, once for every view: categories are matched
+  // against the layer set's patterns here, not per label.
+  box_bits_.reserve(sample.boxes.size());
+  for (const scene::Box& box : sample.boxes) {
+    BoxClass c = BoxClass::kDrawn;
+    std::uint64_t bits = 0;
+    if (context.min_lidar_points > 0 && box.num_lidar_points >= 0 &&
+        box.num_lidar_points < context.min_lidar_points) {
+      c = BoxClass::kFewPoints;
+    } else if ((bits = context.layers->BoxLayers(box.category)) == 0) {
+      c = BoxClass::kUnmapped;
+      if (context.unmapped == UnmappedPolicy::kInvalid)
+        bits = std::uint64_t{1} << context.layers->invalid_bit();
+    }
+    box_bits_.push_back({c, bits});
+  }
   if (context.semantics != Semantics::kDefault) return;
   std::vector<visibility::SweepView> sweeps;
   sweeps.push_back(
@@ -318,16 +325,18 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     }
   }
 
-  for (const scene::Box& box : sample_.boxes) {
-    const std::uint64_t bits = BoxBits(box, context_, stats_);
-    if (bits != 0) canvas.Box(BoxRing(box, camera, plane_from_world, context_.box_corners), bits);
+  for (std::size_t b = 0; b < sample_.boxes.size(); ++b) {
+    const BoxLayers& box = box_bits_[b];
+    ++(box.kind == BoxClass::kDrawn      ? stats_->boxes_drawn
+       : box.kind == BoxClass::kUnmapped ? stats_->boxes_unmapped
+                                         : stats_->boxes_dropped_few_points);
+    if (box.bits != 0)
+      canvas.Box(BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners), box.bits);
   }
 
   // valid = in the field of view AND visible.
   Mask valid(spec, 1);
-  const auto and_into = [&](const Mask& mask) {
-    for (std::size_t i = 0; i < valid.size(); ++i) valid.data()[i] &= mask.data()[i];
-  };
+  const auto and_into = [&](const Mask& mask) { AndInto(mask, &valid); };
   const visibility::CellPoint point =
       exact ? visibility::CellPoint::kCenter : visibility::CellPoint::kCorner;
   if (camera != nullptr) {
@@ -347,9 +356,10 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   if (exact) {
     and_into(visibility::ObservedMask(*observed_, spec, world_from_plane, point));
   } else {
-    const Mask occluded = visibility::RoddickOcclusionMask(
+    Mask visible = visibility::RoddickOcclusionMask(
         spec, sample_.sweep.points, camera->world_from_camera.inverse() * sample_.sweep.world_from_points);
-    for (std::size_t i = 0; i < valid.size(); ++i) valid.data()[i] &= !occluded.data()[i];
+    for (std::uint8_t& cell : std::span(visible.data(), visible.size())) cell = !cell;
+    and_into(visible);
   }
   return std::move(canvas).Finish(valid);
 }

@@ -141,10 +141,17 @@ class SampleLabeler {
   Grid<Bits> Label(int view, int camera_index) const;
 
  private:
+  enum class BoxClass { kDrawn, kUnmapped, kFewPoints };
+  struct BoxLayers {
+    BoxClass kind;
+    std::uint64_t bits;  // layers to draw it into (INVALID for unmapped), 0 = none
+  };
+
   const scene::Sample& sample_;
   const LabelContext& context_;
   std::span<const geom::View> views_;
   LabelStats* stats_;
+  std::vector<BoxLayers> box_bits_;  // per sample.boxes
   std::optional<visibility::ObservationGrid> observed_;  // kDefault only
 };
 
