@@ -1,0 +1,219 @@
+#include "eval/predictions.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/files.h"
+#include "core/input_error.h"
+#include "imageio/png.h"
+#include "records/tar_shards.h"
+
+namespace bev::eval {
+namespace {
+
+void AddFile(PredictionSet* set, const std::string& key, const std::filesystem::path& path) {
+  PredictionLocation& location = set->by_key[key];
+  if (!location.tar.empty())
+    throw InputError(path, key, "key", "also in tar " + location.tar.string());
+  location.files.push_back(path);
+}
+
+void IndexTar(PredictionSet* set, const std::filesystem::path& tar) {
+  for (const records::ShardSample& sample : records::GroupTarSamples(tar, records::ReadTar(tar))) {
+    PredictionLocation& location = set->by_key[sample.key];
+    if (!location.files.empty() || (!location.tar.empty() && location.tar != tar))
+      throw InputError(tar, sample.key, "key",
+                       "this key's predictions are also in " +
+                           (location.tar.empty() ? location.files[0] : location.tar).string());
+    location.tar = tar;
+  }
+}
+
+bool IsBinaryLabelSuffix(const std::string& suffix) {
+  return suffix == "png" || suffix == "labels.png" || suffix == "labels.npy";
+}
+
+void CheckLevelsSize(const std::string& key, const std::string& member, std::size_t got,
+                     std::size_t expected, const std::string& what) {
+  if (got != expected)
+    throw InputError(member, key, "shape", what);
+}
+
+// Binary label -> levels 0 / 255 per layer.
+void BinaryLevels(const std::vector<std::uint64_t>& words, const records::LabelSetSpec& spec,
+                  std::vector<std::uint8_t>* levels) {
+  const std::size_t cells = spec.num_cells();
+  levels->resize(cells * spec.num_layers());
+  for (int c = 0; c < spec.num_layers(); ++c) {
+    std::uint8_t* out = levels->data() + c * cells;
+    for (std::size_t i = 0; i < cells; ++i) out[i] = ((words[i] >> c) & 1u) ? 255 : 0;
+  }
+}
+
+}  // namespace
+
+float HalfToFloat(std::uint16_t half) {
+  const std::uint32_t sign = static_cast<std::uint32_t>(half & 0x8000u) << 16;
+  const std::uint32_t exponent = (half >> 10) & 0x1f;
+  std::uint32_t mantissa = half & 0x3ffu;
+  std::uint32_t bits;
+  if (exponent == 0x1f) {
+    bits = sign | 0x7f800000u | (mantissa << 13);
+  } else if (exponent != 0) {
+    bits = sign | ((exponent + 112) << 23) | (mantissa << 13);
+  } else if (mantissa == 0) {
+    bits = sign;
+  } else {
+    // Subnormal: normalise.
+    int e = -1;
+    do {
+      ++e;
+      mantissa <<= 1;
+    } while (!(mantissa & 0x400u));
+    bits = sign | ((112 - e) << 23) | ((mantissa & 0x3ffu) << 13);
+  }
+  float value;
+  std::memcpy(&value, &bits, sizeof value);
+  return value;
+}
+
+PredictionSet IndexPredictions(const std::filesystem::path& root) {
+  PredictionSet set;
+  set.root = root;
+  if (!std::filesystem::is_directory(root)) throw InputError(root, "not a directory");
+  if (std::filesystem::exists(root / "labels.json")) {
+    const records::LabelSetSpec spec = records::ReadLabelSetSpec(root / "labels.json");
+    const records::LabelListing listing = records::ListLabels(root, spec);
+    set.description = std::string("bevforge output (binary labels, ") +
+                      (listing.from_shards ? "shards" : "PNG layout") + ")";
+    for (const records::LabelLocation& label : listing.labels) {
+      if (listing.from_shards) set.by_key[label.key].tar = label.file;
+      else set.by_key[label.key] = {{}, {label.file}, true};
+    }
+    return set;
+  }
+  std::vector<std::filesystem::path> files, tars;
+  for (const auto& dir : {root, root / "shards"}) {
+    if (!std::filesystem::is_directory(dir)) continue;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      if (!entry.is_regular_file() || IsAtomicTempName(entry.path())) continue;
+      if (entry.path().filename().string().starts_with(".")) continue;
+      if (entry.path().extension() == ".tar") tars.push_back(entry.path());
+      else if (dir == root) files.push_back(entry.path());
+    }
+  }
+  // Sorted: which file an error names must not depend on the file system.
+  std::sort(files.begin(), files.end());
+  std::sort(tars.begin(), tars.end());
+  for (const auto& path : files) {
+    const std::string name = path.filename().string();
+    const std::string ext = path.extension().string();
+    if (ext != ".npy" && ext != ".png") continue;  // notes, READMEs, ...
+    const std::size_t dot = name.find('.');
+    AddFile(&set, name.substr(0, dot), path);
+  }
+  for (const auto& tar : tars) IndexTar(&set, tar);
+  set.description = tars.empty() ? "directory" : files.empty() ? "tar shards" : "directory and tar shards";
+  return set;
+}
+
+const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const std::string& key,
+                                        const std::string& source,
+                                        const records::LabelSetSpec& spec,
+                                        const ScoreCuts& byte_cuts, const ScoreCuts& float_cuts,
+                                        std::vector<std::uint8_t>* levels,
+                                        std::vector<std::uint64_t>* scratch) {
+  const std::size_t cells = spec.num_cells();
+  const int layers = spec.num_layers();
+  const std::string where = source + ": key " + key;
+  // One form per key: scores .npy, a binary label, or one PNG per layer.
+  const std::pair<std::string, std::vector<std::uint8_t>>* npy = nullptr;
+  const std::pair<std::string, std::vector<std::uint8_t>>* binary = nullptr;
+  std::vector<const std::vector<std::uint8_t>*> layer_pngs(layers, nullptr);
+  int layer_png_count = 0;
+  for (const auto& member : members) {
+    const std::string& suffix = member.first;
+    if (suffix == "npy" || suffix == "pred.npy") {
+      npy = &member;
+    } else if (IsBinaryLabelSuffix(suffix)) {
+      binary = &member;
+    } else if (suffix.ends_with(".png")) {
+      const std::string layer = suffix.substr(0, suffix.size() - 4);
+      const auto it = std::find(spec.layer_names.begin(), spec.layer_names.end(), layer);
+      if (it == spec.layer_names.end())
+        throw InputError(where, key, suffix, "no layer named '" + layer + "' in labels.json");
+      layer_pngs[it - spec.layer_names.begin()] = &member.second;
+      ++layer_png_count;
+    }
+  }
+  const int forms = (npy != nullptr) + (binary != nullptr) + (layer_png_count > 0);
+  if (forms == 0) throw InputError(where, key, "predictions", "no prediction file for this key");
+  if (forms > 1)
+    throw InputError(where, key, "predictions", "more than one of .npy, binary label and per-layer PNGs");
+
+  if (npy) {
+    const records::NpyHeader header = records::ParseNpyHeader(npy->second, where + "." + npy->first);
+    if (header.descr[1] == 'u') {
+      // A uint .npy is a binary label in the npy encoding.
+      records::DecodeLabel(npy->second, spec, where + "." + npy->first, scratch);
+      BinaryLevels(*scratch, spec, levels);
+      return &byte_cuts;
+    }
+    if (header.descr[1] != 'f' || (header.item_bytes != 2 && header.item_bytes != 4))
+      throw InputError(where + ".npy", key, "dtype", "expected float16 or float32 scores, got " + header.descr);
+    if (header.shape.size() != 3 || header.shape[0] != static_cast<std::size_t>(layers) ||
+        header.shape[1] != static_cast<std::size_t>(spec.rows) ||
+        header.shape[2] != static_cast<std::size_t>(spec.cols)) {
+      std::string got;
+      for (std::size_t d : header.shape) got += (got.empty() ? "" : ", ") + std::to_string(d);
+      throw InputError(where + ".npy", key, "shape",
+                       "expected (" + std::to_string(layers) + ", " + std::to_string(spec.rows) +
+                           ", " + std::to_string(spec.cols) + ") = [layers, rows, cols], got (" +
+                           got + ")");
+    }
+    levels->resize(cells * layers);
+    const std::uint8_t* data = npy->second.data() + header.data_offset;
+    for (std::size_t i = 0; i < cells * layers; ++i) {
+      float score;
+      if (header.item_bytes == 2) {
+        std::uint16_t half;
+        std::memcpy(&half, data + 2 * i, 2);
+        score = HalfToFloat(half);
+      } else {
+        std::memcpy(&score, data + 4 * i, 4);
+      }
+      if (!(score >= 0.0f && score <= 1.0f))
+        throw InputError(where + ".npy", key, "value",
+                         "score " + std::to_string(score) + " at layer " +
+                             spec.layer_names[i / cells] + ", cell " + std::to_string(i % cells) +
+                             " is outside [0, 1] or NaN");
+      (*levels)[i] = FloatLevel(float_cuts, score);
+    }
+    return &float_cuts;
+  }
+  if (binary) {
+    records::DecodeLabel(binary->second, spec, where + "." + binary->first, scratch);
+    BinaryLevels(*scratch, spec, levels);
+    return &byte_cuts;
+  }
+  levels->resize(cells * layers);
+  for (int c = 0; c < layers; ++c) {
+    if (!layer_pngs[c])
+      throw InputError(where, key, spec.layer_names[c] + ".png", "no PNG for this layer");
+    const std::string member = where + "." + spec.layer_names[c] + ".png";
+    const imageio::Image image = imageio::DecodePng(*layer_pngs[c], member);
+    if (image.channels != 1 || image.bit_depth != 8)
+      throw InputError(member, key, "png", "expected an 8-bit greyscale PNG");
+    CheckLevelsSize(key, member, image.samples.size(), cells,
+                    "expected " + std::to_string(spec.cols) + "x" + std::to_string(spec.rows) +
+                        ", got " + std::to_string(image.width) + "x" + std::to_string(image.height));
+    if (image.width != spec.cols)
+      throw InputError(member, key, "shape", "expected width " + std::to_string(spec.cols));
+    std::uint8_t* out = levels->data() + c * cells;
+    for (std::size_t i = 0; i < cells; ++i) out[i] = static_cast<std::uint8_t>(image.samples[i]);
+  }
+  return &byte_cuts;
+}
+
+}  // namespace bev::eval
