@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   bev::tools::RegisterMerge(app, &action);
   bev::tools::RegisterSplits(app, &action);
   bev::tools::RegisterView(app, &action);
+  bev::tools::RegisterEval(app, &action);
   CLI11_PARSE(app, argc, argv);
   try {
     return action ? action() : 1;

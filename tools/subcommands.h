@@ -17,5 +17,6 @@ void RegisterStats(CLI::App& app, Action* action);
 void RegisterMerge(CLI::App& app, Action* action);
 void RegisterSplits(CLI::App& app, Action* action);
 void RegisterView(CLI::App& app, Action* action);
+void RegisterEval(CLI::App& app, Action* action);
 
 }  // namespace bev::tools

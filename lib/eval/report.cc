@@ -192,6 +192,11 @@ std::string EvalTable(const EvalResult& r) {
     }
     out << "  mean of the per-class maxima (BEVFusion's mIoU): " << Fixed(BevFusionMean(r.totals.classes))
         << "\n";
+    for (const ClassCounts& c : r.totals.classes)
+      if (c.gt_all == 0) {
+        out << "  (classes marked absent have no ground truth: IoU 0, and BEVFusion's mean counts them)\n";
+        break;
+      }
   }
 
   auto header = [&](const std::string& title) {
