@@ -17,7 +17,7 @@ struct BusyLabel {
   std::vector<std::uint64_t> label;
   std::vector<std::uint8_t> levels;
   DistancePlan plan;
-  BusyLabel() : label(kRows * kCols), levels(static_cast<std::size_t>(kClasses) * kRows * kCols) {
+  BusyLabel() : label(kRows * kCols), levels(LevelStride(kClasses) * kRows * kCols) {
     std::mt19937 rng(3);
     for (int r = 0; r < kRows; ++r)
       for (int c = 0; c < kCols; ++c) {
@@ -29,7 +29,7 @@ struct BusyLabel {
       }
     for (int k = 0; k < kClasses; ++k)
       for (int i = 0; i < kRows * kCols; ++i)
-        levels[static_cast<std::size_t>(k) * kRows * kCols + i] =
+        levels[static_cast<std::size_t>(i) * LevelStride(kClasses) + k] =
             static_cast<std::uint8_t>(((label[i] >> k) & 1) * 170 + rng() % 80);
     std::vector<double> rows(kRows), cols(kCols);
     for (int r = 0; r < kRows; ++r) rows[r] = 1.0 + (r + 0.5) * 0.25;

@@ -94,8 +94,11 @@ void WriteScores(const fs::path& dir, const std::string& key, const std::vector<
 
 TEST(EvalCountTest, HandMadeGridGivesHandCountedPonAndBevFusion) {
   const ScoreCuts cuts = FloatScoreCuts(0.5);
-  std::vector<std::uint8_t> levels;
-  for (float s : HandScores()) levels.push_back(FloatLevel(cuts, s));
+  // Cell-major: class c of cell i at i * 16 + c.
+  std::vector<std::uint8_t> levels(16 * 16, 0);
+  const std::vector<float> scores = HandScores();
+  for (int c = 0; c < 2; ++c)
+    for (int i = 0; i < 16; ++i) levels[i * 16 + c] = FloatLevel(cuts, scores[c * 16 + i]);
   const std::vector<double> centres = {0.5, 1.5, 2.5, 3.5};
   const DistancePlan plan = PlanDistanceBins(centres, centres, 100.0);
   CountTotals totals;
@@ -151,7 +154,8 @@ TEST(EvalCountTest, ThresholdTieIsStrictForPonAndInclusiveForBevFusion) {
     // 8-bit scores: 0.4 = 102 / 255 exactly, so tie at --threshold 0.4 and t = 0.40.
     const double tie = bytes ? 0.4 : 0.5;
     const ScoreCuts cuts = bytes ? ByteScoreCuts(tie) : FloatScoreCuts(tie);
-    const std::vector<std::uint8_t> levels = {bytes ? std::uint8_t{102} : FloatLevel(cuts, 0.5)};
+    std::vector<std::uint8_t> levels(16, 0);
+    levels[0] = bytes ? std::uint8_t{102} : FloatLevel(cuts, 0.5);
     const std::vector<double> centre = {0.5};
     const DistancePlan plan = PlanDistanceBins(centre, centre, 5.0);
     CountTotals totals;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include "core/check.h"
@@ -22,45 +23,6 @@ int PrBinOf(double score) {
   int passed = 0;
   for (int b = 1; b <= kPrBins; ++b) passed += score >= PrThreshold(b);
   return passed;
-}
-
-// Counts over a run of cells; `mask` holds ground truth in bit 0 and
-// visibility in bit 1. Local 32-bit sums (a run is at most one row) keep the
-// loop vectorisable.
-template <bool kBev>
-void CountRun(const std::uint8_t* mask, const std::uint8_t* level, std::uint32_t n,
-              const ScoreCuts& cuts, ClassCounts* out) {
-  std::uint32_t visible = 0, gt_all = 0, gt_visible = 0, pon_pos = 0, pon_tp = 0;
-  const std::uint16_t pon_min = static_cast<std::uint16_t>(cuts.pon_min);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    const std::uint32_t g = mask[i] & 1u;
-    const std::uint32_t v = mask[i] >> 1;
-    const std::uint32_t p = static_cast<std::uint16_t>(level[i]) >= pon_min;
-    visible += v;
-    gt_all += g;
-    gt_visible += g & v;
-    pon_pos += p & v;
-    pon_tp += p & v & g;
-  }
-  out->cells_all += n;
-  out->cells_visible += visible;
-  out->gt_all += gt_all;
-  out->gt_visible += gt_visible;
-  out->pon_pos += pon_pos;
-  out->pon_tp += pon_tp;
-  if constexpr (kBev) {
-    for (std::size_t k = 0; k < kNumBevFusionThresholds; ++k) {
-      const std::uint16_t bev_min = static_cast<std::uint16_t>(cuts.bev_min[k]);
-      std::uint32_t pos = 0, tp = 0;
-      for (std::uint32_t i = 0; i < n; ++i) {
-        const std::uint32_t p = static_cast<std::uint16_t>(level[i]) >= bev_min;
-        pos += p;
-        tp += p & mask[i] & 1u;
-      }
-      out->bev_pos[k] += pos;
-      out->bev_tp[k] += tp;
-    }
-  }
 }
 
 }  // namespace
@@ -177,37 +139,170 @@ CountTotals& CountTotals::operator+=(const CountTotals& o) {
   return *this;
 }
 
+namespace {
+
+using Bytes16 = std::uint8_t __attribute__((vector_size(16)));
+
+Bytes16 Splat(std::uint8_t value) {
+  Bytes16 v;
+  std::memset(&v, value, sizeof v);
+  return v;
+}
+
+// Per-lane byte counters for up to 255 cells, then flushed into wide sums.
+struct LaneCounters {
+  Bytes16 visible{}, gt_all{}, gt_visible{}, pon_pos{}, pon_tp{};
+  std::array<Bytes16, kNumBevFusionThresholds> bev_pos{}, bev_tp{};
+};
+
+void Flush(const LaneCounters& lanes, int num_classes, bool bev, std::uint32_t cells,
+           ClassCounts* per_class) {
+  for (int c = 0; c < num_classes; ++c) {
+    ClassCounts& k = per_class[c];
+    k.cells_all += cells;
+    k.cells_visible += lanes.visible[c];
+    k.gt_all += lanes.gt_all[c];
+    k.gt_visible += lanes.gt_visible[c];
+    k.pon_pos += lanes.pon_pos[c];
+    k.pon_tp += lanes.pon_tp[c];
+    if (bev)
+      for (std::size_t t = 0; t < kNumBevFusionThresholds; ++t) {
+        k.bev_pos[t] += lanes.bev_pos[t][c];
+        k.bev_tp[t] += lanes.bev_tp[t][c];
+      }
+  }
+}
+
+// Byte k of kBitBytes[b] is 0xFF when bit k of b is set: a label word's
+// class bits spread over the lanes with two table loads.
+struct BitBytes {
+  std::array<std::uint64_t, 256> table{};
+  BitBytes() {
+    for (int b = 0; b < 256; ++b)
+      for (int k = 0; k < 8; ++k)
+        if ((b >> k) & 1) table[b] |= 0xFFull << (8 * k);
+  }
+};
+const BitBytes kBitBytes;
+
+template <bool kBev>
+void CountRunVector(const std::uint64_t* label, const std::uint8_t* levels, std::uint32_t begin,
+                    std::uint32_t end, int num_classes, int invalid_bit, const ScoreCuts& cuts,
+                    ClassCounts* per_class) {
+  // A threshold of 256 (no 8-bit level passes) becomes an all-false compare.
+  const bool pon_never = cuts.pon_min > 255;
+  const Bytes16 pon_min = Splat(static_cast<std::uint8_t>(pon_never ? 255 : cuts.pon_min));
+  std::array<Bytes16, kNumBevFusionThresholds> bev_min{};
+  std::array<bool, kNumBevFusionThresholds> bev_never{};
+  for (std::size_t t = 0; t < kNumBevFusionThresholds; ++t) {
+    bev_never[t] = cuts.bev_min[t] > 255;
+    bev_min[t] = Splat(static_cast<std::uint8_t>(bev_never[t] ? 255 : cuts.bev_min[t]));
+  }
+  const Bytes16 one = Splat(1);
+  LaneCounters lanes;
+  std::uint32_t pending = 0;
+  for (std::uint32_t i = begin; i < end; ++i) {
+    const std::uint64_t word = label[i];
+    std::uint64_t spread[2] = {kBitBytes.table[word & 0xff], kBitBytes.table[(word >> 8) & 0xff]};
+    Bytes16 gt;
+    std::memcpy(&gt, spread, 16);
+    const Bytes16 visible = Splat(((word >> invalid_bit) & 1u) ? 0 : 0xFF);
+    Bytes16 level;
+    std::memcpy(&level, levels + static_cast<std::size_t>(i) * 16, 16);
+    Bytes16 pos = reinterpret_cast<Bytes16>(level >= pon_min);
+    if (pon_never) pos = Bytes16{};
+    lanes.visible += visible & one;
+    lanes.gt_all += gt & one;
+    lanes.gt_visible += gt & visible & one;
+    lanes.pon_pos += pos & visible & one;
+    lanes.pon_tp += pos & gt & visible & one;
+    if constexpr (kBev) {
+      for (std::size_t t = 0; t < kNumBevFusionThresholds; ++t) {
+        const Bytes16 p = bev_never[t] ? Bytes16{} : reinterpret_cast<Bytes16>(level >= bev_min[t]);
+        lanes.bev_pos[t] += p & one;
+        lanes.bev_tp[t] += p & gt & one;
+      }
+    }
+    if (++pending == 255) {
+      Flush(lanes, num_classes, kBev, pending, per_class);
+      lanes = {};
+      pending = 0;
+    }
+  }
+  if (pending) Flush(lanes, num_classes, kBev, pending, per_class);
+}
+
+// More than 16 classes (v2 layer sets up to 63 layers): one cell and class
+// at a time.
+void CountRunScalar(const std::uint64_t* label, const std::uint8_t* levels, std::uint32_t begin,
+                    std::uint32_t end, int num_classes, int invalid_bit, const ScoreCuts& cuts,
+                    bool bev, ClassCounts* per_class) {
+  const std::size_t stride = LevelStride(num_classes);
+  for (std::uint32_t i = begin; i < end; ++i) {
+    const std::uint64_t word = label[i];
+    const bool visible = !((word >> invalid_bit) & 1u);
+    for (int c = 0; c < num_classes; ++c) {
+      const int level = levels[i * stride + c];
+      const bool gt = (word >> c) & 1u;
+      ClassCounts& k = per_class[c];
+      const bool pos = level >= cuts.pon_min;
+      ++k.cells_all;
+      k.cells_visible += visible;
+      k.gt_all += gt;
+      k.gt_visible += gt && visible;
+      k.pon_pos += pos && visible;
+      k.pon_tp += pos && visible && gt;
+      if (bev)
+        for (std::size_t t = 0; t < kNumBevFusionThresholds; ++t) {
+          const bool p = level >= cuts.bev_min[t];
+          k.bev_pos[t] += p;
+          k.bev_tp[t] += p && gt;
+        }
+    }
+  }
+}
+
+}  // namespace
+
 void CountSample(std::span<const std::uint64_t> label, int num_classes, int invalid_bit,
                  std::span<const std::uint8_t> levels, const ScoreCuts& cuts,
                  const DistancePlan& plan, const CountOptions& options, CountTotals* totals,
                  std::vector<ClassCounts>* sample, std::vector<std::uint8_t>* scratch) {
+  (void)scratch;
   const std::size_t cells = label.size();
-  BEV_CHECK(levels.size() == cells * static_cast<std::size_t>(num_classes));
+  const std::size_t stride = LevelStride(num_classes);
+  BEV_CHECK(levels.size() == cells * stride);
   sample->assign(num_classes, {});
-  scratch->resize(cells);
-  std::uint8_t* mask = scratch->data();
-  for (int c = 0; c < num_classes; ++c) {
+  // Per distance bin, this sample's counts; then added to the totals and
+  // summed into the sample's own.
+  std::vector<ClassCounts> bins(plan.num_bins * num_classes);
+  for (const DistanceRun& run : plan.runs) {
+    ClassCounts* per_class = bins.data() + static_cast<std::size_t>(run.bin) * num_classes;
+    if (num_classes <= 16) {
+      if (options.bevfusion)
+        CountRunVector<true>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts, per_class);
+      else
+        CountRunVector<false>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts, per_class);
+    } else {
+      CountRunScalar(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts,
+                     options.bevfusion, per_class);
+    }
+  }
+  for (std::size_t b = 0; b < plan.num_bins; ++b)
+    for (int c = 0; c < num_classes; ++c) {
+      const ClassCounts& k = bins[b * num_classes + c];
+      totals->by_distance[b][c] += k;
+      (*sample)[c] += k;
+    }
+  for (int c = 0; c < num_classes; ++c) totals->classes[c] += (*sample)[c];
+  if (options.pr_histogram) {
     for (std::size_t i = 0; i < cells; ++i) {
       const std::uint64_t word = label[i];
-      mask[i] = static_cast<std::uint8_t>(((word >> c) & 1u) | ((~word >> invalid_bit) & 1u) << 1);
-    }
-    const std::uint8_t* level = levels.data() + static_cast<std::size_t>(c) * cells;
-    for (const DistanceRun& run : plan.runs) {
-      ClassCounts run_counts;
-      if (options.bevfusion)
-        CountRun<true>(mask + run.begin, level + run.begin, run.end - run.begin, cuts, &run_counts);
-      else
-        CountRun<false>(mask + run.begin, level + run.begin, run.end - run.begin, cuts, &run_counts);
-      totals->by_distance[run.bin][c] += run_counts;
-      (*sample)[c] += run_counts;
-    }
-    totals->classes[c] += (*sample)[c];
-    if (options.pr_histogram) {
-      ClassHistogram& hist = totals->pr[c];
-      for (std::size_t i = 0; i < cells; ++i) {
-        if (!(mask[i] & 2u)) continue;
-        const std::uint8_t bin = cuts.pr_bin_of_level[level[i]];
-        if (mask[i] & 1u) ++hist.positive[bin];
+      if ((word >> invalid_bit) & 1u) continue;
+      for (int c = 0; c < num_classes; ++c) {
+        const std::uint8_t bin = cuts.pr_bin_of_level[levels[i * stride + c]];
+        ClassHistogram& hist = totals->pr[c];
+        if ((word >> c) & 1u) ++hist.positive[bin];
         else ++hist.negative[bin];
       }
     }

@@ -90,10 +90,16 @@ struct CountTotals {
   CountTotals& operator+=(const CountTotals& o);
 };
 
+// Score levels are stored cell-major: class c of cell i at
+// levels[i * LevelStride(num_classes) + c], so up to 16 classes of a cell are
+// one 16-byte vector (unused lanes hold 0).
+inline std::size_t LevelStride(int num_classes) { return (static_cast<std::size_t>(num_classes) + 15) / 16 * 16; }
+
 // Adds one sample. `label`: one word per cell (bit c = class c, bit
-// `invalid_bit` = INVALID); `levels`: [num_classes][cells] score levels under
-// `cuts`. `sample` receives this sample's per-class counts (resized).
-// `scratch` is reused between calls.
+// `invalid_bit` = INVALID); `levels`: score levels under `cuts`, cell-major
+// (LevelStride). `sample` receives this sample's per-class counts (resized).
+// `scratch` is reused between calls. Up to 16 classes: 16-lane vectors
+// (GCC/Clang vector extensions), one pass over the cells for all classes.
 void CountSample(std::span<const std::uint64_t> label, int num_classes, int invalid_bit,
                  std::span<const std::uint8_t> levels, const ScoreCuts& cuts,
                  const DistancePlan& plan, const CountOptions& options, CountTotals* totals,

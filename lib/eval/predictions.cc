@@ -44,11 +44,11 @@ void CheckLevelsSize(const std::string& key, const std::string& member, std::siz
 void BinaryLevels(const std::vector<std::uint64_t>& words, const records::LabelSetSpec& spec,
                   std::vector<std::uint8_t>* levels) {
   const std::size_t cells = spec.num_cells();
-  levels->resize(cells * spec.num_layers());
-  for (int c = 0; c < spec.num_layers(); ++c) {
-    std::uint8_t* out = levels->data() + c * cells;
-    for (std::size_t i = 0; i < cells; ++i) out[i] = ((words[i] >> c) & 1u) ? 255 : 0;
-  }
+  const std::size_t stride = LevelStride(spec.num_layers());
+  levels->assign(cells * stride, 0);
+  for (std::size_t i = 0; i < cells; ++i)
+    for (int c = 0; c < spec.num_layers(); ++c)
+      (*levels)[i * stride + c] = ((words[i] >> c) & 1u) ? 255 : 0;
 }
 
 }  // namespace
@@ -126,6 +126,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                                         std::vector<std::uint64_t>* scratch) {
   const std::size_t cells = spec.num_cells();
   const int layers = spec.num_layers();
+  const std::size_t stride = LevelStride(layers);
   const std::string where = source + ": key " + key;
   // One form per key: scores .npy, a binary label, or one PNG per layer.
   const std::pair<std::string, std::vector<std::uint8_t>>* npy = nullptr;
@@ -172,7 +173,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                            ", " + std::to_string(spec.cols) + ") = [layers, rows, cols], got (" +
                            got + ")");
     }
-    levels->resize(cells * layers);
+    levels->assign(cells * stride, 0);
     const std::uint8_t* data = npy->second.data() + header.data_offset;
     for (std::size_t i = 0; i < cells * layers; ++i) {
       float score;
@@ -188,7 +189,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                          "score " + std::to_string(score) + " at layer " +
                              spec.layer_names[i / cells] + ", cell " + std::to_string(i % cells) +
                              " is outside [0, 1] or NaN");
-      (*levels)[i] = FloatLevel(float_cuts, score);
+      (*levels)[(i % cells) * stride + i / cells] = FloatLevel(float_cuts, score);
     }
     return &float_cuts;
   }
@@ -197,7 +198,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     BinaryLevels(*scratch, spec, levels);
     return &byte_cuts;
   }
-  levels->resize(cells * layers);
+  levels->assign(cells * stride, 0);
   for (int c = 0; c < layers; ++c) {
     if (!layer_pngs[c])
       throw InputError(where, key, spec.layer_names[c] + ".png", "no PNG for this layer");
@@ -210,8 +211,8 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                         ", got " + std::to_string(image.width) + "x" + std::to_string(image.height));
     if (image.width != spec.cols)
       throw InputError(member, key, "shape", "expected width " + std::to_string(spec.cols));
-    std::uint8_t* out = levels->data() + c * cells;
-    for (std::size_t i = 0; i < cells; ++i) out[i] = static_cast<std::uint8_t>(image.samples[i]);
+    std::uint8_t* out = levels->data() + c;
+    for (std::size_t i = 0; i < cells; ++i) out[i * stride] = static_cast<std::uint8_t>(image.samples[i]);
   }
   return &byte_cuts;
 }
