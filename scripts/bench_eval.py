@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import pathlib
+import resource
 import shutil
 import subprocess
 import sys
@@ -83,13 +84,18 @@ def main():
         shutil.copy(labels / "labels.json", subset / "labels.json")  # last: marks the set complete
 
     def best(pred, protocol, extra=()):
-        times = []
+        # CPU time of the child (user + sys): this machine is shared, and
+        # wall time there measures the neighbours as much as the tool.
+        cpu, wall = [], []
         for _ in range(args.repeat):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             subprocess.run([bin_, "eval", "--labels", subset, "--pred", pred, "--protocol", protocol,
                             "--jobs", str(args.jobs), *extra], check=True, stdout=subprocess.DEVNULL)
-            times.append(time.perf_counter() - start)
-        return min(times)
+            wall.append(time.perf_counter() - start)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+        return min(cpu), min(wall)
 
     print(f"bevforge eval, {len(keys)} camera labels (196x200, {n} classes), --jobs {args.jobs}, best of {args.repeat}:")
     for kind, (png_pred, npy_pred) in preds.items():
@@ -100,8 +106,9 @@ def main():
             ("float16 .npy,        --protocol pon", npy_pred, "pon", ()),
             ("float16 .npy,        --protocol all", npy_pred, "all", ()),
         ]:
-            t = best(pred, protocol, extra)
-            print(f"  {kind:6s} {label}: {len(keys) / t:6.0f} labels/s ({t:.2f} s)")
+            cpu, wall = best(pred, protocol, extra)
+            print(f"  {kind:6s} {label}: {len(keys) / cpu:6.0f} labels per CPU-second "
+                  f"({cpu:.2f} s CPU, {wall:.2f} s wall)")
     return 0
 
 

@@ -345,6 +345,22 @@ TEST(EvalPlotTest, FiguresHaveTheDocumentedSizeAndAreNotBlank) {
   }
 }
 
+TEST(EvalCountTest, BucketedFloatLevelEqualsTheBinarySearch) {
+  for (const double threshold : {0.5, 0.123456, 0.0, 1.0}) {
+    const ScoreCuts cuts = FloatScoreCuts(threshold);
+    std::vector<double> scores = {0.0, 1.0};
+    for (double v : cuts.float_cut_values)
+      for (double s : {v, std::nextafter(v, 0.0), std::nextafter(v, 2.0)})
+        if (s >= 0 && s <= 1) scores.push_back(s);
+    for (int i = 0; i <= 100000; ++i) scores.push_back(i / 100000.0);
+    for (double s : scores) {
+      EXPECT_EQ(FastFloatLevel(cuts, s), FloatLevel(cuts, s)) << s;
+      const float f = static_cast<float>(s);
+      EXPECT_EQ(FastFloatLevel(cuts, f), FloatLevel(cuts, f)) << f;
+    }
+  }
+}
+
 TEST(HalfFloatTest, ConvertsNormalsSubnormalsAndSpecials) {
   EXPECT_EQ(HalfToFloat(0x3c00), 1.0f);
   EXPECT_EQ(HalfToFloat(0x3800), 0.5f);

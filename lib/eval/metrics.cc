@@ -27,6 +27,31 @@ int PrBinOf(double score) {
 
 }  // namespace
 
+float HalfToFloat(std::uint16_t half) {
+  const std::uint32_t sign = static_cast<std::uint32_t>(half & 0x8000u) << 16;
+  const std::uint32_t exponent = (half >> 10) & 0x1f;
+  std::uint32_t mantissa = half & 0x3ffu;
+  std::uint32_t bits;
+  if (exponent == 0x1f) {
+    bits = sign | 0x7f800000u | (mantissa << 13);
+  } else if (exponent != 0) {
+    bits = sign | ((exponent + 112) << 23) | (mantissa << 13);
+  } else if (mantissa == 0) {
+    bits = sign;
+  } else {
+    // Subnormal: normalise.
+    int e = -1;
+    do {
+      ++e;
+      mantissa <<= 1;
+    } while (!(mantissa & 0x400u));
+    bits = sign | ((112 - e) << 23) | ((mantissa & 0x3ffu) << 13);
+  }
+  float value;
+  std::memcpy(&value, &bits, sizeof value);
+  return value;
+}
+
 ClassCounts& ClassCounts::operator+=(const ClassCounts& o) {
   cells_all += o.cells_all;
   cells_visible += o.cells_visible;
@@ -86,6 +111,21 @@ ScoreCuts FloatScoreCuts(double pon_threshold) {
     int passed = 0;
     for (int b = 1; b <= kPrBins; ++b) passed += level >= min_level[kNumBevFusionThresholds + b];
     cuts.pr_bin_of_level[level] = static_cast<std::uint8_t>(passed);
+  }
+  // Levels only grow with the score, so a bucket whose first score and last
+  // score below the next bucket share a level holds one level throughout.
+  cuts.bucket_level.assign(kFloatBuckets + 1, 0);
+  cuts.bucket_is_constant.assign(kFloatBuckets + 1, 0);
+  for (int k = 0; k <= kFloatBuckets; ++k) {
+    const double lo = static_cast<double>(k) / kFloatBuckets;
+    const double last = k == kFloatBuckets ? lo : std::nextafter(static_cast<double>(k + 1) / kFloatBuckets, 0.0);
+    cuts.bucket_level[k] = FloatLevel(cuts, lo);
+    cuts.bucket_is_constant[k] = cuts.bucket_level[k] == FloatLevel(cuts, last);
+  }
+  cuts.half_level.resize(65536);
+  for (std::uint32_t h = 0; h < 65536; ++h) {
+    const float score = HalfToFloat(static_cast<std::uint16_t>(h));
+    cuts.half_level[h] = score >= 0.0f && score <= 1.0f ? FloatLevel(cuts, score) : kNotAScore;
   }
   return cuts;
 }

@@ -46,11 +46,28 @@ struct ScoreCuts {
   std::vector<std::uint8_t> pr_bin_of_level;  // [level]: how many of the PR thresholds pass (0 .. kPrBins)
   std::vector<double> float_cut_values;  // float scores: sorted cut values
   std::vector<bool> float_cut_strict;    // ... and whether the cut is '>' (true) or '>='
+  // Float scores: the level of each 1/kFloatBuckets-wide bucket of [0, 1]
+  // (bucket kFloatBuckets holds 1.0 alone) where no cut falls inside it.
+  std::vector<std::uint8_t> bucket_level;
+  std::vector<std::uint8_t> bucket_is_constant;
+  // Float scores given as float16: the level of every bit pattern, or
+  // kNotAScore for NaN and values outside [0, 1].
+  std::vector<std::uint8_t> half_level;
 };
+inline constexpr std::uint8_t kNotAScore = 0xFF;
+inline constexpr int kFloatBuckets = 8192;  // a power of two: s * 8192 is exact
 ScoreCuts ByteScoreCuts(double pon_threshold);
+// float16 bits -> float (IEEE 754 binary16, subnormals, inf and NaN kept).
+float HalfToFloat(std::uint16_t half);
 ScoreCuts FloatScoreCuts(double pon_threshold);
-// The level of a float score under FloatScoreCuts.
+// The level of a float score under FloatScoreCuts (binary search).
 std::uint8_t FloatLevel(const ScoreCuts& cuts, double score);
+// The same, from the bucket table when the score's bucket holds no cut;
+// `score` must lie in [0, 1].
+inline std::uint8_t FastFloatLevel(const ScoreCuts& cuts, double score) {
+  const std::size_t bucket = static_cast<std::size_t>(score * kFloatBuckets);
+  return cuts.bucket_is_constant[bucket] ? cuts.bucket_level[bucket] : FloatLevel(cuts, score);
+}
 
 // Cells grouped into runs of one distance bin, row by row, so counting per
 // bin is a run of contiguous cells. Distance = |cell centre| in the label's

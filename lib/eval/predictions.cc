@@ -53,31 +53,6 @@ void BinaryLevels(const std::vector<std::uint64_t>& words, const records::LabelS
 
 }  // namespace
 
-float HalfToFloat(std::uint16_t half) {
-  const std::uint32_t sign = static_cast<std::uint32_t>(half & 0x8000u) << 16;
-  const std::uint32_t exponent = (half >> 10) & 0x1f;
-  std::uint32_t mantissa = half & 0x3ffu;
-  std::uint32_t bits;
-  if (exponent == 0x1f) {
-    bits = sign | 0x7f800000u | (mantissa << 13);
-  } else if (exponent != 0) {
-    bits = sign | ((exponent + 112) << 23) | (mantissa << 13);
-  } else if (mantissa == 0) {
-    bits = sign;
-  } else {
-    // Subnormal: normalise.
-    int e = -1;
-    do {
-      ++e;
-      mantissa <<= 1;
-    } while (!(mantissa & 0x400u));
-    bits = sign | ((112 - e) << 23) | ((mantissa & 0x3ffu) << 13);
-  }
-  float value;
-  std::memcpy(&value, &bits, sizeof value);
-  return value;
-}
-
 PredictionSet IndexPredictions(const std::filesystem::path& root) {
   PredictionSet set;
   set.root = root;
@@ -175,21 +150,30 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     }
     levels->assign(cells * stride, 0);
     const std::uint8_t* data = npy->second.data() + header.data_offset;
-    for (std::size_t i = 0; i < cells * layers; ++i) {
-      float score;
-      if (header.item_bytes == 2) {
-        std::uint16_t half;
-        std::memcpy(&half, data + 2 * i, 2);
-        score = HalfToFloat(half);
-      } else {
-        std::memcpy(&score, data + 4 * i, 4);
+    for (int c = 0; c < layers; ++c) {
+      std::uint8_t* out = levels->data() + c;
+      for (std::size_t i = 0; i < cells; ++i) {
+        const std::size_t at = static_cast<std::size_t>(c) * cells + i;
+        float score;
+        if (header.item_bytes == 2) {
+          // float16: one table look-up gives the level (or says it is no score).
+          std::uint16_t half;
+          std::memcpy(&half, data + 2 * at, 2);
+          const std::uint8_t level = float_cuts.half_level[half];
+          if (level != kNotAScore) {
+            out[i * stride] = level;
+            continue;
+          }
+          score = HalfToFloat(half);
+        } else {
+          std::memcpy(&score, data + 4 * at, 4);
+        }
+        if (!(score >= 0.0f && score <= 1.0f))
+          throw InputError(where + ".npy", key, "value",
+                           "score " + std::to_string(score) + " at layer " + spec.layer_names[c] +
+                               ", cell " + std::to_string(i) + " is outside [0, 1] or NaN");
+        out[i * stride] = FastFloatLevel(float_cuts, score);
       }
-      if (!(score >= 0.0f && score <= 1.0f))
-        throw InputError(where + ".npy", key, "value",
-                         "score " + std::to_string(score) + " at layer " +
-                             spec.layer_names[i / cells] + ", cell " + std::to_string(i % cells) +
-                             " is outside [0, 1] or NaN");
-      (*levels)[(i % cells) * stride + i / cells] = FloatLevel(float_cuts, score);
     }
     return &float_cuts;
   }

@@ -57,7 +57,5 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                                         std::vector<std::uint8_t>* levels,
                                         std::vector<std::uint64_t>* scratch);
 
-// float16 bits -> float (IEEE 754 binary16, subnormals, inf and NaN kept).
-float HalfToFloat(std::uint16_t half);
 
 }  // namespace bev::eval
