@@ -73,6 +73,7 @@ struct Worker {
   std::vector<std::uint8_t> mask;
   std::vector<std::uint8_t> file_bytes;
   std::vector<ClassCounts> sample;
+  PredictionMembers file_members;
 };
 
 std::string SuffixAfterKey(const std::filesystem::path& file) {
@@ -209,17 +210,20 @@ EvalResult Evaluate(const std::filesystem::path& labels_dir, const std::filesyst
         ReadFileInto(item.label->file, &w->file_bytes);
         records::DecodeLabel(w->file_bytes, spec, label_source, &w->label_words);
       }
-      PredictionMembers file_members;
-      const PredictionMembers* members = &file_members;
+      const PredictionMembers* members = &w->file_members;
       std::string pred_source;
       if (!item.prediction->tar.empty()) {
         pred_source = item.prediction->tar.string();
         members = &prediction_members.at(key);
       } else {
         pred_source = pred_dir.string();
-        for (const auto& file : item.prediction->files)
-          file_members.emplace_back(item.prediction->label_file ? label_member : SuffixAfterKey(file),
-                                    ReadFileBytes(file));
+        // Reused buffers: a fresh one per file costs a zero-fill and page faults.
+        const auto& files = item.prediction->files;
+        w->file_members.resize(files.size());
+        for (std::size_t f = 0; f < files.size(); ++f) {
+          w->file_members[f].first = item.prediction->label_file ? label_member : SuffixAfterKey(files[f]);
+          ReadFileInto(files[f], &w->file_members[f].second);
+        }
       }
       const ScoreCuts* cuts = DecodePredictionLevels(*members, key, pred_source, spec, byte_cuts,
                                                      float_cuts, &w->levels, &w->scratch_words);

@@ -109,7 +109,7 @@ struct CountTotals {
 
 // Score levels are stored cell-major: class c of cell i at
 // levels[i * LevelStride(num_classes) + c], so up to 16 classes of a cell are
-// one 16-byte vector (unused lanes hold 0).
+// one 16-byte vector (lanes >= num_classes may hold anything; they are not counted).
 inline std::size_t LevelStride(int num_classes) { return (static_cast<std::size_t>(num_classes) + 15) / 16 * 16; }
 
 // Adds one sample. `label`: one word per cell (bit c = class c, bit

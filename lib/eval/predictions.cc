@@ -45,7 +45,7 @@ void BinaryLevels(const std::vector<std::uint64_t>& words, const records::LabelS
                   std::vector<std::uint8_t>* levels) {
   const std::size_t cells = spec.num_cells();
   const std::size_t stride = LevelStride(spec.num_layers());
-  levels->assign(cells * stride, 0);
+  levels->resize(cells * stride);
   for (std::size_t i = 0; i < cells; ++i)
     for (int c = 0; c < spec.num_layers(); ++c)
       (*levels)[i * stride + c] = ((words[i] >> c) & 1u) ? 255 : 0;
@@ -148,11 +148,13 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                            ", " + std::to_string(spec.cols) + ") = [layers, rows, cols], got (" +
                            got + ")");
     }
-    levels->assign(cells * stride, 0);
+    levels->resize(cells * stride);
     const std::uint8_t* data = npy->second.data() + header.data_offset;
-    for (int c = 0; c < layers; ++c) {
-      std::uint8_t* out = levels->data() + c;
-      for (std::size_t i = 0; i < cells; ++i) {
+    // Cell by cell, all layers: the writes are sequential, the reads are
+    // `layers` sequential streams.
+    for (std::size_t i = 0; i < cells; ++i) {
+      std::uint8_t* out = levels->data() + i * stride;
+      for (int c = 0; c < layers; ++c) {
         const std::size_t at = static_cast<std::size_t>(c) * cells + i;
         float score;
         if (header.item_bytes == 2) {
@@ -161,7 +163,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
           std::memcpy(&half, data + 2 * at, 2);
           const std::uint8_t level = float_cuts.half_level[half];
           if (level != kNotAScore) {
-            out[i * stride] = level;
+            out[c] = level;
             continue;
           }
           score = HalfToFloat(half);
@@ -172,7 +174,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
           throw InputError(where + ".npy", key, "value",
                            "score " + std::to_string(score) + " at layer " + spec.layer_names[c] +
                                ", cell " + std::to_string(i) + " is outside [0, 1] or NaN");
-        out[i * stride] = FastFloatLevel(float_cuts, score);
+        out[c] = FastFloatLevel(float_cuts, score);
       }
     }
     return &float_cuts;
@@ -182,7 +184,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     BinaryLevels(*scratch, spec, levels);
     return &byte_cuts;
   }
-  levels->assign(cells * stride, 0);
+  levels->resize(cells * stride);
   for (int c = 0; c < layers; ++c) {
     if (!layer_pngs[c])
       throw InputError(where, key, spec.layer_names[c] + ".png", "no PNG for this layer");

@@ -46,7 +46,7 @@ PredictionSet IndexPredictions(const std::filesystem::path& root);
 using PredictionMembers = std::vector<std::pair<std::string, std::vector<std::uint8_t>>>;
 
 // Turns one key's members into score levels [cell][LevelStride] (layer c
-// of cell i at i * LevelStride + c, unused lanes 0) under `byte_cuts`
+// of cell i at i * LevelStride + c; lanes >= layers are left as they were) under `byte_cuts`
 // (8-bit PNGs, binary labels) or `float_cuts` (.npy scores); returns which.
 // Throws InputError naming the key (and member) on a shape or layer-count
 // mismatch, a missing layer PNG, a score outside [0, 1] or NaN.
