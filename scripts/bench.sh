@@ -32,6 +32,9 @@ for mode in default roddick; do
   done
 done
 
+echo "bevforge eval (scripts/bench_eval.py):"
+/usr/bin/python3 "$(dirname "$0")/bench_eval.py" --bevforge "$bin" --work "$work"
+
 if [ "${2:-}" = "--trainval" ]; then
   [ -d "$work/trainval" ] || "$bin" synth nuscenes "$work/trainval" --metadata-only --scale trainval --seed 1
   echo "trainval-scale table load:"
