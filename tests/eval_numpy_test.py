@@ -93,6 +93,11 @@ def main():
         out = tmp / "labels"
         run("generate", "nuscenes", "--dataroot", data, "--version", VERSION, "--out", out,
             "--quiet", "--jobs", 2, "--format", "png,shards", "--cameras", "CAM_FRONT,CAM_BACK")
+        # `out` has both layouts; a reader picks the shards when there are any.
+        png_only = tmp / "png_only"
+        png_only.mkdir()
+        for f in [out / "labels.json", *out.glob("*.png")]:
+            shutil.copy(f, png_only / f.name)
         meta = json.loads((out / "labels.json").read_text())
         names = [c["name"] for c in meta["classes"]]
         n = len(names)
@@ -155,7 +160,7 @@ def main():
 
         result_json = tmp / "eval.json"
         plots = tmp / "plots"
-        printed = run("eval", "--labels", out, "--pred", pred, "--json", result_json, "--plots", plots,
+        printed = run("eval", "--labels", png_only, "--pred", pred, "--json", result_json, "--plots", plots,
                       "--dataroot", data, "--jobs", 2).stdout
         assert "PON protocol" in printed and "BEVFusion protocol" in printed, printed
         got = json.loads(result_json.read_text())
@@ -227,15 +232,53 @@ def main():
         shutil.copytree(out / "shards", shards_only / "shards")
         run("eval", "--labels", shards_only, "--pred", pred, "--json", one, "--jobs", 1, "--dataroot", data)
         two = tmp / "two.json"
-        run("eval", "--labels", out, "--pred", pred, "--json", two, "--jobs", 2, "--dataroot", data)
+        run("eval", "--labels", png_only, "--pred", pred, "--json", two, "--jobs", 2, "--dataroot", data)
         a, b = json.loads(one.read_text()), json.loads(two.read_text())
         for j in (a, b):
             j.pop("labels")
         assert a == b, "shards / --jobs 1 and PNG layout / --jobs 2 differ"
 
+        # Predictions as WebDataset tars (members named <key>.<suffix>, a sample's
+        # members together, split over two shards), against label shards too.
+        import tarfile
+        tars = tmp / "pred_tars"
+        tars.mkdir()
+        files = sorted(pred.iterdir())
+        half = len(keys) // 2
+        for shard, shard_keys in enumerate([keys[:half], keys[half:]]):
+            with tarfile.open(tars / f"pred-{shard:06d}.tar", "w", format=tarfile.USTAR_FORMAT) as tar:
+                for f in files:
+                    if f.name.split(".")[0] in shard_keys:
+                        tar.add(f, arcname=f.name)
+        from_tars = tmp / "tars.json"
+        run("eval", "--labels", shards_only, "--pred", tars, "--json", from_tars, "--dataroot", data)
+        c = json.loads(from_tars.read_text())
+        for j in (c,):
+            j.pop("labels")
+        for j in (a, c):
+            j.pop("predictions")
+        assert a == c, "tar predictions differ from the folder's"
+
+        # --scenes: only the listed scene's labels are scored.
+        first_scene = sorted(ref_scene)[0]
+        (tmp / "scenes.txt").write_text(first_scene + "\n")
+        scoped = tmp / "scoped.json"
+        run("eval", "--labels", out, "--pred", pred, "--scenes", tmp / "scenes.txt", "--dataroot", data,
+            "--json", scoped)
+        d = json.loads(scoped.read_text())
+        in_scene = [k for k in keys if scene_of[k]["name"] == first_scene]
+        assert d["samples"] == len(in_scene) and d["outside_split"] == len(keys) - len(in_scene), d["samples"]
+        assert [g["name"] for g in d["by_scene"]] == [first_scene]
+        close(d["pon"]["mean_iou"], ref_scene[first_scene].pon_mean(), "scoped mean")
+        # Without shards (whose manifest names the scenes) or --dataroot, no scene is known.
+        err = run("eval", "--labels", png_only, "--pred", pred, "--scenes", tmp / "scenes.txt", expect=2).stderr
+        assert "no scene known" in err, err
+        printed = run("eval", "--labels", png_only, "--pred", pred).stdout
+        assert "skipped: per-scene per-location day/night/rain" in printed, printed
+
         # Labels scored against themselves: IoU 1 for every class present.
         self_json = tmp / "self.json"
-        run("eval", "--labels", out, "--pred", out, "--json", self_json, "--protocol", "pon")
+        run("eval", "--labels", png_only, "--pred", png_only, "--json", self_json, "--protocol", "pon")
         mine = json.loads(self_json.read_text())
         assert mine["pon"]["mean_iou"] == 1.0 and "bevfusion" not in mine
         for g in mine["pon"]["classes"]:
