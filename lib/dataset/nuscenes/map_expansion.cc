@@ -225,9 +225,11 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     static constexpr std::array<std::pair<const char*, int>, 3> kSingleLayers = {
         {{"ped_crossing", 1}, {"walkway", 2}, {"carpark_area", 3}}};
     for (const auto& [layer, class_index] : kSingleLayers) {
+      // A copy to capture: clang < 16 cannot capture a structured binding.
+      const int layer_class = class_index;
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, class_index);
+        emit(token, layer_class);
       });
     }
   } catch (const simdjson::simdjson_error& e) {
