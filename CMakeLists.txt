@@ -16,6 +16,19 @@ if(BEV_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# The libFuzzer build (fuzz/README.md): clang only, a separate build directory.
+# The libraries get coverage instrumentation and ASan + UBSan (UB aborts, so the
+# fuzzer sees it as a crash); fuzz/ links the targets with -fsanitize=fuzzer.
+# Tests, benchmarks and the CLI are not built there.
+option(BEV_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+if(BEV_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "BEV_FUZZ=ON needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(GEOS REQUIRED)
@@ -45,5 +58,9 @@ set(BEV_FIXTURES_DIR "${CMAKE_SOURCE_DIR}/../shared/fixtures" CACHE PATH "Real-d
 set(BEV_VERSION "${PROJECT_VERSION}")
 
 add_subdirectory(lib)
-add_subdirectory(tools)
-add_subdirectory(tests)
+if(BEV_FUZZ)
+  add_subdirectory(fuzz)
+else()
+  add_subdirectory(tools)
+  add_subdirectory(tests)
+endif()

@@ -1,17 +1,24 @@
 # The two commands of the README:
 #   make demo   generate the demo dataset and run every tool on it
-#   make test   build and pass all tests (plain build, then ASan + UBSan)
+#   make test   build and pass all tests (plain build, then ASan + UBSan, then a
+#               short fuzzing pass)
+#   make fuzz   the libFuzzer targets, FUZZ_RUNS executions each (fuzz/README.md)
 JOBS ?= $(shell nproc)
 BUILD ?= build
 ASAN_BUILD ?= build-asan
 DEMO ?= demo-output
+FUZZ_BUILD ?= build-fuzz
+FUZZ_RUNS ?= 100000
+FUZZ_SECONDS ?= 10
+# The clang build is separate from the two g++ ones; ccache makes a rebuild cheap.
+CCACHE := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 # Left out of the sanitizer run only, as they take minutes there and add no
 # code of ours that other tests skip: the full synthetic-dataset round trips
 # (the same writer code runs in the small synth tests), and the tests whose
 # work is in torch, Slurm and Chromium. The plain build runs all of them.
 ASAN_SKIP = ^(SmallDatasetTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test)
 
-.PHONY: all deps build test test-fast test-asan demo bench clean
+.PHONY: all deps build test test-fast test-asan fuzz-build fuzz fuzz-short demo bench clean
 
 all: build
 
@@ -31,7 +38,21 @@ test-asan: deps
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) -E '$(ASAN_SKIP)'
 
-test: test-fast test-asan
+# A separate clang build: libraries with coverage + ASan + UBSan, only the
+# fuzz targets linked. A finding fails the run and leaves its input in
+# $(FUZZ_BUILD)/findings/.
+fuzz-build: deps
+	@cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \
+	  -DBEV_FUZZ=ON -DBEV_BENCHMARKS=OFF $(CCACHE) >/dev/null
+	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target bev_fuzzers
+
+fuzz: fuzz-build
+	bash fuzz/run.sh $(FUZZ_BUILD) -runs=$(FUZZ_RUNS)
+
+fuzz-short: fuzz-build
+	bash fuzz/run.sh $(FUZZ_BUILD) -max_total_time=$(FUZZ_SECONDS)
+
+test: test-fast test-asan fuzz-short
 
 demo: build
 	@bash scripts/demo.sh $(BUILD)/tools/bevforge $(DEMO)
@@ -40,4 +61,4 @@ bench: build
 	@bash scripts/bench.sh $(BUILD)
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(DEMO)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(DEMO)

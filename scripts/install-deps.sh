@@ -15,6 +15,7 @@ packages=(
   libjpeg62-turbo-dev  # camera JPEGs (synthetic data, viewer)
   libarchive-dev       # tar shards
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang-14 libclang-rt-14-dev  # make fuzz / the fuzz pass of make test: libFuzzer needs clang's runtime
   python3-numpy python3-pil python3-jsonschema python3-pytest
   python3-scipy        # tests: compat drivable area against scipy.ndimage.map_coordinates itself
   chromium             # headless check of the `view --html` gallery page
