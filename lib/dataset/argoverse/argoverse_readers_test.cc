@@ -377,6 +377,24 @@ TEST(LogFilesTest, LabelRotationIsXyzw) {
       {"l2.json", "record 0", "rotation"});
 }
 
+// Fuzz findings (fuzz/README.md): a number beyond double range made nlohmann
+// throw out_of_range, which escaped as a raw library error (exit 1) instead of
+// an InputError naming the file. The first two inputs are the fuzzers' own.
+TEST(LogFilesTest, NumberOverflowIsAnInputErrorNamingTheFile) {
+  ExpectInputError([] { ParseTrackedObjects("81e400er]", "labels.json"); },
+                   {"labels.json", "invalid JSON", "overflow"});
+  ExpectInputError(
+      [] {
+        ParseCityFromEgo(R"({"rotation": [1.0, 0.0, 0.0, 0.0], )"
+                         R"("translation": [-111e400975952, 846.5, 0.33]})",
+                         "pose.json");
+      },
+      {"pose.json", "invalid JSON"});
+  ExpectInputError(
+      [] { ParseVehicleCalibration(R"({"camera_data_": [], "skew_": 1.1e400})", "calibration.json"); },
+      {"calibration.json", "invalid JSON"});
+}
+
 TEST(LogFilesTest, ClassMappingFollowsLabelSemantics) {
   const ClassList& c = kArgoverseClasses;
   EXPECT_EQ(ArgoverseClassIndex("VEHICLE"), c.IndexOf("vehicle"));

@@ -22,7 +22,7 @@ struct Where {
 inline nlohmann::json ParseJson(std::string_view text, const std::filesystem::path& source) {
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for 1e400
     throw InputError(source, std::string("invalid JSON: ") + e.what());
   }
 }
