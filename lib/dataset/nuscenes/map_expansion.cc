@@ -151,7 +151,13 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     // for the polygon layers.
     {
       od::value version;
-      if (!top.find_field_unordered("version").get(version)) {
+      // Only NO_SUCH_FIELD means "absent": after any other error (malformed
+      // JSON) the iterator is abandoned, and using it again is undefined
+      // behaviour inside simdjson (a fuzz finding, fuzz/README.md).
+      const simdjson::error_code error = top.find_field_unordered("version").get(version);
+      if (error != simdjson::SUCCESS && error != simdjson::NO_SUCH_FIELD)
+        at.Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+      if (error == simdjson::SUCCESS) {
         at.field = "version";
         const std::string_view text = RequireString(version, at);
         if (text != "1.0" && text != "1.1" && text != "1.2" && text != "1.3")

@@ -131,6 +131,26 @@ TEST(MapExpansionTest, UnknownVersionIsRejected) {
   EXPECT_THROW(LoadMapExpansion(WriteMap(map)), InputError);
 }
 
+// Fuzz finding (fuzz/README.md): malformed JSON in a file without "version"
+// made the version lookup fail, which was read as "absent", and the next
+// lookup used simdjson's abandoned iterator (a null-pointer access, caught by
+// UBSan). The first input is the fuzzer's, minimized (-minimize_crash).
+TEST(MapExpansionTest, MalformedTopLevelWithoutVersionIsAnInputError) {
+  const fs::path dir = testing::MakeTempDir("nusc-map-malformed");
+  for (const std::string text :
+       {R"({"":[})", R"({"node": []  "polygon": []})", R"({"a": 1 "node": []})",
+        R"({"node" []})"}) {
+    const fs::path path = dir / "map.json";
+    std::ofstream(path) << text;
+    try {
+      LoadMapExpansion(path);
+      ADD_FAILURE() << "accepted " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("map.json"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(MapExpansionTest, PathFollowsTheDatarootLayout) {
   EXPECT_EQ(MapExpansionPath("/data/nuscenes", "boston-seaport"),
             fs::path("/data/nuscenes/maps/expansion/boston-seaport.json"));
