@@ -3,6 +3,7 @@
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <string_view>
 
 #include "core/files.h"
 #include "core/input_error.h"
@@ -144,6 +145,34 @@ TEST(TarShardsTest, CorruptTarNamesTheFile) {
     FAIL() << "no error";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("bad.tar"), std::string::npos) << e.what();
+  }
+}
+
+// Fuzz finding (fuzz/README.md): a member header whose size field claims
+// 2 GiB (octal 20000000666) in a 512-byte file made ReadTar allocate the
+// 2 GiB before reading. The fuzzer's header block, byte for byte (all other
+// bytes are zero, the checksum is its own): refused from the size alone.
+TEST(TarShardsTest, MemberSizeBeyondTheFileIsAnInputError) {
+  std::string header(512, '\0');
+  const auto put = [&header](std::size_t offset, std::string_view text) {
+    header.replace(offset, text.size(), text);
+  };
+  put(0, "11c603c11f42f97433ec18d5c7a70491.labels.png");
+  put(100, std::string_view("000644 \0" "000000 \0" "000000 \0" "20000000666 " "00000000000 "
+                            "015276\0 0", 57));
+  put(257, std::string_view("ustar\0" "00", 8));
+  put(329, std::string_view("000000 \0" "000000 ", 15));
+  const auto dir = testing::MakeTempDir("shards");
+  WriteFileAtomic(dir / "forged.tar", header);
+  try {
+    ReadTar(dir / "forged.tar");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("forged.tar"), std::string::npos) << message;
+    EXPECT_NE(message.find("declares 2147484086 bytes, more than the 512-byte file holds"),
+              std::string::npos)
+        << message;
   }
 }
 

@@ -202,6 +202,11 @@ std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
   archive_read_support_filter_none(a.get());
   if (archive_read_open_filename(a.get(), path.c_str(), 1 << 16) != ARCHIVE_OK)
     throw InputError(path, std::string("not a readable tar: ") + archive_error_string(a.get()));
+  // A member cannot hold more bytes than the file: a forged size field must
+  // not allocate gigabytes before the read finds the data missing (a fuzz
+  // finding, fuzz/README.md).
+  std::error_code size_error;
+  const std::uintmax_t file_bytes = std::filesystem::file_size(path, size_error);
   std::vector<TarMember> members;
   struct archive_entry* entry = nullptr;
   int status;
@@ -209,7 +214,12 @@ std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
     if (archive_entry_filetype(entry) != AE_IFREG) continue;
     TarMember member;
     member.name = archive_entry_pathname(entry);
-    member.bytes.resize(static_cast<std::size_t>(archive_entry_size(entry)));
+    const la_int64_t declared = archive_entry_size(entry);
+    if (declared < 0 || size_error || static_cast<std::uintmax_t>(declared) > file_bytes)
+      throw InputError(path, member.name, "size",
+                       "declares " + std::to_string(declared) + " bytes, more than the " +
+                           std::to_string(file_bytes) + "-byte file holds");
+    member.bytes.resize(static_cast<std::size_t>(declared));
     // archive_read_data may return less than asked for: loop to the end.
     std::size_t filled = 0;
     while (filled < member.bytes.size()) {
