@@ -71,7 +71,8 @@ ShardManifest ReadShardManifest(const std::filesystem::path& path) {
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, std::string("not valid JSON: ") + e.what());
   }
-  if (!j.is_object() || j.value("format", "") != "bevforge-shard-manifest-v1")
+  // Not j.value(): it throws type_error for a non-string "format".
+  if (!j.is_object() || !j.contains("format") || j.at("format") != "bevforge-shard-manifest-v1")
     throw InputError(path, "manifest", "format", "expected \"bevforge-shard-manifest-v1\"");
   ShardManifest m;
   m.dataset = Field<std::string>(j, "dataset", path, "manifest");

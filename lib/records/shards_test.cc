@@ -216,6 +216,18 @@ void WritePart(const std::filesystem::path& dir, ShardManifest m,
   WriteFileAtomic(dir / "shards" / "manifest.json", ShardManifestJson(m));
 }
 
+// Fuzz finding (fuzz/README.md): a "__kind__" (or the manifest's "format")
+// that is not a string made nlohmann's value() throw type_error, which
+// escaped as exit 1. The first input is the fuzzer's.
+TEST(TarShardsTest, NonStringKindIsAnInputError) {
+  const auto dir = testing::MakeTempDir("shards");
+  WriteFileAtomic(dir / "index.json",
+                  std::string("{\n  \"__kind__\": [\n    2, \n{\n     }\n  ]\n}\n"));
+  EXPECT_THROW(ReadShardIndex(dir / "index.json"), InputError);
+  WriteFileAtomic(dir / "manifest.json", std::string(R"({"format": {"a": 1}})"));
+  EXPECT_THROW(ReadShardManifest(dir / "manifest.json"), InputError);
+}
+
 TEST(ShardManifestTest, RoundTrips) {
   const auto dir = testing::MakeTempDir("manifest");
   WritePart(dir, PartManifest(1, 2, {{"scene-b", 1}}), {{"k1", 1}, {"k2", 1}});

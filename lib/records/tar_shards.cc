@@ -287,7 +287,9 @@ std::vector<ShardEntry> ReadShardIndex(const std::filesystem::path& path) {
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, std::string("not valid JSON: ") + e.what());
   }
-  if (!j.is_object() || j.value("__kind__", "") != "wids-shard-index-v1")
+  // Not j.value("__kind__", ""): it throws type_error when the key holds a
+  // non-string (a fuzz finding, fuzz/README.md).
+  if (!j.is_object() || !j.contains("__kind__") || j.at("__kind__") != "wids-shard-index-v1")
     throw InputError(path, "record", "__kind__", "expected \"wids-shard-index-v1\"");
   const auto list = j.find("shardlist");
   if (list == j.end() || !list->is_array())
