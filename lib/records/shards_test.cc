@@ -3,6 +3,7 @@
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <string_view>
 
 #include "core/files.h"
 #include "core/input_error.h"
@@ -147,6 +148,34 @@ TEST(TarShardsTest, CorruptTarNamesTheFile) {
   }
 }
 
+// Fuzz finding (fuzz/README.md): a member header whose size field claims
+// 2 GiB (octal 20000000666) in a 512-byte file made ReadTar allocate the
+// 2 GiB before reading. The fuzzer's header block, byte for byte (all other
+// bytes are zero, the checksum is its own): refused from the size alone.
+TEST(TarShardsTest, MemberSizeBeyondTheFileIsAnInputError) {
+  std::string header(512, '\0');
+  const auto put = [&header](std::size_t offset, std::string_view text) {
+    header.replace(offset, text.size(), text);
+  };
+  put(0, "11c603c11f42f97433ec18d5c7a70491.labels.png");
+  put(100, std::string_view("000644 \0" "000000 \0" "000000 \0" "20000000666 " "00000000000 "
+                            "015276\0 0", 57));
+  put(257, std::string_view("ustar\0" "00", 8));
+  put(329, std::string_view("000000 \0" "000000 ", 15));
+  const auto dir = testing::MakeTempDir("shards");
+  WriteFileAtomic(dir / "forged.tar", header);
+  try {
+    ReadTar(dir / "forged.tar");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("forged.tar"), std::string::npos) << message;
+    EXPECT_NE(message.find("declares 2147484086 bytes, more than the 512-byte file holds"),
+              std::string::npos)
+        << message;
+  }
+}
+
 TEST(TarShardsTest, IndexRoundTripsWithWidsKeys) {
   const auto dir = testing::MakeTempDir("shards");
   const std::vector<ShardEntry> shards = {{"all-000000.tar", 3, 4096, "abc"},
@@ -185,6 +214,18 @@ void WritePart(const std::filesystem::path& dir, ShardManifest m,
   for (const auto& [key, group] : keys) m.samples.push_back({key, 0, group});
   m.expected_samples = keys.size();
   WriteFileAtomic(dir / "shards" / "manifest.json", ShardManifestJson(m));
+}
+
+// Fuzz finding (fuzz/README.md): a "__kind__" (or the manifest's "format")
+// that is not a string made nlohmann's value() throw type_error, which
+// escaped as exit 1. The first input is the fuzzer's.
+TEST(TarShardsTest, NonStringKindIsAnInputError) {
+  const auto dir = testing::MakeTempDir("shards");
+  WriteFileAtomic(dir / "index.json",
+                  std::string("{\n  \"__kind__\": [\n    2, \n{\n     }\n  ]\n}\n"));
+  EXPECT_THROW(ReadShardIndex(dir / "index.json"), InputError);
+  WriteFileAtomic(dir / "manifest.json", std::string(R"({"format": {"a": 1}})"));
+  EXPECT_THROW(ReadShardManifest(dir / "manifest.json"), InputError);
 }
 
 TEST(ShardManifestTest, RoundTrips) {
