@@ -58,4 +58,26 @@ std::uint64_t LayerSet::RasterLayers(std::string_view layer) const {
   return LayersNaming(layers, layer, &LayerSources::rasters);
 }
 
+std::uint64_t LayerSet::MapLineLayers(std::string_view layer) const {
+  return LayersNaming(layers, layer, &LayerSources::map_lines);
+}
+
+namespace {
+std::vector<std::string> Sources(const std::vector<Layer>& layers,
+                                 std::vector<std::string> LayerSources::*field) {
+  std::vector<std::string> names;
+  for (const Layer& layer : layers)
+    for (const std::string& name : layer.sources.*field)
+      if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+  return names;
+}
+}  // namespace
+
+std::vector<std::string> LayerSet::MapPolygonSources() const {
+  return Sources(layers, &LayerSources::map_polygons);
+}
+std::vector<std::string> LayerSet::MapLineSources() const {
+  return Sources(layers, &LayerSources::map_lines);
+}
+
 }  // namespace bev

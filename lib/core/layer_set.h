@@ -19,8 +19,13 @@ struct LayerSources {
   std::vector<std::string> boxes;
   // Raster maps by layer name (scene::RasterMap::layer: drivable_area).
   std::vector<std::string> rasters;
+  // Map line layers (road_divider, lane_divider), drawn line_width_m wide.
+  std::vector<std::string> map_lines;
+  double line_width_m = 1.0;
 
-  bool empty() const { return map_polygons.empty() && boxes.empty() && rasters.empty(); }
+  bool empty() const {
+    return map_polygons.empty() && boxes.empty() && rasters.empty() && map_lines.empty();
+  }
 };
 
 struct Layer {
@@ -49,6 +54,10 @@ struct LayerSet {
   // Bit mask of the layers fed by map polygon layer / raster `layer`.
   std::uint64_t MapPolygonLayers(std::string_view layer) const;
   std::uint64_t RasterLayers(std::string_view layer) const;
+  std::uint64_t MapLineLayers(std::string_view layer) const;
+  // Every map polygon / line layer name some layer uses, in first-use order.
+  std::vector<std::string> MapPolygonSources() const;
+  std::vector<std::string> MapLineSources() const;
   // True when every cell value fits the paper's 16-bit PNG (<= 15 layers).
   bool FitsSixteenBits() const { return num_layers() + 1 <= 16; }
 };

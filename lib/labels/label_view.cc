@@ -6,6 +6,7 @@
 
 #include "core/check.h"
 #include "geom/bev_frame.h"
+#include "raster/fill_line.h"
 #include "raster/fill_polygon.h"
 #include "visibility/field_of_view.h"
 #include "visibility/roddick_occlusion.h"
@@ -97,6 +98,13 @@ class Canvas {
     }
   }
 
+  // The default line rule only: the reference protocols of camera labels
+  // have no lines (CheckRunOptions refuses the combination).
+  void Line(const raster::Polyline& plane_line, double width_m, std::uint64_t layers) {
+    BEV_CHECK(semantics_ == Semantics::kDefault);
+    raster::OrPolyline<Bits>(plane_line, width_m, static_cast<Bits>(layers), &bits_);
+  }
+
   void Box(const geom::Ring& ring, std::uint64_t layers) {
     if (semantics_ == Semantics::kDefault) {
       geom::Polygon2 footprint;
@@ -177,7 +185,22 @@ double HalfExtentCovering(std::span<const geom::View> views, const Eigen::Vector
 
 }  // namespace
 
-MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons) {
+MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<scene::MapLine> lines) {
+  for (scene::MapLine& line : lines) {
+    IndexedLine indexed{std::move(line), 0, 0, 0, 0};
+    const auto& pts = indexed.line.world;
+    if (pts.empty()) continue;
+    indexed.x_min = indexed.x_max = pts[0].x();
+    indexed.y_min = indexed.y_max = pts[0].y();
+    for (const geom::Point2& p : pts) {
+      indexed.x_min = std::min(indexed.x_min, p.x());
+      indexed.x_max = std::max(indexed.x_max, p.x());
+      indexed.y_min = std::min(indexed.y_min, p.y());
+      indexed.y_max = std::max(indexed.y_max, p.y());
+    }
+    const std::string layer = indexed.line.layer;
+    lines_[layer].push_back(std::move(indexed));
+  }
   std::vector<geom::IndexedPolygon> indexed;
   indexed.reserve(polygons.size());
   for (const scene::MapPolygon& p : polygons) {
@@ -189,6 +212,23 @@ MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons) {
     indexed.push_back({p.world, group, p.valid});
   }
   index_ = std::make_unique<geom::PolygonIndex>(indexed);
+}
+
+std::vector<const scene::MapLine*> MapIndex::LinesNear(std::string_view name,
+                                                       const geom::Quad& window) const {
+  std::vector<const scene::MapLine*> out;
+  const auto it = lines_.find(name);
+  if (it == lines_.end()) return out;
+  double x0 = window[0].x(), x1 = x0, y0 = window[0].y(), y1 = y0;
+  for (const geom::Point2& p : window) {
+    x0 = std::min(x0, p.x());
+    x1 = std::max(x1, p.x());
+    y0 = std::min(y0, p.y());
+    y1 = std::max(y1, p.y());
+  }
+  for (const IndexedLine& l : it->second)
+    if (l.x_max >= x0 && l.x_min <= x1 && l.y_max >= y0 && l.y_min <= y1) out.push_back(&l.line);
+  return out;
 }
 
 int MapIndex::LayerGroup(std::string_view name) const {
@@ -304,6 +344,28 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
           }
         }
       }
+  }
+
+  // Map lines, widened by half the layer's width for the window test.
+  if (context_.map != nullptr) {
+    for (int k = 0; k < layers.num_layers(); ++k) {
+      const LayerSources& sources = layers.layers[k].sources;
+      if (sources.map_lines.empty()) continue;
+      const double grow = 0.5 * sources.line_width_m;
+      GridSpec grown = spec;
+      grown.x_min_m -= grow;
+      grown.z_min_m -= grow;
+      grown.cols += static_cast<int>(std::ceil(2 * grow / spec.resolution_m));
+      grown.rows += static_cast<int>(std::ceil(2 * grow / spec.resolution_m));
+      const geom::Quad window = WorldWindow(grown, world_from_plane);
+      for (const std::string& source : sources.map_lines)
+        for (const scene::MapLine* line : context_.map->LinesNear(source, window)) {
+          raster::Polyline plane;
+          plane.reserve(line->world.size());
+          for (const geom::Point2& p : line->world) plane.push_back(plane_from_world(p));
+          canvas.Line(plane, sources.line_width_m, std::uint64_t{1} << k);
+        }
+    }
   }
 
   if (sample_.raster_map != nullptr) {

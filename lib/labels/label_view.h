@@ -56,19 +56,29 @@ class PreparedRasters {
   std::map<const scene::RasterMap*, std::unique_ptr<raster::PreparedSplineRaster>> splines_;
 };
 
-// One location's map polygons, indexed once and shared by threads: one
-// spatial index group per map layer name.
+// One location's map polygons and lines, indexed once and shared by threads:
+// one spatial index group per map layer name.
 class MapIndex {
  public:
-  explicit MapIndex(const std::vector<scene::MapPolygon>& polygons);
+  explicit MapIndex(const std::vector<scene::MapPolygon>& polygons,
+                    std::vector<scene::MapLine> lines = {});
   const geom::PolygonIndex& polygons() const { return *index_; }
   // The index group of map layer `name`, or -1 when this map has none.
   int LayerGroup(std::string_view name) const;
   int num_invalid() const { return index_->num_invalid(); }
+  // Lines of map layer `name` whose bounding box meets the window's, in map order.
+  std::vector<const scene::MapLine*> LinesNear(std::string_view name, const geom::Quad& window) const;
 
  private:
+  struct IndexedLine {
+    scene::MapLine line;
+    double x_min, y_min, x_max, y_max;
+  };
   std::vector<std::string> layer_names_;  // group g = layer_names_[g]
   std::unique_ptr<geom::PolygonIndex> index_;
+  // Lines by layer name. A box test per line per label: a location's few
+  // thousand dividers cost microseconds, no tree needed.
+  std::map<std::string, std::vector<IndexedLine>, std::less<>> lines_;
 };
 
 // Run options and per-location resources of the labelling. The per-location

@@ -708,6 +708,37 @@ TEST(LabelGroundViewTest, FovOfCamerasInvalidatesWhatNoCameraSees) {
   EXPECT_EQ(label.at(30, 20) >> kInvalidBit, 0) << "ahead, on the ground lattice";
 }
 
+TEST(LabelGroundViewTest, MapLinesSetCellsWithinHalfTheirWidth) {
+  // A divider along ego y at x = 3.1 from y = -4 to 6, then to (8, 6); 1.2 m wide.
+  std::vector<scene::MapLine> lines = {{"lane_divider", {{3.1, -4.0}, {3.1, 6.0}, {8.0, 6.0}}},
+                                       {"road_divider", {{-9.0, -9.0}, {-9.0, -9.0}}}};
+  const MapIndex map({}, lines);
+  LayerSet set;
+  set.layers.push_back({"divider", {.map_lines = {"lane_divider", "road_divider"}, .line_width_m = 1.2}});
+  scene::Sample sample = MakeSample();
+  sample.world_from_ego = geom::Rigid3::Identity();
+  LabelContext context;
+  context.layers = &set;
+  context.map = &map;
+  const geom::GroundGrid grid{-10, 10, -10, 10, kEgoRes};
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, grid)};
+  LabelStats stats;
+  const LabelBits label = SampleLabeler(sample, context, views, &stats).Label<std::uint16_t>(0, -1);
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) {
+      const double x = EgoCentre(i), y = EgoCentre(j);
+      // Distance to the two legs and to the one-point line (a disc), by hand.
+      const double leg1 = std::hypot(x - 3.1, y < -4 ? y + 4 : (y > 6 ? y - 6 : 0.0));
+      const double leg2 = std::hypot(x < 3.1 ? x - 3.1 : (x > 8 ? x - 8 : 0.0), y - 6);
+      const double dot = std::hypot(x + 9, y + 9);
+      const bool in = std::min({leg1, leg2, dot}) <= 0.6;
+      EXPECT_EQ(label.at(i, j) & 1, in) << i << "," << j;
+    }
+  // x = 3.1 +- 0.6: the centres 2.75 and 3.25 (x = 2.25 is 0.85 away).
+  EXPECT_EQ(label.at(25, 20) & 1, 1);  // (2.75, 0.25)
+  EXPECT_EQ(label.at(24, 20) & 1, 0);  // (2.25, 0.25)
+}
+
 TEST(LabelGroundViewTest, WideLayerSetsSetBitsAboveFifteen) {
   LayerSet wide;
   for (int k = 0; k < 19; ++k) wide.layers.push_back({"filler" + std::to_string(k), {.boxes = {"none"}}});

@@ -74,8 +74,11 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     if (options.without_map) break;
     const std::string& location = tables.logs[tables.scenes[scene].log].location;
     if (map_indices.count(location)) continue;
-    auto index = std::make_unique<labels::MapIndex>(
-        nu::LoadMapExpansion(nu::MapExpansionPath(tables.dataroot, location)));
+    nu::MapLayers map = nu::LoadMapLayers(
+        nu::MapExpansionPath(tables.dataroot, location),
+        {.polygon_layers = run.spec.layers.MapPolygonSources(),
+         .line_layers = run.spec.layers.MapLineSources()});
+    auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines));
     summary.map_polygons_invalid += index->num_invalid();
     map_indices.emplace(location, std::move(index));
   }

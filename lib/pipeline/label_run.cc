@@ -153,6 +153,9 @@ void CheckRunOptions(const LabelRunOptions& options) {
   if (options.semantics == labels::Semantics::kRoddick && !options.spec.is_camera())
     throw std::invalid_argument(
         "--compat roddick reproduces the paper's camera labels: it needs the camera view");
+  if (options.semantics == labels::Semantics::kRoddick && !options.spec.layers.MapLineSources().empty())
+    throw std::invalid_argument(
+        "--compat roddick has no map lines: the reference scripts draw polygons and boxes only");
   if (options.fov_of_cameras && options.spec.is_camera())
     throw std::invalid_argument("--fov cameras is for ego/lidar views (a camera view has its own)");
 }

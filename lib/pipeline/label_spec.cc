@@ -106,11 +106,20 @@ LayerSet ReadLayerSetFile(const std::filesystem::path& path, const std::string& 
         layer.sources.boxes = NameArray(value, path, record, key);
       } else if (key == "rasters") {
         layer.sources.rasters = NameArray(value, path, record, key);
+      } else if (key == "map_lines") {
+        layer.sources.map_lines = NameArray(value, path, record, key);
+      } else if (key == "width_m") {
+        if (!value.is_number() || !(value.get<double>() > 0 && value.get<double>() <= 100))
+          throw InputError(path, record, key, "expected a line width in metres, 0 < w <= 100");
+        layer.sources.line_width_m = value.get<double>();
       } else {
-        throw InputError(path, record, key, "unknown key (expected name, map_polygons, boxes, rasters)");
+        throw InputError(path, record, key,
+                         "unknown key (expected name, map_polygons, map_lines, width_m, boxes, rasters)");
       }
     }
     if (layer.name.empty()) throw InputError(path, record, "name", "missing");
+    if (entry.contains("width_m") && layer.sources.map_lines.empty())
+      throw InputError(path, record, "width_m", "a width needs map_lines to apply to");
     if (layer.sources.empty())
       throw InputError(path, record, "sources", "layer '" + layer.name + "' has no source");
     if (set.IndexOf(layer.name) >= 0)
@@ -147,8 +156,14 @@ LabelSpec ResolveLabelSpec(const LabelSpecRequest& request, const std::string& d
     spec.ground = geom::GroundGrid{-50, 50, -50, 50, 0.5};
     // Argoverse's LSS-style set is its own classes with the drivable raster.
     layer_set = dataset == "nuscenes" ? "nuscenes-lss" : "argoverse-pon";
+  } else if (request.preset == "bevfusion-map" && dataset == "nuscenes") {
+    // BEVFusion's map segmentation: the LiDAR frame, [-50, 50)^2 at 0.5 m.
+    spec.frame = geom::ViewFrame::kLidar;
+    spec.ground = geom::GroundGrid{-50, 50, -50, 50, 0.5};
+    layer_set = "nuscenes-bevfusion-map";
   } else {
-    throw std::invalid_argument("--preset: unknown preset '" + request.preset + "' (pon, lss)");
+    throw std::invalid_argument("--preset: unknown preset '" + request.preset + "' for " + dataset +
+                                " (pon, lss" + (dataset == "nuscenes" ? ", bevfusion-map" : "") + ")");
   }
   const bool customised = request.view || request.extent || request.resolution_m || request.classes_file;
   if (request.view) {

@@ -135,8 +135,18 @@ TEST(ResolveLabelSpecTest, PresetsAndOverrides) {
   huge.force_grid = true;
   EXPECT_EQ(ResolveLabelSpec(huge, "nuscenes").label_grid().rows, 10000);
   LabelSpecRequest unknown;
-  unknown.preset = "bevfusion-map";
+  unknown.preset = "hdmapnet";
   EXPECT_THROW(ResolveLabelSpec(unknown, "nuscenes"), std::invalid_argument);
+  LabelSpecRequest bevfusion;
+  bevfusion.preset = "bevfusion-map";
+  const LabelSpec map = ResolveLabelSpec(bevfusion, "nuscenes");
+  EXPECT_EQ(map.frame, geom::ViewFrame::kLidar);
+  EXPECT_EQ(map.layers.LayerNames(),
+            (std::vector<std::string>{"drivable_area", "ped_crossing", "walkway", "stop_line",
+                                      "carpark_area", "divider"}));
+  EXPECT_EQ(map.layers.MapLineLayers("lane_divider"), 1u << 5);
+  EXPECT_DOUBLE_EQ(map.layers.layers[5].sources.line_width_m, 1.0);
+  EXPECT_THROW(ResolveLabelSpec(bevfusion, "argoverse"), std::invalid_argument);
 }
 
 }  // namespace

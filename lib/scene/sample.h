@@ -64,6 +64,13 @@ struct MapPolygon {
   bool valid = true;  // false: self-intersecting or otherwise invalid (GEOS isValid)
 };
 
+// A map line (lane or road divider) of one map layer, in world x, y: an open
+// polyline of at least one vertex.
+struct MapLine {
+  std::string layer;  // road_divider, lane_divider, ...
+  std::vector<geom::Point2> world;
+};
+
 // A class raster in world coordinates (Argoverse drivable area): pixel (col, row)
 // = pixel_from_world * (x, y, 1). Values are 0/1 (or 0..255), row-major.
 struct RasterMap {

@@ -3,6 +3,7 @@
 #include <geos_c.h>
 #include <simdjson.h>
 
+#include <algorithm>
 #include <array>
 #include <string_view>
 #include <unordered_map>
@@ -13,6 +14,11 @@ namespace bev::dataset::nuscenes {
 namespace {
 
 namespace od = simdjson::ondemand;
+
+// Polygon layers beyond the paper's four (record field polygon_token) and the
+// line layers (line_token), in the order they are read.
+constexpr const char* kExtraPolygonLayers[] = {"road_segment", "road_block", "lane", "stop_line"};
+constexpr const char* kLineLayers[] = {"road_divider", "lane_divider"};
 using geom::Point2;
 using geom::Polygon2;
 using geom::Ring;
@@ -60,6 +66,13 @@ void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
     ++index;
   }
   at->record.clear();
+}
+
+// Whether the top-level object has a field `layer` (the layers newer than the
+// paper's are optional: synthetic and older maps may lack them).
+bool HasLayer(od::object& top, const char* layer) {
+  od::value value;
+  return !top.find_field_unordered(layer).get(value);
 }
 
 // Field `name` of `object` in any order (ondemand would otherwise need the
@@ -135,12 +148,14 @@ std::filesystem::path MapExpansionPath(const std::filesystem::path& dataroot,
   return dataroot / "maps" / "expansion" / (location + ".json");
 }
 
-std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& path) {
+MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest& request) {
   simdjson::padded_string json;
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
   Cursor at{&path, "", ""};
-  std::vector<scene::MapPolygon> out;
+  MapLayers result;
+  std::vector<scene::MapPolygon>& out = result.polygons;
+  std::vector<scene::MapLine>& line_out = result.lines;
   try {
     od::parser parser;
     od::document doc = parser.iterate(json);
@@ -234,10 +249,55 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
         emit(token, layer);
       });
     }
+    // The other polygon layers, read only when asked for: a lane or road
+    // segment index costs load time and memory nobody else needs.
+    for (const char* layer : kExtraPolygonLayers) {
+      if (std::find(request.polygon_layers.begin(), request.polygon_layers.end(), layer) ==
+              request.polygon_layers.end() ||
+          !HasLayer(top, layer))
+        continue;
+      ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+        const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
+        emit(token, layer);
+      });
+    }
+    if (!request.line_layers.empty() && HasLayer(top, "line")) {
+      std::unordered_map<std::string, std::vector<Point2>> lines;
+      ForEachInLayer(top, "line", &at, [&](od::object& record, std::size_t) {
+        std::string token(RequireString(RequireField(record, "token", &at), at));
+        std::vector<Point2> points;
+        for (const std::string& node : RequireStringArray(RequireField(record, "node_tokens", &at), at)) {
+          const auto it = nodes.find(node);
+          if (it == nodes.end()) at.Fail("token " + node + " names no record in layer node");
+          points.push_back(it->second);
+        }
+        if (!lines.emplace(std::move(token), std::move(points)).second) {
+          at.field = "token";
+          at.Fail("duplicate token");
+        }
+      });
+      for (const char* layer : kLineLayers) {
+        if (std::find(request.line_layers.begin(), request.line_layers.end(), layer) ==
+                request.line_layers.end() ||
+            !HasLayer(top, layer))
+          continue;
+        ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+          const std::string token(RequireString(RequireField(record, "line_token", &at), at));
+          const auto it = lines.find(token);
+          if (it == lines.end()) at.Fail("token " + token + " names no record in layer line");
+          if (it->second.empty()) return;  // a line with no node draws nothing
+          line_out.push_back({layer, it->second});
+        });
+      }
+    }
   } catch (const simdjson::simdjson_error& e) {
     at.Fail(std::string("invalid JSON: ") + e.what());
   }
-  return out;
+  return result;
+}
+
+std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& path) {
+  return LoadMapLayers(path, {}).polygons;
 }
 
 }  // namespace bev::dataset::nuscenes

@@ -23,6 +23,25 @@ namespace bev::dataset::nuscenes {
 // or field is missing or mistyped, or a token names no node/polygon.
 std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& path);
 
+// Which layers beyond the paper's four polygon layers to read.
+struct MapLayerRequest {
+  // Any of road_segment, road_block, lane, stop_line (polygon_token records).
+  std::vector<std::string> polygon_layers;
+  // Any of road_divider, lane_divider (line_token records -> the line
+  // layer's node_tokens; lines with no node are skipped). traffic_light lines
+  // are not read.
+  std::vector<std::string> line_layers;
+};
+struct MapLayers {
+  std::vector<scene::MapPolygon> polygons;  // the four, then the requested ones
+  std::vector<scene::MapLine> lines;        // layer by layer, records in file order
+};
+// The same file with the requested extra layers. The extra layers are
+// optional (a map without them gives none; synthetic and early maps may lack
+// them); names outside the lists above are ignored here (the layer set's
+// reader reports them).
+MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest& request);
+
 // <dataroot>/maps/expansion/<location>.json.
 std::filesystem::path MapExpansionPath(const std::filesystem::path& dataroot,
                                        const std::string& location);
