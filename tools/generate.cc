@@ -17,6 +17,7 @@ struct CommonFlags {
   int jobs = 0;
   std::string compat;
   std::string unmapped = "invalid";
+  std::string visibility = "shadow";
   bool keep_going = false;
   bool quiet = false;
   std::string format = "png";
@@ -41,6 +42,11 @@ void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) 
   sub->add_option("--unmapped", flags->unmapped,
                   "Unmapped categories: 'invalid' (ignore cells, as the reference) or 'drop'")
       ->check(CLI::IsMember({"invalid", "drop"}));
+  sub->add_option("--visibility", flags->visibility,
+                  "LiDAR visibility rule (default semantics): 'shadow' (every return; obstacles "
+                  "cast shadows) or 'ground-trace' (only ground returns are traced, the old rule)")
+      ->check(CLI::IsMember({"shadow", "ground-trace"}))
+      ->capture_default_str();
   sub->add_flag("--keep-going", flags->keep_going,
                 "Record failed samples in failures.json and finish the rest");
   sub->add_flag("--quiet", flags->quiet, "No progress line");
@@ -67,6 +73,8 @@ void ApplyCommonFlags(const CommonFlags& flags, pipeline::LabelRunOptions* run) 
   run->show_progress = !flags.quiet;
   run->semantics =
       flags.compat == "roddick" ? labels::Semantics::kRoddick : labels::Semantics::kDefault;
+  run->visibility = flags.visibility == "ground-trace" ? visibility::VisibilityRule::kGroundTrace
+                                                      : visibility::VisibilityRule::kShadow;
   run->unmapped =
       flags.unmapped == "drop" ? labels::UnmappedPolicy::kDrop : labels::UnmappedPolicy::kInvalid;
   run->format = pipeline::ParseOutputFormat(flags.format);

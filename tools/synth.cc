@@ -22,11 +22,16 @@ void RegisterSynthNuScenes(CLI::App& synth, Action* action) {
   sub->add_option("--map-version", options->map_version, "Map expansion version")
       ->check(CLI::IsMember({"1.0", "1.3"}));
   sub->add_flag("--metadata-only", options->metadata_only,
-                "Tables only (with non-keyframe sweeps), no images, sweeps or raster maps");
+                "Tables only (with the radars' records), no images, point clouds or raster maps");
   sub->add_option("--scale", *scale, "Preset size: trainval (850 scenes), mini (10), custom")
       ->check(CLI::IsMember({"custom", "mini", "trainval"}));
   sub->add_option("--points", options->lidar_rays, "LiDAR rays per sweep (returns are fewer)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("--sweep-files", options->sweep_files,
+                  "Write the files of the last N LIDAR_TOP sweeps (20 Hz) before each keyframe and "
+                  "of the camera sweeps in that time (0-9; the tables list every sweep)")
+      ->check(CLI::Range(0, 9))
+      ->capture_default_str();
   sub->callback([options, scale, action] {
     options->scale = *scale == "trainval" ? synth::NuScenesScale::kTrainval
                      : *scale == "mini"   ? synth::NuScenesScale::kMini

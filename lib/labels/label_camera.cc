@@ -30,8 +30,23 @@ SampleWork PrepareSample(const scene::Sample& sample, const LabelContext& contex
     const scene::Sweep& s = sample.previous_sweeps[i];
     sweeps.push_back({s.points, s.world_from_points, s.origin_in_points});
   }
+  // The keyframe's annotated obstacles hide what they hide whatever the
+  // sweeps saw (the shadow rule; the ground trace ignores them).
+  visibility::TraceOptions trace = context.trace;
+  std::vector<visibility::ObstacleBox> obstacles;
+  if (trace.rule == visibility::VisibilityRule::kShadow) {
+    obstacles.reserve(sample.boxes.size());
+    for (const scene::Box& box : sample.boxes) {
+      const std::array<geom::Point2, 4> foot = geom::BoxFootprint(
+          box.center_world, box.world_from_box_rotation, box.length_m, box.width_m, box.height_m);
+      obstacles.push_back({foot,
+                           box.center_world.z() - 0.5 * box.height_m,
+                           box.center_world.z() + 0.5 * box.height_m});
+    }
+    trace.keyframe_boxes = obstacles;
+  }
   visibility::TraceStats trace_stats;
-  work.observed = visibility::TraceObservations(sweeps, context.trace, &trace_stats);
+  work.observed = visibility::TraceObservations(sweeps, trace, &trace_stats);
   stats->points_traced += trace_stats.num_traced;
   return work;
 }

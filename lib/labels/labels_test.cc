@@ -170,6 +170,9 @@ TEST(LabelCameraTest, FieldOfViewEdgesAreInvalid) {
   scene::Sample sample = MakeSample();
   LabelContext context;
   context.grid = kGrid;
+  // The lattice leaves azimuth gaps near the axis wider than the shadow
+  // rule bridges; the ground trace's rays cross them.
+  context.trace.rule = visibility::VisibilityRule::kGroundTrace;
   const LabelBits label = LabelCamera(sample, 0, context);
   // Visible iff -2 <= x / z < 2. Row 0 centre z = 1.25: |x| < 2.5, centres
   // x = -5 + (c + 0.5) / 2: c = 14 (x 2.25) in, 15 (2.75) out, 5 (-2.25) in,
@@ -189,6 +192,7 @@ TEST(LabelCameraTest, UnmappedObjectIsInvalidUnlessDropped) {
   sample.boxes.push_back(MakeBox(7.3, -0.4, 0.2, 2.1, 1.3, -1));
   LabelContext context;
   context.grid = kGrid;
+  context.trace.rule = visibility::VisibilityRule::kGroundTrace;  // no box shadow
   LabelStats stats;
   const LabelBits as_invalid = LabelCamera(sample, 0, context, &stats);
   EXPECT_EQ(stats.boxes_unmapped, 1);
@@ -259,6 +263,9 @@ TEST(LabelCameraTest, PreviousSweepsFillWhatTheCurrentOneMissed) {
   sample.previous_sweeps.push_back(older);
   LabelContext context;
   context.grid = kGrid;
+  // The ground trace stops at the last ground return (the shadow rule would
+  // see beyond it; ShadowRuleTest covers its accumulation).
+  context.trace.rule = visibility::VisibilityRule::kGroundTrace;
   const LabelBits current_only = LabelCamera(sample, 0, context);
   context.num_previous_sweeps = 1;
   const LabelBits accumulated = LabelCamera(sample, 0, context);
@@ -267,6 +274,25 @@ TEST(LabelCameraTest, PreviousSweepsFillWhatTheCurrentOneMissed) {
   EXPECT_EQ((accumulated.at(16, 10) >> kInvalidBit) & 1, 0);
   EXPECT_EQ((current_only.at(6, 10) >> kInvalidBit) & 1, 0);  // world x 4.25: seen by both
   EXPECT_EQ((accumulated.at(6, 10) >> kInvalidBit) & 1, 0);
+}
+
+TEST(LabelCameraTest, AnnotatedBoxShadowsTheGroundBehindIt) {
+  // A 1.6 m car at world x 6..8, y -3.25..-1.25 that no return hit; the
+  // LiDAR 1.8 m up sees over it only from 8 * 1.8 / 0.2 = 72 m on.
+  scene::Sample sample = MakeSample();
+  sample.boxes.push_back(MakeBox(7, -2.25, 0, 2, 2, kCar));
+  LabelContext context;
+  context.grid = kGrid;
+  const LabelBits shadow = LabelCamera(sample, 0, context);
+  context.trace.rule = visibility::VisibilityRule::kGroundTrace;
+  const LabelBits ground_trace = LabelCamera(sample, 0, context);
+  // Column 14 (x 2.25) is world y -2.25; row r centre z = 1.25 + r / 2.
+  EXPECT_EQ((shadow.at(8, 14) >> kInvalidBit) & 1, 0);   // world x 5.25, before it
+  EXPECT_EQ((shadow.at(16, 14) >> kInvalidBit) & 1, 1);  // x 9.25, behind it
+  EXPECT_EQ((shadow.at(19, 14) >> kInvalidBit) & 1, 1);  // x 10.75
+  EXPECT_EQ((shadow.at(16, 4) >> kInvalidBit) & 1, 0);   // x 9.25, y 2.75: beside it
+  // The ground trace ignores the annotations: its rays reach the lattice there.
+  EXPECT_EQ((ground_trace.at(16, 14) >> kInvalidBit) & 1, 0);
 }
 
 TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {

@@ -116,6 +116,8 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
       "lidar_sweeps=" + std::to_string(sample_options.lidar_sweeps),
       "boxes=sample annotations at the LiDAR keyframe time",
       std::string("map=") + (options.without_map ? "none (map layers empty)" : "expansion")};
+  if (run.semantics == labels::Semantics::kDefault)
+    description.options.push_back(VisibilityOption(run.visibility));
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();

@@ -130,7 +130,13 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const Clas
   context.classes = classes;
   context.unmapped = options.unmapped;
   context.min_lidar_points = options.min_lidar_points;
+  context.trace.rule = options.visibility;
   return context;
+}
+
+std::string VisibilityOption(visibility::VisibilityRule rule) {
+  return rule == visibility::VisibilityRule::kShadow ? "visibility=shadow"
+                                                     : "visibility=ground-trace";
 }
 
 std::string SemanticsName(labels::Semantics semantics) {

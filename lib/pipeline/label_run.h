@@ -23,6 +23,8 @@ struct LabelRunOptions {
   labels::Semantics semantics = labels::Semantics::kDefault;
   labels::UnmappedPolicy unmapped = labels::UnmappedPolicy::kInvalid;
   int min_lidar_points = 0;
+  // Default semantics: which LiDAR visibility rule (--visibility).
+  visibility::VisibilityRule visibility = visibility::VisibilityRule::kShadow;
   ParallelOptions parallel;
   bool show_progress = true;
   OutputFormat format;   // PNG layout and/or tar shards
@@ -91,6 +93,10 @@ int SummaryExitCode(const GenerateSummary& summary);
 
 // Label context fields that come straight from the shared options.
 labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes);
+
+// "visibility=shadow" | "visibility=ground-trace" for labels.json's options
+// (default semantics only: compat output records nothing new).
+std::string VisibilityOption(visibility::VisibilityRule rule);
 
 // "bevforge" | "roddick", as written in labels.json.
 std::string SemanticsName(labels::Semantics semantics);

@@ -399,10 +399,12 @@ SynthScene BuildNuScenesScene(const NuScenesScenario& scenario, int scene_index)
     scene.samples[k].next = k + 1 < num_samples ? scene.samples[k + 1].token : "";
   }
 
-  // sample_data: per sensor, the keyframes and (metadata-only) the sweeps between.
+  // sample_data: per sensor, the keyframes and the sweeps between at the
+  // sensor's rate (hz / 2 per 0.5 s interval).
+  constexpr std::int64_t kLidarPeriod_us = 50000;
   for (int s = 0; s < static_cast<int>(log.sensors.size()); ++s) {
     const SensorCalibration& cal = log.sensors[s];
-    const int per_interval = options.metadata_only ? cal.hz / 2 : 1;
+    const int per_interval = std::max(1, cal.hz / 2);
     const std::string ext = cal.modality == "camera" ? ".jpg" : cal.modality == "lidar" ? ".pcd.bin" : ".pcd";
     const std::size_t first = scene.sample_data.size();
     for (int k = 0; k < num_samples; ++k) {
@@ -414,6 +416,15 @@ SynthScene BuildNuScenesScene(const NuScenesScenario& scenario, int scene_index)
         const std::int64_t t0 = key_us[k] + cal.offset_us;
         sd.timestamp_us = j == 0 ? t0 : t0 + (key_us[k + 1] - key_us[k]) * j / per_interval;
         sd.sample_token = scene.samples[j == 0 ? k : k + 1].token;
+        // Sweep files only in the window just before the next keyframe.
+        if (options.metadata_only) {
+          sd.has_file = false;
+        } else if (!sd.is_key_frame) {
+          const std::int64_t next_key = key_us[k + 1] + cal.offset_us;
+          // A quarter period of slack for the keyframes' jitter.
+          sd.has_file = !IsRadar(s) && next_key - sd.timestamp_us <=
+                                           options.sweep_files * kLidarPeriod_us + kLidarPeriod_us / 4;
+        }
         sd.token = Token(seed, "sample_data:" + std::to_string(scene_index) + ":" + cal.channel + ":" +
                                    std::to_string(k) + ":" + std::to_string(j));
         sd.filename = std::string(sd.is_key_frame ? "samples/" : "sweeps/") + cal.channel + "/" +
@@ -840,6 +851,34 @@ NuScenesSynthReport WriteNuScenesDataset(const NuScenesSynthOptions& options) {
           }
           ++report.files;
         }
+      }
+    }
+
+    // The sweeps' files (sweep_files): LiDAR cast against the objects at the
+    // sweep's own time, camera images rendered from its own ego pose.
+    if (!options.metadata_only) {
+      const World& world = scenario.worlds[scene.location_index];
+      const BeamModel beams = NuScenesBeamModel(options.lidar_rays);
+      for (const SynthSampleData& sd : scene.sample_data) {
+        if (sd.is_key_frame || !sd.has_file) continue;
+        const SensorCalibration& cal = log.sensors[sd.sensor];
+        const geom::Rigid3 world_from_sensor = sd.global_from_ego() * cal.ego_from_sensor();
+        if (cal.modality == "lidar") {
+          const std::vector<Box3> boxes = BoxesAt(scene.objects, PathTime(scene, sd.timestamp_us));
+          std::vector<float> xyzir;
+          for (const LidarPoint& p : CastSweep(world, boxes, world_from_sensor, beams)) {
+            const Eigen::Vector3f q = p.point_sensor.cast<float>();
+            xyzir.insert(xyzir.end(), {q.x(), q.y(), q.z(), p.intensity, static_cast<float>(p.ring)});
+          }
+          report.bytes += WriteBlob(root / sd.filename, xyzir.data(), xyzir.size() * sizeof(float));
+        } else {
+          const std::vector<std::uint8_t> rgb = RenderCamera(
+              rasters[scene.location_index], world_from_sensor, cal.intrinsics, cal.width_px, cal.height_px);
+          const std::vector<std::uint8_t> jpeg =
+              imageio::EncodeJpegRgb(rgb, cal.width_px, cal.height_px, options.jpeg_quality);
+          report.bytes += WriteBlob(root / sd.filename, jpeg.data(), jpeg.size());
+        }
+        ++report.files;
       }
     }
 

@@ -31,10 +31,17 @@ struct NuScenesSynthOptions {
   int samples_per_scene = 10;
   std::uint64_t seed = 0;
   std::string map_version = "1.3";  // "1.0" writes the map expansion without its version key
-  // Tables only, no blobs, plus non-keyframe sweeps (cameras 12 Hz, LIDAR_TOP
-  // 20 Hz, 5 radars 12 Hz) as in the real tables. num_lidar_pts and
+  // Tables only, no blobs, plus the 5 radars' records. num_lidar_pts and
   // visibility are then estimated from distance and size instead of cast.
   bool metadata_only = false;
+  // The tables always hold the non-keyframe sweeps as recorded (LIDAR_TOP
+  // 20 Hz, cameras 12 Hz, is_key_frame false, in the sensors' prev/next
+  // chains, files under sweeps/). Files are written (unless metadata-only)
+  // for the last `sweep_files` LIDAR_TOP sweeps before each keyframe and the
+  // camera sweeps within those sweep_files x 50 ms; the other sweeps' files
+  // are absent, as in a download without sweeps/ (9 writes every LiDAR sweep).
+  // Each LiDAR sweep file is ~0.7 MB and a camera sweep image ~0.1 MB.
+  int sweep_files = 2;
   int lidar_rays = 34816;  // rays per LIDAR_TOP sweep (32 beams); returns are fewer
   double annotation_range_m = 60.0;  // objects within this distance of the ego are annotated
   int jpeg_quality = 80;
@@ -74,6 +81,7 @@ struct SynthSampleData {
   int sensor = 0;  // index into the log's sensors
   std::int64_t timestamp_us = 0;
   bool is_key_frame = true;
+  bool has_file = true;  // its blob is written (see sweep_files)
   std::string filename;
   std::string prev, next;
   std::array<double, 4> ego_rotation_wxyz = {1, 0, 0, 0};  // global_from_ego, as written

@@ -100,17 +100,43 @@ TEST_F(SmallDatasetTest, EveryForeignKeyResolvesAndChainsAreConsistent) {
   }
   for (const auto& [t, r] : db["sample"]) EXPECT_TRUE(db["scene"].count(r.at("scene_token")));
   std::map<std::string, int> key_frames_per_sample;
+  // Non-keyframe sweeps per channel: with files / without.
+  std::map<std::string, std::pair<int, int>> sweeps_per_channel;
   for (const auto& [t, r] : db["sample_data"]) {
     ASSERT_TRUE(db["sample"].count(r.at("sample_token")));
     ASSERT_TRUE(db["ego_pose"].count(r.at("ego_pose_token")));
     ASSERT_TRUE(db["calibrated_sensor"].count(r.at("calibrated_sensor_token")));
     EXPECT_EQ(db["ego_pose"].at(r.at("ego_pose_token")).at("timestamp"), r.at("timestamp"));
     EXPECT_EQ(db["ego_pose"].at(r.at("ego_pose_token")).at("translation")[2], 0.0);
-    EXPECT_TRUE(r.at("is_key_frame").get<bool>());
-    EXPECT_TRUE(fs::exists(*root_ / r.at("filename").get<std::string>())) << r.at("filename");
-    ++key_frames_per_sample[r.at("sample_token")];
+    const std::string filename = r.at("filename");
+    const bool exists = fs::exists(*root_ / filename);
+    if (r.at("is_key_frame").get<bool>()) {
+      EXPECT_TRUE(exists) << filename;
+      EXPECT_EQ(filename.rfind("samples/", 0), 0u) << filename;
+      ++key_frames_per_sample[r.at("sample_token")];
+    } else {
+      EXPECT_EQ(filename.rfind("sweeps/", 0), 0u) << filename;
+      const std::string channel = filename.substr(7, filename.find('/', 7) - 7);
+      (exists ? sweeps_per_channel[channel].first : sweeps_per_channel[channel].second) += 1;
+    }
   }
   for (const auto& [t, n] : key_frames_per_sample) EXPECT_EQ(n, 7);
+  // 2 scenes x 3 intervals: LIDAR_TOP at 20 Hz has 9 sweeps per interval, the
+  // last 2 with files (sweep_files = 2, 50 and 100 ms before the keyframe);
+  // cameras at 12 Hz have 5, the last (83 ms before) with a file.
+  ASSERT_EQ(sweeps_per_channel.size(), 7u);
+  EXPECT_EQ(sweeps_per_channel["LIDAR_TOP"], std::make_pair(2 * 3 * 2, 2 * 3 * 7));
+  for (const char* camera : {"CAM_FRONT", "CAM_FRONT_LEFT", "CAM_FRONT_RIGHT", "CAM_BACK_LEFT",
+                             "CAM_BACK_RIGHT", "CAM_BACK"})
+    EXPECT_EQ(sweeps_per_channel[camera], std::make_pair(2 * 3 * 1, 2 * 3 * 4)) << camera;
+  // LiDAR sweeps 50 ms apart along each chain, keyframes included.
+  for (const auto& [t, r] : db["sample_data"]) {
+    const std::string filename = r.at("filename");
+    if (filename.find("/LIDAR_TOP/") == std::string::npos || r.at("next") == "") continue;
+    const std::int64_t gap = db["sample_data"].at(r.at("next")).at("timestamp").get<std::int64_t>() -
+                             r.at("timestamp").get<std::int64_t>();
+    EXPECT_NEAR(static_cast<double>(gap), 50000.0, 500.0) << filename;
+  }
   for (const auto& [t, r] : db["calibrated_sensor"]) EXPECT_TRUE(db["sensor"].count(r.at("sensor_token")));
   for (const auto& [t, r] : db["map"])
     for (const json& log : r.at("log_tokens")) EXPECT_TRUE(db["log"].count(log));
@@ -196,9 +222,12 @@ TEST_F(SmallDatasetTest, BlobsAreValidAndNumLidarPtsCountsPointsInsideTheBox) {
     p.translation() = Eigen::Vector3d(t[0], t[1], t[2]);
     return p;
   };
-  int checked = 0, with_points = 0, ground = 0, total_points = 0;
+  int checked = 0, with_points = 0, ground = 0, total_points = 0, sweep_files = 0;
   for (const json& d : data) {
     const fs::path file = *root_ / d.at("filename").get<std::string>();
+    const bool key_frame = d.at("is_key_frame").get<bool>();
+    if (!key_frame && !fs::exists(file)) continue;  // sweep_files: only the last ones
+    sweep_files += key_frame ? 0 : 1;
     const std::vector<std::uint8_t> bytes = ReadFileBytes(file);
     if (d.at("fileformat") == "jpg") {
       const imageio::JpegInfo info = imageio::ReadJpegInfo(bytes, file.string());
@@ -223,6 +252,8 @@ TEST_F(SmallDatasetTest, BlobsAreValidAndNumLidarPtsCountsPointsInsideTheBox) {
       EXPECT_LT(xyzir[5 * i + 4], 32.0f);
     }
     total_points += static_cast<int>(n);
+    // Annotations are at keyframe times; a sweep's objects have moved.
+    if (!key_frame) continue;
     // The devkit's points_in_box: size is [w, l, h], box x is the length axis.
     for (const json& a : anns) {
       if (a.at("sample_token") != d.at("sample_token")) continue;
@@ -242,6 +273,7 @@ TEST_F(SmallDatasetTest, BlobsAreValidAndNumLidarPtsCountsPointsInsideTheBox) {
   EXPECT_GT(checked, 50);
   EXPECT_GT(with_points, 20);
   EXPECT_GT(ground, total_points / 3);  // most returns are road and pavement
+  EXPECT_EQ(sweep_files, 2 * 3 * (2 + 6));  // per interval: 2 LiDAR sweeps, 1 image per camera
 }
 
 TEST_F(SmallDatasetTest, MapExpansionHoldsTheTruthPolygonsAndResolves) {
@@ -334,8 +366,9 @@ TEST(NuScenesWriterTest, BlobsAreByteIdenticalForTheSameSeed) {
   options.output_dir = b;
   WriteNuScenesDataset(options);
   const auto files_a = ReadTree(a), files_b = ReadTree(b);
-  // 13 tables, 2 map expansions, 2 prior pngs, truth, 2 x (6 images + 1 sweep).
-  EXPECT_EQ(files_a.size(), 13u + 2u + 2u + 1u + 14u);
+  // 13 tables, 2 map expansions, 2 prior pngs, truth, 2 x (6 images + 1 sweep)
+  // keyframes, and in the one interval 2 LiDAR sweeps and 6 camera sweeps.
+  EXPECT_EQ(files_a.size(), 13u + 2u + 2u + 1u + 14u + 8u);
   EXPECT_EQ(report.files, static_cast<std::int64_t>(files_a.size()));
   EXPECT_TRUE(files_a == files_b);
   for (const fs::path& p : {a, b}) fs::remove_all(p);

@@ -90,12 +90,345 @@ struct FarthestReturn {
   std::uint32_t point = 0;  // into the world points
 };
 
+// The old rule: ground-band returns ray-traced, sweeps OR-ed.
+void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& options,
+                     const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                     ObservationGrid* grid, TraceStats* stats) {
+  const double inv_res = 1.0 / grid->resolution_m;
+  std::uint8_t* observed = grid->observed.data();
+  const int size = grid->size;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  thread_local std::vector<FarthestReturn> farthest;
+  const float max_height = static_cast<float>(options.max_height_above_ground_m);
+  constexpr float kNoGround = std::numeric_limits<float>::infinity();
+  std::size_t k = 0;
+  for (const SweepView& s : sweeps) {
+    const Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
+    const double ox = (origin.x() - grid->x_min_m) * inv_res;
+    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    farthest.assign(bins.count(), FarthestReturn{});
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    const float inv_res_f = static_cast<float>(inv_res);
+    for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
+      const Eigen::Vector3f& w = world[k];
+      // Returns outside the grid have no ground estimate; their height is unknown.
+      const float ground_z = ground.At(w.x(), w.y());
+      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
+      ++stats->num_traced;
+      const float px = w.x() * inv_res_f;
+      const float py = w.y() * inv_res_f;
+      // The return's own cell; px, py >= 0 since it has a ground.
+      const int col = std::min(static_cast<int>(px), size - 1);
+      const int row = std::min(static_cast<int>(py), size - 1);
+      observed[static_cast<std::size_t>(row) * size + col] = 1;
+      const float dx = px - fox;
+      const float dy = py - foy;
+      FarthestReturn& f = farthest[bins.Of(dx, dy)];
+      const float d2 = dx * dx + dy * dy;
+      if (d2 > f.distance2) f = {d2, static_cast<std::uint32_t>(k)};
+    }
+    for (const FarthestReturn& f : farthest) {
+      if (f.distance2 < 0) continue;
+      ++stats->num_rays;
+      const Eigen::Vector3f& end = world[f.point];
+      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
+        observed[static_cast<std::size_t>(row) * size + col] = 1;
+      });
+    }
+  }
+}
+
+// A return as the shadow rule bins it: horizontal range from the sweep's
+// origin and, for an obstacle, where its shadow ends (cells).
+struct BinnedReturn {
+  float range = 0;
+  float shadow_end = -1;  // < 0: a ground return
+};
+
+// Shadowed range intervals of one sweep, per azimuth bin (squared cells).
+struct ShadowInterval {
+  float start2 = 0;
+  float end2 = 0;
+};
+
+// Cell states of the shadow rule.
+constexpr std::uint8_t kUndecided = 0;
+constexpr std::uint8_t kSeen = 1;
+constexpr std::uint8_t kHidden = 2;  // by the keyframe: no earlier sweep may undo it
+
+class SweepShadows {
+ public:
+  // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
+  // in cells and oz in metres.
+  void Build(const std::vector<Eigen::Vector3f>& world, std::size_t first, std::size_t count,
+             const GroundHeight& ground, const AzimuthBins& bins, double ox, double oy, double oz,
+             const TraceOptions& options, double resolution_m, TraceStats* stats) {
+    const int num_bins = bins.count();
+    const float inv_res = static_cast<float>(1.0 / resolution_m);
+    const float res = static_cast<float>(resolution_m);
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    const float foz = static_cast<float>(oz);
+    const float min_height = static_cast<float>(options.obstacle_min_height_m);
+    const float tan_margin = static_cast<float>(std::tan(options.obstacle_top_margin_rad));
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    bin_of_.resize(count);
+    returns_.resize(count);
+    count_.assign(num_bins + 1, 0);
+    for (std::size_t i = 0; i < count; ++i) {
+      const Eigen::Vector3f& w = world[first + i];
+      const float ground_z = ground.At(w.x(), w.y());
+      bin_of_[i] = -1;
+      if (ground_z == kInf) continue;  // outside the grid
+      const float dx = w.x() * inv_res - fox;
+      const float dy = w.y() * inv_res - foy;
+      const float range = std::sqrt(dx * dx + dy * dy);
+      if (!(range > 1e-3f)) continue;  // straight above or below the sensor
+      ++stats->num_traced;
+      BinnedReturn r{range, -1};
+      if (w.z() - ground_z > min_height) {
+        ++stats->num_rays;
+        // The sight line over the top (the return's elevation plus the
+        // margin) meets the ground at H (1 + u t) / (u - t): u = tan of the
+        // return's depression, t = tan(margin), H = sensor above the ground.
+        const float sensor_height = foz - ground_z;
+        const float u = (foz - w.z()) / (range * res);
+        r.shadow_end = kInf;
+        if (sensor_height > 0 && u > tan_margin)
+          r.shadow_end = std::max(
+              range, sensor_height * (1 + u * tan_margin) / (u - tan_margin) * inv_res);
+      }
+      const int b = bins.Of(dx, dy);
+      bin_of_[i] = b;
+      returns_[i] = r;
+      ++count_[b + 1];
+    }
+    for (int b = 0; b < num_bins; ++b) count_[b + 1] += count_[b];
+    sorted_.resize(count_[num_bins]);
+    fill_ = count_;
+    for (std::size_t i = 0; i < count; ++i)
+      if (bin_of_[i] >= 0) sorted_[fill_[bin_of_[i]]++] = returns_[i];
+
+    // Per bin: sort by range (ground first on ties), then sweep outwards.
+    const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
+    first_interval_.assign(num_bins + 1, 0);
+    intervals_.clear();
+    auto emit = [this](float start, float end) {
+      if (end > start) intervals_.push_back({start * start, end * end});
+    };
+    for (int b = 0; b < num_bins; ++b) {
+      BinnedReturn* begin = sorted_.data() + count_[b];
+      BinnedReturn* end = sorted_.data() + count_[b + 1];
+      for (BinnedReturn* p = begin + 1; p < end; ++p)  // insertion sort: a few dozen at most
+        for (BinnedReturn* q = p; q > begin && Before(*q, q[-1]); --q) std::swap(*q, q[-1]);
+      bool active = false;
+      float start = 0, stop = 0;
+      for (const BinnedReturn* p = begin; p < end; ++p) {
+        if (p->shadow_end < 0) {
+          // A ground return well beyond the obstacle: the beam passed over it.
+          if (active && p->range >= start + clip_gap) {
+            emit(start, std::min(stop, p->range));
+            active = false;
+          }
+        } else if (active && p->range <= stop) {
+          stop = std::max(stop, p->shadow_end);
+        } else {
+          if (active) emit(start, stop);
+          active = true;
+          start = p->range;
+          stop = p->shadow_end;
+        }
+      }
+      if (active) emit(start, stop);
+      first_interval_[b + 1] = static_cast<int>(intervals_.size());
+    }
+
+    // Bins without returns borrow the nearest bin with returns (circularly;
+    // on a tie the lower index), within max_azimuth_fill_bins.
+    source_.assign(num_bins, -1);
+    const int reach = options.max_azimuth_fill_bins;
+    int any = -1;
+    for (int b = 0; b < num_bins && any < 0; ++b)
+      if (count_[b + 1] > count_[b]) any = b;
+    if (any < 0) return;
+    distance_.assign(num_bins, std::numeric_limits<int>::max());
+    // Forward (bins after a bin with returns), then backward.
+    for (int pass = 0; pass < 2; ++pass) {
+      int last = -1, gap = 0;
+      for (int n = 0; n <= num_bins; ++n) {
+        const int b = pass == 0 ? (any + n) % num_bins : ((any - n) % num_bins + num_bins) % num_bins;
+        if (count_[b + 1] > count_[b]) {
+          last = b;
+          gap = 0;
+          source_[b] = b;
+          distance_[b] = 0;
+          continue;
+        }
+        ++gap;
+        if (last < 0 || gap > reach) continue;
+        // The backward pass wins ties when its source has the lower index.
+        if (gap < distance_[b] || (gap == distance_[b] && last < source_[b])) {
+          distance_[b] = gap;
+          source_[b] = last;
+        }
+      }
+    }
+  }
+
+  // Bin `b`: -1 = no returns near enough (unknown), 0 = seen, 1 = in a shadow.
+  int Classify(int b, float range2) const {
+    const int src = source_[b];
+    if (src < 0) return -1;
+    for (int i = first_interval_[src]; i < first_interval_[src + 1]; ++i)
+      if (range2 >= intervals_[i].start2 && range2 < intervals_[i].end2) return 1;
+    return 0;
+  }
+
+ private:
+  static bool Before(const BinnedReturn& a, const BinnedReturn& b) {
+    if (a.range != b.range) return a.range < b.range;
+    return a.shadow_end < b.shadow_end;  // ground (-1) first
+  }
+  std::vector<int> bin_of_;
+  std::vector<BinnedReturn> returns_;
+  std::vector<BinnedReturn> sorted_;
+  std::vector<int> count_, fill_;
+  std::vector<int> first_interval_;
+  std::vector<ShadowInterval> intervals_;
+  std::vector<int> source_, distance_;
+};
+
+// Fills kHidden into the cells (centres) of a convex polygon (grid cells).
+void FillConvex(std::span<const Eigen::Vector2d> hull, int size, std::uint8_t* state) {
+  double y_lo = hull[0].y(), y_hi = hull[0].y();
+  for (const Eigen::Vector2d& p : hull) y_lo = std::min(y_lo, p.y()), y_hi = std::max(y_hi, p.y());
+  const int row_lo = std::max(0, static_cast<int>(std::ceil(y_lo - 0.5)));
+  const int row_hi = std::min(size - 1, static_cast<int>(std::floor(y_hi - 0.5)));
+  for (int row = row_lo; row <= row_hi; ++row) {
+    const double y = row + 0.5;
+    double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
+    for (std::size_t i = 0; i < hull.size(); ++i) {
+      const Eigen::Vector2d& a = hull[i];
+      const Eigen::Vector2d& b = hull[(i + 1) % hull.size()];
+      if ((a.y() <= y) == (b.y() <= y)) {
+        if (a.y() == y) x_lo = std::min(x_lo, a.x()), x_hi = std::max(x_hi, a.x());
+        continue;
+      }
+      const double x = a.x() + (y - a.y()) * (b.x() - a.x()) / (b.y() - a.y());
+      x_lo = std::min(x_lo, x);
+      x_hi = std::max(x_hi, x);
+    }
+    if (!(x_lo <= x_hi)) continue;
+    const int col_lo = std::max(0, static_cast<int>(std::ceil(std::max(x_lo - 0.5, -1.0))));
+    const int col_hi =
+        std::min(size - 1, static_cast<int>(std::floor(std::min(x_hi - 0.5, double(size)))));
+    for (int col = col_lo; col <= col_hi; ++col)
+      state[static_cast<std::size_t>(row) * size + col] = kHidden;
+  }
+}
+
+// Andrew's monotone chain; counter-clockwise, no collinear points.
+std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
+  std::sort(points.begin(), points.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
+  });
+  auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+  };
+  std::vector<Eigen::Vector2d> hull(2 * points.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    while (k >= 2 && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
+    hull[k++] = points[i];
+  }
+  for (std::size_t i = points.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
+    hull[k++] = points[i];
+  }
+  hull.resize(k > 1 ? k - 1 : k);
+  return hull;
+}
+
+// The ground the box hides from the sensor at (ox, oy, oz) (cells, cells, m):
+// its footprint and its top face projected from the sensor onto its bottom
+// plane; corners at or above the sensor project beyond the grid.
+void FillBoxShadow(const ObstacleBox& box, const ObservationGrid& grid, double ox, double oy,
+                   double oz, std::uint8_t* state) {
+  const double inv_res = 1.0 / grid.resolution_m;
+  std::array<Eigen::Vector2d, 4> foot;
+  for (int i = 0; i < 4; ++i)
+    foot[i] = {(box.footprint_world[i].x() - grid.x_min_m) * inv_res,
+               (box.footprint_world[i].y() - grid.y_min_m) * inv_res};
+  // A box holding the sensor (the ego's own) would hide everything.
+  const std::vector<Eigen::Vector2d> foot_hull = ConvexHull({foot.begin(), foot.end()});
+  bool inside = foot_hull.size() >= 3;
+  for (std::size_t i = 0; i < foot_hull.size() && inside; ++i) {
+    const Eigen::Vector2d e = foot_hull[(i + 1) % foot_hull.size()] - foot_hull[i];
+    const Eigen::Vector2d v = Eigen::Vector2d(ox, oy) - foot_hull[i];
+    inside = e.x() * v.y() - e.y() * v.x() > 0;
+  }
+  const double sensor_above = oz - box.bottom_z_m;
+  if (inside || sensor_above <= 0 || !(box.top_z_m > box.bottom_z_m)) return;
+  const double height = box.top_z_m - box.bottom_z_m;
+  const double far = 4.0 * grid.size;  // beyond the grid from any origin in it
+  std::vector<Eigen::Vector2d> points(foot.begin(), foot.end());
+  for (const Eigen::Vector2d& p : foot) {
+    const Eigen::Vector2d v = p - Eigen::Vector2d(ox, oy);
+    const double length = std::max(v.norm(), 1e-9);
+    const double factor =
+        height < sensor_above ? std::min(sensor_above / (sensor_above - height), far / length)
+                              : far / length;
+    points.push_back(Eigen::Vector2d(ox, oy) + factor * v);
+  }
+  const std::vector<Eigen::Vector2d> hull = ConvexHull(std::move(points));
+  if (hull.size() >= 3) FillConvex(hull, grid.size, state);
+}
+
+void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
+                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                  ObservationGrid* grid, TraceStats* stats) {
+  const double inv_res = 1.0 / grid->resolution_m;
+  const int size = grid->size;
+  thread_local std::vector<std::uint8_t> state;
+  state.assign(grid->observed.size(), kUndecided);
+  thread_local SweepShadows shadows;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  std::size_t first = 0;
+  for (std::size_t s = 0; s < sweeps.size(); ++s) {
+    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
+    const double ox = (origin.x() - grid->x_min_m) * inv_res;
+    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    const std::size_t count = sweeps[s].points.size();
+    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
+                  grid->resolution_m, stats);
+    first += count;
+    const bool keyframe = s == 0;
+    if (keyframe)
+      for (const ObstacleBox& box : options.keyframe_boxes)
+        FillBoxShadow(box, *grid, ox, oy, origin.z(), state.data());
+    const std::uint8_t shadowed = keyframe ? kHidden : kUndecided;
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    for (int row = 0; row < size; ++row) {
+      const float dy = static_cast<float>(row) + 0.5f - foy;
+      std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
+      for (int col = 0; col < size; ++col) {
+        if (out[col] != kUndecided) continue;
+        const float dx = static_cast<float>(col) + 0.5f - fox;
+        const int seen = shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy);
+        if (seen == 0) out[col] = kSeen;
+        else if (seen == 1) out[col] = shadowed;
+      }
+    }
+  }
+  std::uint8_t* observed = grid->observed.data();
+  for (std::size_t i = 0; i < state.size(); ++i) observed[i] = state[i] == kSeen;
+}
+
 }  // namespace
 
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
                                   TraceStats* stats) {
   BEV_CHECK(options.resolution_m > 0 && options.half_extent_m > 0 && options.ground_cell_m > 0 &&
-            options.ground_radius_cells >= 0);
+            options.ground_radius_cells >= 0 && options.max_azimuth_fill_bins >= 0);
   ObservationGrid grid;
   grid.resolution_m = options.resolution_m;
   grid.size = static_cast<int>(std::ceil(2 * options.half_extent_m / options.resolution_m));
@@ -127,54 +460,14 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   }
   ground.Finish();
 
-  const double inv_res = 1.0 / grid.resolution_m;
-  std::uint8_t* observed = grid.observed.data();
-  const int size = grid.size;
-  const AzimuthBins bins(options.azimuth_bin_rad);
-  thread_local std::vector<FarthestReturn> farthest;
-  const float max_height = static_cast<float>(options.max_height_above_ground_m);
-  constexpr float kNoGround = std::numeric_limits<float>::infinity();
-  int num_traced = 0;
-  int num_rays = 0;
-  k = 0;
-  for (const SweepView& s : sweeps) {
-    const Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
-    const double ox = (origin.x() - grid.x_min_m) * inv_res;
-    const double oy = (origin.y() - grid.y_min_m) * inv_res;
-    farthest.assign(bins.count(), FarthestReturn{});
-    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
-    const float inv_res_f = static_cast<float>(inv_res);
-    for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
-      const Eigen::Vector3f& w = world[k];
-      // Returns outside the grid have no ground estimate; their height is unknown.
-      const float ground_z = ground.At(w.x(), w.y());
-      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
-      ++num_traced;
-      const float px = w.x() * inv_res_f;
-      const float py = w.y() * inv_res_f;
-      // The return's own cell; px, py >= 0 since it has a ground.
-      const int col = std::min(static_cast<int>(px), size - 1);
-      const int row = std::min(static_cast<int>(py), size - 1);
-      observed[static_cast<std::size_t>(row) * size + col] = 1;
-      const float dx = px - fox;
-      const float dy = py - foy;
-      FarthestReturn& f = farthest[bins.Of(dx, dy)];
-      const float d2 = dx * dx + dy * dy;
-      if (d2 > f.distance2) f = {d2, static_cast<std::uint32_t>(k)};
-    }
-    for (const FarthestReturn& f : farthest) {
-      if (f.distance2 < 0) continue;
-      ++num_rays;
-      const Eigen::Vector3f& end = world[f.point];
-      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
-        observed[static_cast<std::size_t>(row) * size + col] = 1;
-      });
-    }
-  }
+  TraceStats local;
+  if (options.rule == VisibilityRule::kGroundTrace)
+    TraceGroundBand(sweeps, options, world, ground, &grid, &local);
+  else
+    TraceShadows(sweeps, options, world, ground, &grid, &local);
   if (stats != nullptr) {
+    *stats = local;
     stats->num_points = static_cast<int>(total);
-    stats->num_traced = num_traced;
-    stats->num_rays = num_rays;
   }
   return grid;
 }

@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -43,55 +44,123 @@ struct SweepView {
   Eigen::Vector3d origin_in_points = Eigen::Vector3d::Zero();
 };
 
+// Which cells count as "the LiDAR could see the ground here" (TraceObservations).
+enum class VisibilityRule {
+  kShadow,       // every return: obstacle returns cast shadows, the rest is seen (default)
+  kGroundTrace,  // only ground-band returns, ray-traced (the rule before; for comparison)
+};
+
+// An obstacle the sample's annotations know of (scene::Sample::boxes): its
+// footprint in world (x, y), any vertex order, and its vertical extent. Under
+// kShadow the ground it hides from the keyframe sensor stays unobserved.
+struct ObstacleBox {
+  std::array<Eigen::Vector2d, 4> footprint_world;
+  double bottom_z_m = 0;
+  double top_z_m = 0;
+};
+
 struct TraceOptions {
+  VisibilityRule rule = VisibilityRule::kShadow;
   // The grid is centred on the first sweep's origin; 60 m covers the default
   // 50 m x 49 m camera grids of cameras mounted up to ~3 m from the LiDAR.
   double half_extent_m = 60.0;
   double resolution_m = 0.25;
-  // Only returns at most this high above the local ground are traced (see
-  // TraceObservations).
+  // kGroundTrace: only returns at most this high above the local ground are
+  // traced (see TraceObservations).
   double max_height_above_ground_m = 0.7;
   // The local ground height is the lowest return within ground_radius_cells
   // coarse cells (of ground_cell_m) around a return: 5 x 5 cells of 4 m.
   double ground_cell_m = 4.0;
   int ground_radius_cells = 2;
-  // One ray per azimuth bin of at most this width: 1 mrad moves a ray by at
-  // most 6 cm at the grid's 60 m, a quarter of a cell, and is finer than the
-  // horizontal step of the datasets' LiDARs (2-3.5 mrad).
+  // One ray (kGroundTrace) or one shadow profile (kShadow) per azimuth bin of
+  // at most this width: 1 mrad moves a ray by at most 6 cm at the grid's 60 m,
+  // a quarter of a cell, and is finer than the horizontal step of the
+  // datasets' LiDARs (2-6 mrad).
   double azimuth_bin_rad = 0.001;
+  // kShadow: a return more than this above the local ground is an obstacle
+  // (kerbs, ground noise and a few % of slope over the 20 m ground
+  // neighbourhood stay below it).
+  double obstacle_min_height_m = 0.5;
+  // kShadow: an obstacle's top is taken this far (elevation) above its
+  // return, since the next beam up passed over it somewhere within one beam
+  // step: the step of nuScenes' HDL-32E (1.33 deg), an upper bound there and
+  // more than that on Argoverse's 64 beams (the first ground return beyond
+  // the obstacle then ends the shadow, see TraceObservations).
+  double obstacle_top_margin_rad = 0.0233;
+  // kShadow: an azimuth bin without returns takes the profile of the nearest
+  // bin with returns at most this many bins away (bins are 0.5-1 mrad wide, so
+  // 12 bins bridge the 5.8 mrad step of nuScenes' LiDAR from either side).
+  int max_azimuth_fill_bins = 12;
+  // kShadow: a ground return ends an obstacle's shadow only this far or more
+  // beyond the obstacle's nearest return, so that the recessed lower part of
+  // a car (sills, tyres) does not cut the shadow at its own face.
+  double shadow_clip_gap_m = 1.0;
+  // kShadow: annotated obstacles of the keyframe (sweeps[0]); not owned. The
+  // caller sets them per sample.
+  std::span<const ObstacleBox> keyframe_boxes;
 };
 
 struct TraceStats {
   int num_points = 0;  // returns seen
-  int num_traced = 0;  // returns within the ground band, traced
-  int num_rays = 0;    // rays walked (one per azimuth bin holding a traced return)
+  int num_traced = 0;  // kGroundTrace: returns within the ground band; kShadow: returns in the grid
+  int num_rays = 0;    // kGroundTrace: rays walked; kShadow: obstacle returns (shadow casters)
 };
 
-// Which BEV cells could the LiDAR see the GROUND in?
+// Which BEV cells could the LiDAR see the GROUND in? One world-aligned grid
+// per sample, shared by its cameras. Every return is moved to the world frame;
+// the local ground height at a return is the lowest return in the coarse
+// cells (ground_cell_m) within ground_radius_cells of its own (a 20 m square
+// by default, so that the ground beside a vehicle's shadow counts for the
+// shadow). Returns outside the grid are not used (their ground is unknown).
 //
-// Rule: every return is moved to the world frame. The local ground height at
-// a return is the lowest return in the coarse cells (ground_cell_m) within
-// ground_radius_cells of its own (a 20 m square by default, so that the ground
-// beside a vehicle's shadow counts for the shadow). Only returns at most
-// max_height_above_ground_m above that ground are traced: ground hits and the
-// lower parts of objects and walls. Returns outside the trace grid are not
-// traced (their ground is unknown). Each traced return is a 2-D ray from its
-// sweep's origin (projected on world x, y) to the return; the cells it crosses
-// (2-D Amanatides & Woo) are observed free space and the return's cell is
-// observed. Rays are walked once per azimuth bin (azimuth_bin_rad) around
-// each sweep's origin, to the bin's farthest traced return; the bin's nearer
-// returns mark their own cells, their rays lying within the bin's width of
-// the walked one. A ray that passes over a car roof to a building is not traced (its
-// return is high), so the ground hidden behind the car stays unobserved; the
-// car's own lower sides are observed.
+// kShadow (default). Per sweep, returns are binned by azimuth around the
+// sweep's origin (azimuth_bin_rad). A return more than obstacle_min_height_m
+// above its ground is an obstacle: it hides the ground along its bin from its
+// own horizontal range d out to where the sight line from the sensor over the
+// obstacle's top meets the ground, the top taken obstacle_top_margin_rad of
+// elevation above the return (infinitely far when that line does not descend:
+// walls and anything as high as the sensor), but no farther than the first
+// ground return of the bin beyond d (a beam that reached the ground there
+// passed over the obstacle). Every other cell of a bin holding returns is
+// observed, out to the grid edge: the bin's beams would have hit anything
+// tall enough to hide it, so open ground between rings and beyond the last
+// return (low beams hit it at grazing angles or not at all) counts as seen.
+// A bin without returns (between the LiDAR's azimuth steps, or where no beam
+// returned, "sky") takes the profile of the nearest bin with returns within
+// max_azimuth_fill_bins on either side, so sparse or missing returns make no
+// radial stripes; farther from any return a cell stays unobserved. A cell is
+// classified at its centre, by the bin and range of that centre.
+// Multi-sweep: visibility is the keyframe's (sweeps[0]). A cell is observed
+// when the keyframe observes it, or when an earlier sweep (sweeps[1..],
+// through its own pose and origin) observes it and the keyframe does not
+// hide it: cells in the keyframe returns' shadows, and in the shadows of
+// keyframe_boxes cast from the keyframe sensor (the ground under a box and
+// the ground point of every sight line through it: the hull of its footprint
+// and its top face projected from the sensor onto the box's bottom plane) stay
+// unobserved whatever earlier sweeps saw. Accumulation only adds cells.
+//
+// kGroundTrace. Only returns at most max_height_above_ground_m above their
+// ground are traced: ground hits and the lower parts of objects and walls.
+// Each traced return is a 2-D ray from its sweep's origin (projected on world
+// x, y) to the return; the cells it crosses (2-D Amanatides & Woo) are
+// observed free space and the return's cell is observed. Rays are walked once
+// per azimuth bin (azimuth_bin_rad) around each sweep's origin, to the bin's
+// farthest traced return; the bin's nearer returns mark their own cells,
+// their rays lying within the bin's width of the walked one. A ray that
+// passes over a car roof to a building is not traced (its return is high),
+// so the ground hidden behind the car stays unobserved; the car's own lower
+// sides are observed. Cells beyond a bin's last ground-band return are
+// unobserved, so open ground between far rings is lost. Sweeps are OR-ed.
 //
 // Limitations: on a slope the band is measured from the lowest return of the
 // neighbourhood (a 3 % slope over 10 m uses 0.3 m of the band); a spurious
 // return far below the ground lowers the local ground around it; a shadow
 // wider than the neighbourhood takes its lowest object return as ground.
-// Cells beyond the last return of a beam are unobserved, so sparse far beams
-// leave gaps. Cost: O(points + bins x cells per ray), one trace per sample
-// for all cameras.
+// kShadow assumes obstacles stand on the ground: an overhang (a sign, a
+// canopy) hides the ground behind it up to the first ground return beyond it.
+// Cost: O(points + cells) per sweep (kShadow classifies every cell once per
+// sweep it is still undecided for), O(points + bins x cells per ray) for
+// kGroundTrace.
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
                                   TraceStats* stats = nullptr);
 

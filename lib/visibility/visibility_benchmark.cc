@@ -35,12 +35,15 @@ std::vector<Eigen::Vector3f> NuScenesLikeSweep() {
   return points;
 }
 
+// Arg 0: the default rule (shadow), 1: the ground trace (the rule before).
 void BM_TraceObservations(benchmark::State& state) {
   const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
   TraceStats stats;
+  TraceOptions options;
+  if (state.range(0) == 1) options.rule = VisibilityRule::kGroundTrace;
   for (auto _ : state) {
-    ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+    ObservationGrid grid = TraceObservations({&sweep, 1}, options, &stats);
     benchmark::DoNotOptimize(grid.observed.data());
   }
   state.counters["points"] = stats.num_points;
@@ -48,7 +51,26 @@ void BM_TraceObservations(benchmark::State& state) {
   state.counters["rays"] = stats.num_rays;
   state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_TraceObservations)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TraceObservations)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The keyframe and 9 earlier sweeps (--lidar-sweeps 9), each 0.4 m behind the
+// next (8 m/s at 20 Hz); arg as above.
+void BM_TraceTenSweeps(benchmark::State& state) {
+  const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
+  std::vector<SweepView> sweeps;
+  for (int i = 0; i < 10; ++i) {
+    geom::Rigid3 world_from_points = geom::Rigid3::Identity();
+    world_from_points.translation() = Eigen::Vector3d(-0.4 * i, 0, 0);
+    sweeps.push_back({points, world_from_points, Eigen::Vector3d::Zero()});
+  }
+  TraceOptions options;
+  if (state.range(0) == 1) options.rule = VisibilityRule::kGroundTrace;
+  for (auto _ : state) {
+    ObservationGrid grid = TraceObservations(sweeps, options, nullptr);
+    benchmark::DoNotOptimize(grid.observed.data());
+  }
+}
+BENCHMARK(BM_TraceTenSweeps)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // Per camera after the shared trace: sample the observed grid and the FoV.
 void BM_ObservedMaskPerCamera(benchmark::State& state) {

@@ -13,6 +13,12 @@
 namespace bev::visibility {
 namespace {
 
+TraceOptions GroundTrace() {
+  TraceOptions options;
+  options.rule = VisibilityRule::kGroundTrace;
+  return options;
+}
+
 std::vector<std::pair<int, int>> Trace(double x0, double y0, double x1, double y1, int size) {
   std::vector<std::pair<int, int>> cells;
   TraceRay(x0, y0, x1, y1, size, [&](int row, int col) { cells.emplace_back(row, col); });
@@ -191,7 +197,7 @@ TEST(TraceObservationsTest, WallHidesTheGroundBehindIt) {
   const std::vector<Eigen::Vector3f> points = WallScene();
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
   TraceStats stats;
-  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, GroundTrace(), &stats);
   EXPECT_EQ(stats.num_points, static_cast<int>(points.size()));
   EXPECT_LT(stats.num_traced, stats.num_points);  // the wall's upper returns are not traced
   for (double x = 2.1; x < 9.9; x += 0.5)
@@ -228,13 +234,13 @@ TEST(TraceObservationsTest, RayOverCarRoofDoesNotValidateGroundBehindCar) {
       points.emplace_back(30.0f, static_cast<float>(30 * std::tan(a)), static_cast<float>(h));
   }
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
-  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, GroundTrace(), nullptr);
   EXPECT_TRUE(grid.ObservedAt(7.5, 0.1));
   EXPECT_TRUE(grid.ObservedAt(8.05, 0.1));  // the car's lower face
   for (double x = 8.6; x < 29.5; x += 0.5) EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;
   EXPECT_TRUE(grid.ObservedAt(20, 6));
   // Without the height band the rays over the roof would clear the shadow.
-  TraceOptions no_band;
+  TraceOptions no_band = GroundTrace();
   no_band.max_height_above_ground_m = 100;
   const ObservationGrid all = TraceObservations({&sweep, 1}, no_band, nullptr);
   EXPECT_TRUE(all.ObservedAt(20, 0.1));
@@ -263,7 +269,7 @@ TEST(TraceObservationsTest, OneRayPerAzimuthBinCoversWhatEveryRayWould) {
                         static_cast<float>(100 * unit(rng) - 50), 0.0f);
   const SweepView sweep{points, geom::Rigid3::Identity(), origin};
   TraceStats stats;
-  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, GroundTrace(), &stats);
   EXPECT_EQ(stats.num_traced, static_cast<int>(points.size()));
   EXPECT_LT(stats.num_rays, static_cast<int>(points.size()) / 5);
 
@@ -285,6 +291,173 @@ TEST(TraceObservationsTest, OneRayPerAzimuthBinCoversWhatEveryRayWould) {
   EXPECT_GT(static_cast<double>(binned), 0.99 * static_cast<double>(exact));
 }
 
+// The shadow rule on the wall scene: everything a return's bin covers is seen
+// except behind the wall (its returns above the sensor: an endless shadow).
+TEST(ShadowRuleTest, WallHidesTheGroundBehindItAndOpenGroundIsSeen) {
+  const std::vector<Eigen::Vector3f> points = WallScene();
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceStats stats;
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, &stats);
+  EXPECT_EQ(stats.num_points, static_cast<int>(points.size()));
+  for (double x = 0.6; x < 9.9; x += 0.5) EXPECT_TRUE(grid.ObservedAt(x, 0.1)) << x;
+  for (double x = 10.1; x < 59; x += 0.5) {
+    EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;
+    EXPECT_FALSE(grid.ObservedAt(x, -0.6)) << x;
+  }
+  // Beside the wall out to the grid edge, beyond the last return at 40 m.
+  for (double x = 12; x < 55; x += 1) EXPECT_TRUE(grid.ObservedAt(x, 0.4 * x)) << x;
+  EXPECT_FALSE(grid.ObservedAt(-5, 0));  // behind the LiDAR: no returns in those bins
+}
+
+// One obstacle column at 10 m, 1 m high, sensor 1.8 m above flat ground, in
+// a fan of azimuths 0.33 degrees (5.8 mrad) apart over +-20 degrees; the
+// other columns are ground returns every metre from 2 to 30 m.
+std::vector<Eigen::Vector3f> PostScene(double far_ground_m) {
+  std::vector<Eigen::Vector3f> points;
+  for (int step = -60; step <= 60; ++step) {
+    const double a = step * 0.0058;
+    const bool post = std::abs(step) <= 5;  // |a| <= 29 mrad: |y| <= 0.29 m at 10 m
+    for (double r = 2; r <= 30; r += 1) {
+      if (post && r >= 10) break;
+      points.emplace_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), 0.0f);
+    }
+    if (post) {
+      for (double h : {0.3, 0.6, 1.0})
+        points.emplace_back(static_cast<float>(10 * std::cos(a)),
+                            static_cast<float>(10 * std::sin(a)), static_cast<float>(h));
+      if (far_ground_m > 0)  // a beam over the top that reached the ground
+        points.emplace_back(static_cast<float>(far_ground_m * std::cos(a)),
+                            static_cast<float>(far_ground_m * std::sin(a)), 0.0f);
+    }
+  }
+  return points;
+}
+
+TEST(ShadowRuleTest, ShadowEndsWhereTheSightLineOverTheTopMeetsTheGround) {
+  const std::vector<Eigen::Vector3f> points = PostScene(0);
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceOptions options;
+  options.obstacle_top_margin_rad = 0;
+  // Over the 1 m top from 1.8 m: the ground 10 * 1.8 / 0.8 = 22.5 m out.
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+  EXPECT_TRUE(grid.ObservedAt(9.6, 0.1));
+  for (double x = 10.1; x < 22.3; x += 0.25) EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;
+  for (double x = 22.7; x < 50; x += 0.5) EXPECT_TRUE(grid.ObservedAt(x, 0.1)) << x;
+  // With a margin the top is higher: tan(e) = -0.08 raised by atan(0.02) to
+  // -0.0599..., so the ground meets it at 1.8 (1 + 0.08 t) / (0.08 - t) with
+  // t = 0.02: 30.05 m.
+  options.obstacle_top_margin_rad = std::atan(0.02);
+  const ObservationGrid raised = TraceObservations({&sweep, 1}, options, nullptr);
+  EXPECT_FALSE(raised.ObservedAt(29.9, 0.1));
+  EXPECT_TRUE(raised.ObservedAt(30.6, 0.1));
+}
+
+TEST(ShadowRuleTest, AGroundReturnBeyondTheObstacleEndsItsShadow) {
+  // The default margin raises the top above the sensor's horizon (endless
+  // shadow), but a beam reached the ground at 26 m: the shadow ends there.
+  const std::vector<Eigen::Vector3f> points = PostScene(26);
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceOptions options;
+  options.obstacle_top_margin_rad = 0.1;
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+  for (double x = 10.1; x < 25.9; x += 0.25) EXPECT_FALSE(grid.ObservedAt(x, 0.05)) << x;
+  EXPECT_TRUE(grid.ObservedAt(26.1, 0.05));
+  const std::vector<Eigen::Vector3f> no_ground = PostScene(0);
+  const SweepView endless{no_ground, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  const ObservationGrid hidden = TraceObservations({&endless, 1}, options, nullptr);
+  EXPECT_FALSE(hidden.ObservedAt(40, 0.05));
+}
+
+TEST(ShadowRuleTest, BinsBetweenAzimuthStepsMakeNoStripes) {
+  // Columns 5.8 mrad apart (PostScene) leave 4-10 empty 1 mrad bins between
+  // them: every cell across the fan at 28 m (last return 30 m) is observed,
+  // and a fan twice as sparse (11.6 mrad) still is; at 30 mrad gaps are unknown.
+  for (const auto& [stride, covered] : {std::pair{1, true}, {2, true}, {5, false}}) {
+    std::vector<Eigen::Vector3f> points;
+    for (int step = -60; step <= 60; step += stride) {
+      const double a = step * 0.0058;
+      for (double r = 2; r <= 30; r += 1)
+        points.emplace_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), 0.0f);
+    }
+    const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+    const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+    int observed = 0, total = 0;
+    for (double y = -0.3 * 28; y <= 0.3 * 28; y += 0.05, ++total) observed += grid.ObservedAt(28, y);
+    if (covered)
+      EXPECT_EQ(observed, total) << stride;
+    else
+      EXPECT_LT(observed, total) << stride;
+  }
+}
+
+// Ground returns only, on rings every 0.5 degrees, from `origin`; `behind`
+// also covers the half-plane x < origin.x.
+std::vector<Eigen::Vector3f> GroundFan(const Eigen::Vector3d& origin, bool behind) {
+  std::vector<Eigen::Vector3f> points;
+  for (double deg = behind ? -180 : -80; deg < (behind ? 180 : 80); deg += 0.3) {
+    const double a = deg * std::numbers::pi / 180;
+    for (double r = 2; r <= 40; r += 0.5)
+      points.emplace_back(static_cast<float>(origin.x() + r * std::cos(a)),
+                          static_cast<float>(origin.y() + r * std::sin(a)), 0.0f);
+  }
+  return points;
+}
+
+TEST(ShadowRuleTest, KeyframeBoxShadowStaysHiddenWhateverEarlierSweepsSaw) {
+  // A box x 10..12, |y| < 1, 1 m high that no return hit; the keyframe LiDAR
+  // at (0, 0, 1.8). Its top face projects by 1.8 / 0.8 = 2.25 from the
+  // sensor: the shadow is the hull of (10..12, +-1) and (22.5..27, +-2.25).
+  const Eigen::Vector3d origin(0, 0, 1.8);
+  const std::vector<Eigen::Vector3f> keyframe_points = GroundFan(origin, false);
+  // An earlier sweep 5 m behind saw the ground everywhere, behind it too.
+  const Eigen::Vector3d earlier_origin(-5, 0, 1.8);
+  const std::vector<Eigen::Vector3f> earlier_points = GroundFan(earlier_origin, true);
+  const std::vector<SweepView> sweeps = {
+      {keyframe_points, geom::Rigid3::Identity(), origin},
+      {earlier_points, geom::Rigid3::Identity(), earlier_origin}};
+  const ObstacleBox box{{Eigen::Vector2d(10, -1), Eigen::Vector2d(12, -1), Eigen::Vector2d(12, 1),
+                         Eigen::Vector2d(10, 1)},
+                        0.0, 1.0};
+  TraceOptions options;
+  options.keyframe_boxes = {&box, 1};
+  for (const int n : {1, 2}) {
+    const ObservationGrid grid = TraceObservations({sweeps.data(), std::size_t(n)}, options, nullptr);
+    EXPECT_TRUE(grid.ObservedAt(9.8, 0.1)) << n;
+    EXPECT_FALSE(grid.ObservedAt(11, 0.1)) << n;     // under the box
+    EXPECT_FALSE(grid.ObservedAt(26.8, 0.1)) << n;   // the far edge at 27 m
+    EXPECT_TRUE(grid.ObservedAt(27.3, 0.1)) << n;
+    EXPECT_FALSE(grid.ObservedAt(20, 1.9)) << n;     // the side edge at x = 20 is y = 2
+    EXPECT_TRUE(grid.ObservedAt(20, 2.15)) << n;
+    EXPECT_EQ(grid.ObservedAt(-20, 0.1), n == 2) << n;  // only the earlier sweep saw it
+  }
+  // Without the box the ground trace of the keyframe alone sees it all.
+  const ObservationGrid open = TraceObservations({sweeps.data(), 1}, TraceOptions{}, nullptr);
+  EXPECT_TRUE(open.ObservedAt(20, 0.1));
+}
+
+TEST(ShadowRuleTest, AccumulationOnlyAddsCellsTheKeyframeDoesNotHide) {
+  // Keyframe: the wall scene. Earlier sweeps from 3 and 6 m behind, with
+  // ground everywhere (the wall was not there for them, say it moved): the
+  // wall's shadow stays, cells behind the keyframe LiDAR are added.
+  const std::vector<Eigen::Vector3f> wall = WallScene();
+  const Eigen::Vector3d origin(0, 0, 1.8);
+  std::vector<std::vector<Eigen::Vector3f>> earlier;
+  std::vector<SweepView> sweeps = {{wall, geom::Rigid3::Identity(), origin}};
+  for (double back : {3.0, 6.0}) earlier.push_back(GroundFan(Eigen::Vector3d(-back, 0, 1.8), true));
+  for (std::size_t i = 0; i < earlier.size(); ++i)
+    sweeps.push_back({earlier[i], geom::Rigid3::Identity(), Eigen::Vector3d(-3.0 * (i + 1), 0, 1.8)});
+  const ObservationGrid one = TraceObservations({sweeps.data(), 1}, TraceOptions{}, nullptr);
+  const ObservationGrid all = TraceObservations(sweeps, TraceOptions{}, nullptr);
+  std::size_t added = 0;
+  for (std::size_t i = 0; i < one.observed.size(); ++i) {
+    ASSERT_LE(one.observed[i], all.observed[i]) << i;
+    added += all.observed[i] > one.observed[i];
+  }
+  EXPECT_GT(added, 1000u);
+  for (double x = 10.1; x < 30; x += 0.5) EXPECT_FALSE(all.ObservedAt(x, 0.1)) << x;
+  EXPECT_TRUE(all.ObservedAt(-10, 0));
+}
+
 TEST(ObservedMaskTest, SamplesCameraCellsThroughTheBevAffine) {
   const std::vector<Eigen::Vector3f> points = WallScene();
   // World = LiDAR frame here; camera 1 m ahead of the LiDAR looking along +x.
@@ -292,7 +465,7 @@ TEST(ObservedMaskTest, SamplesCameraCellsThroughTheBevAffine) {
   world_from_camera.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   world_from_camera.translation() = Eigen::Vector3d(1, 0, 1.5);
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
-  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, GroundTrace(), nullptr);
   const GridSpec spec;
   const Mask observed =
       ObservedMask(grid, spec, geom::WorldFromBevAffine(world_from_camera), CellPoint::kCenter);
