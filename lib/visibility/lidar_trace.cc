@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "core/check.h"
@@ -69,6 +70,7 @@ class AzimuthBins {
   explicit AzimuthBins(double bin_rad)
       : per_quadrant_(std::max(1, static_cast<int>(std::ceil(2.0 / bin_rad)))) {}
   int count() const { return 4 * per_quadrant_; }
+  int per_quadrant() const { return per_quadrant_; }
   int Of(float dx, float dy) const {
     const float ax = std::abs(dx), ay = std::abs(dy);
     const float sum = ax + ay;
@@ -174,6 +176,7 @@ class SweepShadows {
     bin_of_.resize(count);
     returns_.resize(count);
     count_.assign(num_bins + 1, 0);
+    int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count; ++i) {
       const Eigen::Vector3f& w = world[first + i];
       const float ground_z = ground.At(w.x(), w.y());
@@ -183,10 +186,10 @@ class SweepShadows {
       const float dy = w.y() * inv_res - foy;
       const float range = std::sqrt(dx * dx + dy * dy);
       if (!(range > 1e-3f)) continue;  // straight above or below the sensor
-      ++stats->num_traced;
+      ++num_in_grid;
       BinnedReturn r{range, -1};
       if (w.z() - ground_z > min_height) {
-        ++stats->num_rays;
+        ++num_obstacles;
         // The sight line over the top (the return's elevation plus the
         // margin) meets the ground at H (1 + u t) / (u - t): u = tan of the
         // return's depression, t = tan(margin), H = sensor above the ground.
@@ -202,6 +205,8 @@ class SweepShadows {
       returns_[i] = r;
       ++count_[b + 1];
     }
+    stats->num_traced += num_in_grid;
+    stats->num_rays += num_obstacles;
     for (int b = 0; b < num_bins; ++b) count_[b + 1] += count_[b];
     sorted_.resize(count_[num_bins]);
     fill_ = count_;
@@ -249,7 +254,10 @@ class SweepShadows {
     int any = -1;
     for (int b = 0; b < num_bins && any < 0; ++b)
       if (count_[b + 1] > count_[b]) any = b;
-    if (any < 0) return;
+    if (any < 0) {
+      ResolveProfiles();
+      return;
+    }
     distance_.assign(num_bins, std::numeric_limits<int>::max());
     // Forward (bins after a bin with returns), then backward.
     for (int pass = 0; pass < 2; ++pass) {
@@ -272,18 +280,61 @@ class SweepShadows {
         }
       }
     }
+    ResolveProfiles();
+  }
+
+  // The keyframe's state of a cell in bin `b`: kUndecided (no returns near
+  // enough), kHidden (in a shadow) or kSeen.
+  template <typename Profile>
+  static std::uint8_t ClassifyStateIn(const Profile* profiles, const ShadowInterval* intervals,
+                                      int b, float range2) {
+    const Profile& p = profiles[b];
+    bool hidden = (range2 >= p.start2) & (range2 < p.end2);
+    if (p.more_begin < p.more_end) [[unlikely]]
+      for (int i = p.more_begin; i < p.more_end; ++i)
+        hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
+    const std::uint8_t known = hidden ? kHidden : kSeen;
+    return p.more_begin < 0 ? kUndecided : known;
   }
 
   // Bin `b`: -1 = no returns near enough (unknown), 0 = seen, 1 = in a shadow.
   int Classify(int b, float range2) const {
-    const int src = source_[b];
-    if (src < 0) return -1;
-    for (int i = first_interval_[src]; i < first_interval_[src + 1]; ++i)
+    const BinProfile& p = profiles_[b];
+    if (p.more_begin < 0) return -1;
+    if (range2 >= p.start2 && range2 < p.end2) return 1;
+    for (int i = p.more_begin; i < p.more_end; ++i)
       if (range2 >= intervals_[i].start2 && range2 < intervals_[i].end2) return 1;
     return 0;
   }
 
+ public:
+  // A bin's first shadow inline (most bins have at most one; none: start2 =
+  // end2 = 0) and the rest in intervals_; more_begin < 0: unknown.
+  struct BinProfile {
+    float start2 = 0;
+    float end2 = 0;
+    int more_begin = -1;
+    int more_end = -1;
+  };
+  // Raw arrays for the cell loop: its uint8 stores may alias anything, so
+  // members would be reloaded per cell.
+  const BinProfile* profiles() const { return profiles_.data(); }
+  const ShadowInterval* intervals() const { return intervals_.data(); }
+
  private:
+  void ResolveProfiles() {
+    profiles_.assign(source_.size(), BinProfile{});
+    for (std::size_t b = 0; b < source_.size(); ++b) {
+      const int src = source_[b];
+      if (src < 0) continue;
+      BinProfile& p = profiles_[b];
+      const int first = first_interval_[src], last = first_interval_[src + 1];
+      if (first < last) p.start2 = intervals_[first].start2, p.end2 = intervals_[first].end2;
+      p.more_begin = std::min(first + 1, last);
+      p.more_end = last;
+    }
+  }
+
   static bool Before(const BinnedReturn& a, const BinnedReturn& b) {
     if (a.range != b.range) return a.range < b.range;
     return a.shadow_end < b.shadow_end;  // ground (-1) first
@@ -295,6 +346,7 @@ class SweepShadows {
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
   std::vector<int> source_, distance_;
+  std::vector<BinProfile> profiles_;
 };
 
 // Fills kHidden into the cells (centres) of a convex polygon (grid cells).
@@ -391,6 +443,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
   thread_local std::vector<std::uint8_t> state;
   state.assign(grid->observed.size(), kUndecided);
   thread_local SweepShadows shadows;
+  thread_local std::vector<int> bin_row;
   const AzimuthBins bins(options.azimuth_bin_rad);
   std::size_t first = 0;
   for (std::size_t s = 0; s < sweeps.size(); ++s) {
@@ -405,22 +458,62 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     if (keyframe)
       for (const ObstacleBox& box : options.keyframe_boxes)
         FillBoxShadow(box, *grid, ox, oy, origin.z(), state.data());
-    const std::uint8_t shadowed = keyframe ? kHidden : kUndecided;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    // Column where dx = col + 0.5 - ox turns >= 0 (the same float test as below).
+    int split = 0;
+    while (split < size && static_cast<float>(split) + 0.5f - fox < 0) ++split;
+    const int per_quadrant = bins.per_quadrant();
+    const float per_quadrant_f = static_cast<float>(per_quadrant);
+    bin_row.resize(size);
     for (int row = 0; row < size; ++row) {
       const float dy = static_cast<float>(row) + 0.5f - foy;
       std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
-      for (int col = 0; col < size; ++col) {
-        if (out[col] != kUndecided) continue;
-        const float dx = static_cast<float>(col) + 0.5f - fox;
-        const int seen = shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy);
-        if (seen == 0) out[col] = kSeen;
-        else if (seen == 1) out[col] = shadowed;
+      if (keyframe) {
+        // Every cell is undecided (but box shadows): the bins of the row's
+        // two halves, each of one quadrant, in a loop the compiler
+        // vectorises; AzimuthBins::Of's formula.
+        const float ay = std::abs(dy);
+        for (int half = 0; half < 2; ++half) {
+          const bool right = half == 1;  // dx >= 0
+          const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
+          const bool odd = right != (dy >= 0);
+          const int base = quadrant * per_quadrant;
+          const int c0 = right ? split : 0, c1 = right ? size : split;
+          int* bins_out = bin_row.data();
+          for (int col = c0; col < c1; ++col) {
+            const float ax = std::abs(static_cast<float>(col) + 0.5f - fox);
+            const float sum = std::max(ax + ay, 1e-30f);
+            const float t = (odd ? ax : ay) / sum;
+            bins_out[col] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+          }
+        }
+        // Branch-free but for bins with a second shadow (rare).
+        const SweepShadows::BinProfile* profiles = shadows.profiles();
+        const ShadowInterval* intervals = shadows.intervals();
+        const int* row_bins = bin_row.data();
+        for (int col = 0; col < size; ++col) {
+          const float dx = static_cast<float>(col) + 0.5f - fox;
+          const std::uint8_t state_here = SweepShadows::ClassifyStateIn(
+              profiles, intervals, row_bins[col], dx * dx + dy * dy);
+          out[col] = out[col] != kUndecided ? out[col] : state_here;
+        }
+        continue;
+      }
+      // Earlier sweeps: only the cells the keyframe left undecided (few;
+      // memchr skips the rest).
+      std::uint8_t* const row_end = out + size;
+      for (auto* p = static_cast<std::uint8_t*>(std::memchr(out, kUndecided, size)); p != nullptr;
+           p = static_cast<std::uint8_t*>(std::memchr(p + 1, kUndecided, row_end - p - 1))) {
+        const float dx = static_cast<float>(p - out) + 0.5f - fox;
+        if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+        if (p + 1 == row_end) break;
       }
     }
   }
   std::uint8_t* observed = grid->observed.data();
-  for (std::size_t i = 0; i < state.size(); ++i) observed[i] = state[i] == kSeen;
+  const std::uint8_t* final_state = state.data();
+  const std::size_t cells = state.size();
+  for (std::size_t i = 0; i < cells; ++i) observed[i] = final_state[i] == kSeen;
 }
 
 }  // namespace
