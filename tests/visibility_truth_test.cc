@@ -44,6 +44,7 @@ struct Rule {
   const char* name;
   labels::Semantics semantics;
   visibility::VisibilityRule visibility;
+  bool boxes = true;  // the sample's annotated boxes (only the shadow rule uses them)
 };
 
 constexpr Rule kReference{"reference (--compat roddick)", labels::Semantics::kRoddick,
@@ -52,6 +53,10 @@ constexpr Rule kGroundTrace{"ground-trace (old default)", labels::Semantics::kDe
                             visibility::VisibilityRule::kGroundTrace};
 constexpr Rule kShadow{"shadow (default)", labels::Semantics::kDefault,
                        visibility::VisibilityRule::kShadow};
+constexpr Rule kShadowReturnsOnly{"shadow, returns only (no annotated boxes)",
+                                  labels::Semantics::kDefault, visibility::VisibilityRule::kShadow,
+                                  false};
+constexpr int kNumRules = 4;
 
 // One LiDAR sweep of `sensor` at scene time `time_s`, in the frame the
 // datasets store it: nuScenes in the sensor frame, Argoverse in the ego frame
@@ -167,12 +172,12 @@ Agreement Compare(const std::vector<int>& truth, const LabelBits& label, int inv
 
 // Per rule, one sweep and N sweeps, over four scenes of `sensor`.
 struct Measured {
-  Agreement one[3], many[3];  // kReference, kGroundTrace, kShadow
+  Agreement one[kNumRules], many[kNumRules];  // kReference, kGroundTrace, kShadow, kShadowReturnsOnly
   int shadow_accumulation_removed = 0;  // cells valid with one sweep, invalid with N
 };
 
 Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
-  const Rule rules[3] = {kReference, kGroundTrace, kShadow};
+  const Rule rules[kNumRules] = {kReference, kGroundTrace, kShadow, kShadowReturnsOnly};
   Measured m;
   const bool nu = sensor == Sensor::kNuScenes;
   for (const auto& [location, seed, time_s] :
@@ -182,6 +187,8 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
     const synth::EgoPath path = synth::PlanEgoPath(world, {}, seed);
     const std::vector<synth::Object> objects = synth::PlaceObjects(world, path, {}, seed);
     const scene::Sample sample = MakeSample(world, path, objects, time_s, sensor, previous_sweeps);
+    scene::Sample without_boxes = sample;
+    without_boxes.boxes.clear();
     labels::LabelContext context;  // no map
     context.unmapped = labels::UnmappedPolicy::kDrop;
     context.num_previous_sweeps = previous_sweeps;
@@ -189,13 +196,14 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
         TruthOf(world, synth::BoxesAt(objects, time_s), sample, context.grid);
     const int invalid_bit = context.classes.invalid_bit();
     LabelBits shadow_one(context.grid, 0), shadow_many(context.grid, 0);
-    for (int r = 0; r < 3; ++r) {
+    for (int r = 0; r < kNumRules; ++r) {
       context.semantics = rules[r].semantics;
       context.trace.rule = rules[r].visibility;
       for (const int n : {0, previous_sweeps}) {
         // The reference uses one sweep whatever is asked.
         context.num_previous_sweeps = rules[r].semantics == labels::Semantics::kRoddick ? 0 : n;
-        const LabelBits label = labels::LabelCamera(sample, 0, context);
+        const LabelBits label =
+            labels::LabelCamera(rules[r].boxes ? sample : without_boxes, 0, context);
         (n == 0 ? m.one : m.many)[r] += Compare(truth, label, invalid_bit);
         if (r == 2) (n == 0 ? shadow_one : shadow_many) = label;
       }
@@ -208,11 +216,12 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
 }
 
 void Print(const char* dataset, int previous_sweeps, const Measured& m) {
-  const char* names[3] = {kReference.name, kGroundTrace.name, kShadow.name};
+  const char* names[kNumRules] = {kReference.name, kGroundTrace.name, kShadow.name,
+                                  kShadowReturnsOnly.name};
   std::printf("%s, front camera, 4 scenes: %d hidden ground cells, %d in line of sight\n", dataset,
               m.one[0].hidden, m.one[0].seen);
   std::printf("| rule | sweeps | agreement | hidden marked valid | visible marked INVALID |\n");
-  for (int r = 0; r < 3; ++r)
+  for (int r = 0; r < kNumRules; ++r)
     for (int k = 0; k < 2; ++k) {
       const Agreement& a = k == 0 ? m.one[r] : m.many[r];
       if (r == 0 && k == 1) continue;  // the reference has no accumulation
@@ -237,6 +246,9 @@ TEST(VisibilityTruthTest, NuScenesShadowRuleAgreesWithGeometry) {
   EXPECT_GT(m.one[2].agreement(), m.one[1].agreement());
   EXPECT_GT(m.one[2].agreement(), m.one[0].agreement());
   EXPECT_LT(m.one[2].hidden_valid(), m.one[0].hidden_valid());
+  // The returns alone already do most of it (the boxes are the same geometry
+  // as the truth here, so they are not all of the story).
+  EXPECT_GE(m.one[3].agreement(), 0.95);
 }
 
 TEST(VisibilityTruthTest, ArgoverseShadowRuleAgreesWithGeometry) {
