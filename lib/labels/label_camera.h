@@ -78,7 +78,7 @@ struct LabelStats {
   int boxes_drawn = 0;
   int boxes_unmapped = 0;  // drawn as INVALID or dropped, per `unmapped`
   int boxes_dropped_few_points = 0;
-  int points_traced = 0;  // kDefault: returns inside the ground band
+  int points_traced = 0;  // kDefault: returns the trace used (TraceStats::num_traced)
 
   LabelStats& operator+=(const LabelStats& o);
 };
