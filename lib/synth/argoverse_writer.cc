@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <stdexcept>
@@ -300,10 +301,24 @@ std::string FormatCoordinate(double v) {
   return buffer;
 }
 
+// One lane segment's extent for argoverse-api's hallucinated-lane index: its
+// lane_id and the bounding box (xmin, ymin, xmax, ymax) of its polygon, the
+// centreline widened by half a lane on each side.
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+struct LaneBox {
+  std::int64_t lane_id = 0;
+  std::array<double, 4> bbox{};
+};
+
 // Lane centrelines: each road carries one lane per direction, `offset_m` to the
 // right of its travel direction; nodes every <= 5 m, ways of <= 10 nodes
-// chained by predecessor / successor.
-std::string VectorMapXml(const World& world, double offset_m, int city_id) {
+// chained by predecessor / successor. `boxes` gets one entry per way, in order.
+std::string VectorMapXml(const World& world, double offset_m, int city_id,
+                         std::vector<LaneBox>* boxes) {
+  // A lane centre `offset_m` from the road's centreline, beside a lane as
+  // wide the other way: the lane is offset_m wide.
+  const double half_lane_m = 0.5 * offset_m;
   std::string nodes, ways;
   int next_node = 0;
   std::int64_t next_lane = static_cast<std::int64_t>(city_id) * 1000;
@@ -339,8 +354,16 @@ std::string VectorMapXml(const World& world, double offset_m, int city_id) {
         ways += "<tag k=\"l_neighbor_id\" v=\"None\" />\n";
         ways += "<tag k=\"r_neighbor_id\" v=\"None\" />\n";
         const std::size_t first = w * 9, last = std::min(ids.size() - 1, first + 9);
-        for (std::size_t n = first; n <= last; ++n)
+        LaneBox box{lane_id, {kInfinity, kInfinity, -kInfinity, -kInfinity}};
+        for (std::size_t n = first; n <= last; ++n) {
           ways += "<nd ref=\"" + std::to_string(ids[n]) + "\" />\n";
+          // The node as written (3 decimals), so a reader's box holds it.
+          const geom::Point2& q = lane[n];
+          const double x = std::stod(FormatCoordinate(q.x())), y = std::stod(FormatCoordinate(q.y()));
+          box.bbox = {std::min(box.bbox[0], x - half_lane_m), std::min(box.bbox[1], y - half_lane_m),
+                      std::max(box.bbox[2], x + half_lane_m), std::max(box.bbox[3], y + half_lane_m)};
+        }
+        boxes->push_back(box);
         if (w > 0) ways += "<tag k=\"predecessor\" v=\"" + std::to_string(lane_id - 1) + "\" />\n";
         if (w + 1 < num_ways)
           ways += "<tag k=\"successor\" v=\"" + std::to_string(lane_id + 1) + "\" />\n";
@@ -375,9 +398,23 @@ void WriteCityMaps(const fs::path& map_dir, const CityInfo& city, const World& w
   const std::vector<double> ground(static_cast<std::size_t>(rows) * cols, 0.0);
   WriteBytes(map_dir / (prefix + "ground_height_mat_" + date + ".npy"),
              EncodeNpy("<f8", rows, cols, AsBytes(ground)), totals);
-  const std::string xml = VectorMapXml(world, lane_offset_m, city.id);
+  std::vector<LaneBox> lanes;
+  const std::string xml = VectorMapXml(world, lane_offset_m, city.id, &lanes);
   WriteFileAtomic(map_dir / ("pruned_argoverse_" + prefix + "vector_map.xml"), xml);
   totals->Add(xml.size());
+  // What ArgoverseMap() also loads at construction: per lane segment (table
+  // row i) its polygon's bounding box, and row -> lane_id ({"0": id, ...}).
+  std::vector<double> table;
+  std::string json = "{";
+  for (std::size_t i = 0; i < lanes.size(); ++i) {
+    table.insert(table.end(), lanes[i].bbox.begin(), lanes[i].bbox.end());
+    json += (i > 0 ? ", \"" : "\"") + std::to_string(i) + "\": " + std::to_string(lanes[i].lane_id);
+  }
+  json += "}";
+  WriteBytes(map_dir / (prefix + "halluc_bbox_table.npy"),
+             EncodeNpy("<f8", static_cast<int>(lanes.size()), 4, AsBytes(table)), totals);
+  WriteFileAtomic(map_dir / (prefix + "tableidx_to_laneid_map.json"), json);
+  totals->Add(json.size());
 }
 
 // ---------------------------------------------------------------------------

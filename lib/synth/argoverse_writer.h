@@ -18,6 +18,9 @@ namespace bev::synth {
 //   OUT/<split>/<log_id>/<ring camera>/<ring camera>_<ts>.jpg   30 Hz, 1920x1200
 //   OUT/map_files/<CITY>_<id>_{driveable_area_mat,npyimage_to_city_se2,ground_height_mat}_2019_05_28.npy
 //   OUT/map_files/pruned_argoverse_<CITY>_<id>_vector_map.xml
+//   OUT/map_files/<CITY>_<id>_halluc_bbox_table.npy (lane segment bounding boxes, N x 4 float64)
+//   OUT/map_files/<CITY>_<id>_tableidx_to_laneid_map.json ({"row": lane_id}): with the above,
+//   everything argoverse-api's ArgoverseMap() loads at construction
 // Logs alternate between the cities MIA (10316) and PIT (10314) and are dealt
 // round-robin to `splits`. Timestamps are integer nanoseconds. The egovehicle
 // origin is on the rear axle, 0.33 m above the ground (ground z = 0 in the
