@@ -13,9 +13,9 @@ step "synthetic nuScenes dataset (4 scenes x 10 keyframes, 6 cameras, LiDAR with
 step "synthetic Argoverse 1.1 dataset (2 logs x 10 sweeps, 7 ring cameras, map_files)"
 "$bin" synth argoverse "$out/argoverse" --logs 2 --frames 10 --seed 1
 
-step "nuScenes labels (bevforge semantics, visibility from the keyframe and its 2 earlier LiDAR sweeps), PNG layout and training shards with images"
+step "nuScenes labels (bevforge semantics, visibility from the keyframe and the earlier LiDAR sweep synth wrote), PNG layout and training shards with images"
 "$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes" \
-  --lidar-sweeps 2 --format png,shards --embed-images --shard-samples 60
+  --lidar-sweeps 1 --format png,shards --embed-images --shard-samples 60
 
 step "nuScenes labels (--compat roddick: the reference scripts, pixel for pixel)"
 "$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \

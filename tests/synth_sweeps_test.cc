@@ -67,7 +67,7 @@ void CheckPreviousSweeps(int sweep_files, int samples) {
   std::filesystem::remove_all(root);
 }
 
-TEST(SynthSweepsTest, ReaderFollowsTheTwoDefaultSweepFiles) { CheckPreviousSweeps(2, 3); }
+TEST(SynthSweepsTest, ReaderFollowsTheDefaultSweepFile) { CheckPreviousSweeps(1, 3); }
 
 TEST(SynthSweepsTest, ReaderFollowsAllNineSweepsWhenWritten) { CheckPreviousSweeps(9, 2); }
 

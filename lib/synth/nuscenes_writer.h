@@ -40,8 +40,11 @@ struct NuScenesSynthOptions {
   // for the last `sweep_files` LIDAR_TOP sweeps before each keyframe and the
   // camera sweeps within those sweep_files x 50 ms; the other sweeps' files
   // are absent, as in a download without sweeps/ (9 writes every LiDAR sweep).
-  // Each LiDAR sweep file is ~0.7 MB and a camera sweep image ~0.1 MB.
-  int sweep_files = 2;
+  // Each LiDAR sweep file is ~0.7 MB and a camera sweep image ~0.1 MB but
+  // costs a render: the default 1 writes one LiDAR sweep (50 ms before the
+  // keyframe) and no camera sweep (the nearest is 83 ms before); 2 adds one
+  // image per camera.
+  int sweep_files = 1;
   int lidar_rays = 34816;  // rays per LIDAR_TOP sweep (32 beams); returns are fewer
   double annotation_range_m = 60.0;  // objects within this distance of the ego are annotated
   int jpeg_quality = 80;

@@ -122,13 +122,13 @@ TEST_F(SmallDatasetTest, EveryForeignKeyResolvesAndChainsAreConsistent) {
   }
   for (const auto& [t, n] : key_frames_per_sample) EXPECT_EQ(n, 7);
   // 2 scenes x 3 intervals: LIDAR_TOP at 20 Hz has 9 sweeps per interval, the
-  // last 2 with files (sweep_files = 2, 50 and 100 ms before the keyframe);
-  // cameras at 12 Hz have 5, the last (83 ms before) with a file.
+  // last with a file (sweep_files = 1: 50 ms before the keyframe); cameras at
+  // 12 Hz have 5, none with a file (the last is 83 ms before).
   ASSERT_EQ(sweeps_per_channel.size(), 7u);
-  EXPECT_EQ(sweeps_per_channel["LIDAR_TOP"], std::make_pair(2 * 3 * 2, 2 * 3 * 7));
+  EXPECT_EQ(sweeps_per_channel["LIDAR_TOP"], std::make_pair(2 * 3 * 1, 2 * 3 * 8));
   for (const char* camera : {"CAM_FRONT", "CAM_FRONT_LEFT", "CAM_FRONT_RIGHT", "CAM_BACK_LEFT",
                              "CAM_BACK_RIGHT", "CAM_BACK"})
-    EXPECT_EQ(sweeps_per_channel[camera], std::make_pair(2 * 3 * 1, 2 * 3 * 4)) << camera;
+    EXPECT_EQ(sweeps_per_channel[camera], std::make_pair(0, 2 * 3 * 5)) << camera;
   // LiDAR sweeps 50 ms apart along each chain, keyframes included.
   for (const auto& [t, r] : db["sample_data"]) {
     const std::string filename = r.at("filename");
@@ -273,7 +273,7 @@ TEST_F(SmallDatasetTest, BlobsAreValidAndNumLidarPtsCountsPointsInsideTheBox) {
   EXPECT_GT(checked, 50);
   EXPECT_GT(with_points, 20);
   EXPECT_GT(ground, total_points / 3);  // most returns are road and pavement
-  EXPECT_EQ(sweep_files, 2 * 3 * (2 + 6));  // per interval: 2 LiDAR sweeps, 1 image per camera
+  EXPECT_EQ(sweep_files, 2 * 3 * 1);  // per interval: 1 LiDAR sweep
 }
 
 TEST_F(SmallDatasetTest, MapExpansionHoldsTheTruthPolygonsAndResolves) {
@@ -360,6 +360,7 @@ TEST(NuScenesWriterTest, BlobsAreByteIdenticalForTheSameSeed) {
   options.num_scenes = 1;
   options.samples_per_scene = 2;
   options.seed = 4;
+  options.sweep_files = 2;  // camera sweep images too
   const fs::path a = testing::MakeTempDir("synth-blobs-a"), b = testing::MakeTempDir("synth-blobs-b");
   options.output_dir = a;
   const NuScenesSynthReport report = WriteNuScenesDataset(options);
@@ -367,7 +368,7 @@ TEST(NuScenesWriterTest, BlobsAreByteIdenticalForTheSameSeed) {
   WriteNuScenesDataset(options);
   const auto files_a = ReadTree(a), files_b = ReadTree(b);
   // 13 tables, 2 map expansions, 2 prior pngs, truth, 2 x (6 images + 1 sweep)
-  // keyframes, and in the one interval 2 LiDAR sweeps and 6 camera sweeps.
+  // keyframes, and in the one interval 2 LiDAR sweeps and one image per camera.
   EXPECT_EQ(files_a.size(), 13u + 2u + 2u + 1u + 14u + 8u);
   EXPECT_EQ(report.files, static_cast<std::int64_t>(files_a.size()));
   EXPECT_TRUE(files_a == files_b);
