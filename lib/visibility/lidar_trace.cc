@@ -349,35 +349,6 @@ class SweepShadows {
   std::vector<BinProfile> profiles_;
 };
 
-// Fills kHidden into the cells (centres) of a convex polygon (grid cells).
-void FillConvex(std::span<const Eigen::Vector2d> hull, int size, std::uint8_t* state) {
-  double y_lo = hull[0].y(), y_hi = hull[0].y();
-  for (const Eigen::Vector2d& p : hull) y_lo = std::min(y_lo, p.y()), y_hi = std::max(y_hi, p.y());
-  const int row_lo = std::max(0, static_cast<int>(std::ceil(y_lo - 0.5)));
-  const int row_hi = std::min(size - 1, static_cast<int>(std::floor(y_hi - 0.5)));
-  for (int row = row_lo; row <= row_hi; ++row) {
-    const double y = row + 0.5;
-    double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
-    for (std::size_t i = 0; i < hull.size(); ++i) {
-      const Eigen::Vector2d& a = hull[i];
-      const Eigen::Vector2d& b = hull[(i + 1) % hull.size()];
-      if ((a.y() <= y) == (b.y() <= y)) {
-        if (a.y() == y) x_lo = std::min(x_lo, a.x()), x_hi = std::max(x_hi, a.x());
-        continue;
-      }
-      const double x = a.x() + (y - a.y()) * (b.x() - a.x()) / (b.y() - a.y());
-      x_lo = std::min(x_lo, x);
-      x_hi = std::max(x_hi, x);
-    }
-    if (!(x_lo <= x_hi)) continue;
-    const int col_lo = std::max(0, static_cast<int>(std::ceil(std::max(x_lo - 0.5, -1.0))));
-    const int col_hi =
-        std::min(size - 1, static_cast<int>(std::floor(std::min(x_hi - 0.5, double(size)))));
-    for (int col = col_lo; col <= col_hi; ++col)
-      state[static_cast<std::size_t>(row) * size + col] = kHidden;
-  }
-}
-
 // Andrew's monotone chain; counter-clockwise, no collinear points.
 std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
   std::sort(points.begin(), points.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
@@ -400,40 +371,102 @@ std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
   return hull;
 }
 
-// The ground the box hides from the sensor at (ox, oy, oz) (cells, cells, m):
-// its footprint and its top face projected from the sensor onto its bottom
-// plane; corners at or above the sensor project beyond the grid.
-void FillBoxShadow(const ObstacleBox& box, const ObservationGrid& grid, double ox, double oy,
-                   double oz, std::uint8_t* state) {
-  const double inv_res = 1.0 / grid.resolution_m;
-  std::array<Eigen::Vector2d, 4> foot;
-  for (int i = 0; i < 4; ++i)
-    foot[i] = {(box.footprint_world[i].x() - grid.x_min_m) * inv_res,
-               (box.footprint_world[i].y() - grid.y_min_m) * inv_res};
-  // A box holding the sensor (the ego's own) would hide everything.
-  const std::vector<Eigen::Vector2d> foot_hull = ConvexHull({foot.begin(), foot.end()});
-  bool inside = foot_hull.size() >= 3;
-  for (std::size_t i = 0; i < foot_hull.size() && inside; ++i) {
-    const Eigen::Vector2d e = foot_hull[(i + 1) % foot_hull.size()] - foot_hull[i];
-    const Eigen::Vector2d v = Eigen::Vector2d(ox, oy) - foot_hull[i];
-    inside = e.x() * v.y() - e.y() * v.x() > 0;
-  }
-  const double sensor_above = oz - box.bottom_z_m;
-  if (inside || sensor_above <= 0 || !(box.top_z_m > box.bottom_z_m)) return;
-  const double height = box.top_z_m - box.bottom_z_m;
-  const double far = 4.0 * grid.size;  // beyond the grid from any origin in it
-  std::vector<Eigen::Vector2d> points(foot.begin(), foot.end());
-  for (const Eigen::Vector2d& p : foot) {
-    const Eigen::Vector2d v = p - Eigen::Vector2d(ox, oy);
-    const double length = std::max(v.norm(), 1e-9);
-    const double factor =
-        height < sensor_above ? std::min(sensor_above / (sensor_above - height), far / length)
-                              : far / length;
-    points.push_back(Eigen::Vector2d(ox, oy) + factor * v);
-  }
-  const std::vector<Eigen::Vector2d> hull = ConvexHull(std::move(points));
-  if (hull.size() >= 3) FillConvex(hull, grid.size, state);
+// The direction (dx, dy) at the centre of azimuth bin `b`: the inverse of
+// AzimuthBins::Of's diamond angle.
+Eigen::Vector2d BinDirection(int b, int per_quadrant) {
+  const int quadrant = b / per_quadrant;
+  const double t = (b % per_quadrant + 0.5) / per_quadrant;
+  // Quadrants 0 and 2 measure ay / (ax + ay), 1 and 3 ax / (ax + ay).
+  const double ax = quadrant % 2 == 0 ? 1 - t : t, ay = quadrant % 2 == 0 ? t : 1 - t;
+  return {quadrant == 0 || quadrant == 3 ? ax : -ax, quadrant <= 1 ? ay : -ay};
 }
+
+// The keyframe's annotated boxes as shadowed range intervals per azimuth bin
+// (squared cells), exact along each bin's centre ray: a ray through the
+// footprint from t_in to t_out hides the ground from t_in to where the sight
+// line over the top face's farthest point t_out meets the box's bottom plane,
+// t_out H / (H - h) (endless when the top is at or above the sensor).
+class BoxShadows {
+ public:
+  void Build(std::span<const ObstacleBox> boxes, const ObservationGrid& grid,
+             const AzimuthBins& bins, double ox, double oy, double oz) {
+    const int num_bins = bins.count();
+    first_.assign(num_bins + 1, 0);
+    entries_.clear();
+    if (boxes.empty()) return;
+    const double inv_res = 1.0 / grid.resolution_m;
+    const Eigen::Vector2d origin(ox, oy);
+    for (const ObstacleBox& box : boxes) {
+      std::vector<Eigen::Vector2d> corners;
+      for (const Eigen::Vector2d& p : box.footprint_world)
+        corners.push_back(
+            {(p.x() - grid.x_min_m) * inv_res - ox, (p.y() - grid.y_min_m) * inv_res - oy});
+      const std::vector<Eigen::Vector2d> hull = ConvexHull(corners);  // counter-clockwise
+      if (hull.size() < 3) continue;
+      // A box holding the sensor (the ego's own) would hide everything.
+      bool inside = true;
+      for (std::size_t i = 0; i < hull.size() && inside; ++i) {
+        const Eigen::Vector2d e = hull[(i + 1) % hull.size()] - hull[i];
+        inside = e.x() * -hull[i].y() - e.y() * -hull[i].x() > 0;
+      }
+      const double sensor_above = oz - box.bottom_z_m;
+      const double height = box.top_z_m - box.bottom_z_m;
+      if (inside || sensor_above <= 0 || !(height > 0)) continue;
+      const double factor = height < sensor_above ? sensor_above / (sensor_above - height)
+                                                  : std::numeric_limits<double>::infinity();
+      // The bins the footprint spans: under pi from outside, so the shortest
+      // circular range holding every corner's bin.
+      const int b0 = bins.Of(static_cast<float>(hull[0].x()), static_cast<float>(hull[0].y()));
+      int lo = 0, hi = 0;
+      for (const Eigen::Vector2d& c : hull) {
+        const int b = bins.Of(static_cast<float>(c.x()), static_cast<float>(c.y()));
+        const int delta = ((b - b0) % num_bins + num_bins + num_bins / 2) % num_bins - num_bins / 2;
+        lo = std::min(lo, delta);
+        hi = std::max(hi, delta);
+      }
+      for (int d = lo; d <= hi; ++d) {
+        const int b = ((b0 + d) % num_bins + num_bins) % num_bins;
+        const Eigen::Vector2d dir = BinDirection(b, bins.per_quadrant()).normalized();
+        // Cyrus-Beck: the ray t * dir against the hull's inner half-planes.
+        double t_in = 0, t_out = std::numeric_limits<double>::infinity();
+        for (std::size_t i = 0; i < hull.size(); ++i) {
+          const Eigen::Vector2d a = hull[i], e = hull[(i + 1) % hull.size()] - a;
+          // Inside: cross(e, p - a) >= 0; along the ray: num + t * den.
+          const double num = e.x() * -a.y() - e.y() * -a.x();
+          const double den = e.x() * dir.y() - e.y() * dir.x();
+          if (den == 0) {
+            if (num < 0) t_out = -1;
+          } else if (den > 0) {
+            t_in = std::max(t_in, -num / den);
+          } else {
+            t_out = std::min(t_out, -num / den);
+          }
+        }
+        if (!(t_in < t_out)) continue;
+        const double end = t_out * factor;
+        entries_.push_back({b, {static_cast<float>(t_in * t_in),
+                                static_cast<float>(std::isinf(end) ? end : end * end)}});
+      }
+    }
+    // Counting sort by bin.
+    for (const Entry& e : entries_) ++first_[e.bin + 1];
+    for (int b = 0; b < num_bins; ++b) first_[b + 1] += first_[b];
+    intervals_.resize(entries_.size());
+    fill_ = first_;
+    for (const Entry& e : entries_) intervals_[fill_[e.bin]++] = e.interval;
+  }
+  const int* first() const { return first_.data(); }
+  const ShadowInterval* intervals() const { return intervals_.data(); }
+
+ private:
+  struct Entry {
+    int bin;
+    ShadowInterval interval;
+  };
+  std::vector<Entry> entries_;
+  std::vector<int> first_, fill_;
+  std::vector<ShadowInterval> intervals_;
+};
 
 void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
                   const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
@@ -444,6 +477,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
   state.assign(grid->observed.size(), kUndecided);
   thread_local SweepShadows shadows;
   thread_local std::vector<int> bin_row;
+  thread_local BoxShadows boxes;
   const AzimuthBins bins(options.azimuth_bin_rad);
   std::size_t first = 0;
   for (std::size_t s = 0; s < sweeps.size(); ++s) {
@@ -455,9 +489,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
                   grid->resolution_m, stats);
     first += count;
     const bool keyframe = s == 0;
-    if (keyframe)
-      for (const ObstacleBox& box : options.keyframe_boxes)
-        FillBoxShadow(box, *grid, ox, oy, origin.z(), state.data());
+    if (keyframe) boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     // Column where dx = col + 0.5 - ox turns >= 0 (the same float test as below).
     int split = 0;
@@ -469,7 +501,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
       const float dy = static_cast<float>(row) + 0.5f - foy;
       std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
       if (keyframe) {
-        // Every cell is undecided (but box shadows): the bins of the row's
+        // Every cell is undecided: the bins of the row's
         // two halves, each of one quadrant, in a loop the compiler
         // vectorises; AzimuthBins::Of's formula.
         const float ay = std::abs(dy);
@@ -491,11 +523,18 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
         const SweepShadows::BinProfile* profiles = shadows.profiles();
         const ShadowInterval* intervals = shadows.intervals();
         const int* row_bins = bin_row.data();
+        const int* box_first = boxes.first();
+        const ShadowInterval* box_intervals = boxes.intervals();
         for (int col = 0; col < size; ++col) {
           const float dx = static_cast<float>(col) + 0.5f - fox;
-          const std::uint8_t state_here = SweepShadows::ClassifyStateIn(
-              profiles, intervals, row_bins[col], dx * dx + dy * dy);
-          out[col] = out[col] != kUndecided ? out[col] : state_here;
+          const float range2 = dx * dx + dy * dy;
+          const int b = row_bins[col];
+          const std::uint8_t state_here =
+              SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
+          bool boxed = false;
+          for (int i = box_first[b]; i < box_first[b + 1]; ++i)
+            boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
+          out[col] = boxed ? kHidden : state_here;
         }
         continue;
       }
