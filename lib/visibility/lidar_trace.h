@@ -136,8 +136,9 @@ struct TraceStats {
 // hide it: cells in the keyframe returns' shadows, and in the shadows of
 // keyframe_boxes cast from the keyframe sensor (the ground under a box and
 // the ground point of every sight line through it: the hull of its footprint
-// and its top face projected from the sensor onto the box's bottom plane) stay
-// unobserved whatever earlier sweeps saw. Accumulation only adds cells.
+// and its top face projected from the sensor onto the box's bottom plane,
+// evaluated along each azimuth bin's centre ray) stay unobserved whatever
+// earlier sweeps saw. Accumulation only adds cells.
 //
 // kGroundTrace. Only returns at most max_height_above_ground_m above their
 // ground are traced: ground hits and the lower parts of objects and walls.
