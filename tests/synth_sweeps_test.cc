@@ -9,7 +9,7 @@
 
 #include "dataset/nuscenes/sample_builder.h"
 #include "dataset/nuscenes/tables.h"
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
 #include "synth/nuscenes_writer.h"
 #include "testing/testing.h"
 
@@ -54,11 +54,14 @@ void CheckPreviousSweeps(int sweep_files, int samples) {
       EXPECT_GT(on_ground, static_cast<int>(sweep.points.size()) / 3);
       EXPECT_GT(sweep.points.size(), 20000u);
     }
+    const LayerSet layers;  // visibility only: INVALID is bit 0
     labels::LabelContext context;
-    const LabelBits one = labels::LabelCamera(sample, 0, context);
+    context.layers = &layers;
+    const GridSpec grid;
+    const LabelBits one = labels::LabelCamera(sample, 0, grid, context);
     context.num_previous_sweeps = 9;
-    const LabelBits many = labels::LabelCamera(sample, 0, context);
-    const int invalid = context.classes.invalid_bit();
+    const LabelBits many = labels::LabelCamera(sample, 0, grid, context);
+    const int invalid = layers.invalid_bit();
     for (std::size_t c = 0; c < one.size(); ++c)
       ASSERT_GE((one.data()[c] >> invalid) & 1, (many.data()[c] >> invalid) & 1) << c;
     accumulated += !sample.previous_sweeps.empty();

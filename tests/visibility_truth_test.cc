@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "geom/bev_frame.h"
-#include "labels/label_camera.h"
+#include "labels/label_view.h"
 #include "synth/lidar_sim.h"
 #include "synth/world.h"
 
@@ -114,7 +114,7 @@ scene::Sample MakeSample(const synth::World& world, const synth::EgoPath& path,
     box.length_m = b.length_m;
     box.width_m = b.width_m;
     box.height_m = b.height_m;
-    box.class_index = -1;  // dropped from the layers (kDrop): only INVALID is measured
+    box.category = "movable_object.debris";  // in no layer, dropped (kDrop): only INVALID is measured
     sample.boxes.push_back(box);
   }
   const geom::Rigid3 world_from_ego = synth::ToRigid3(synth::EgoPoseAt(path, time_s));
@@ -189,13 +189,16 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
     const scene::Sample sample = MakeSample(world, path, objects, time_s, sensor, previous_sweeps);
     scene::Sample without_boxes = sample;
     without_boxes.boxes.clear();
+    const LayerSet no_layers;      // visibility only: INVALID is bit 0, no box is drawn
     labels::LabelContext context;  // no map
+    context.layers = &no_layers;
     context.unmapped = labels::UnmappedPolicy::kDrop;
+    const GridSpec grid;  // the paper's camera grid
     context.num_previous_sweeps = previous_sweeps;
     const std::vector<int> truth =
-        TruthOf(world, synth::BoxesAt(objects, time_s), sample, context.grid);
-    const int invalid_bit = context.classes.invalid_bit();
-    LabelBits shadow_one(context.grid, 0), shadow_many(context.grid, 0);
+        TruthOf(world, synth::BoxesAt(objects, time_s), sample, grid);
+    const int invalid_bit = no_layers.invalid_bit();
+    LabelBits shadow_one(grid, 0), shadow_many(grid, 0);
     for (int r = 0; r < kNumRules; ++r) {
       context.semantics = rules[r].semantics;
       context.trace.rule = rules[r].visibility;
@@ -203,7 +206,7 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
         // The reference uses one sweep whatever is asked.
         context.num_previous_sweeps = rules[r].semantics == labels::Semantics::kRoddick ? 0 : n;
         const LabelBits label =
-            labels::LabelCamera(rules[r].boxes ? sample : without_boxes, 0, context);
+            labels::LabelCamera(rules[r].boxes ? sample : without_boxes, 0, grid, context);
         (n == 0 ? m.one : m.many)[r] += Compare(truth, label, invalid_bit);
         if (r == 2) (n == 0 ? shadow_one : shadow_many) = label;
       }

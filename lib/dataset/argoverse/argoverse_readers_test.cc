@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "core/class_list.h"
+#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/calibration.h"
@@ -377,6 +377,24 @@ TEST(LogFilesTest, LabelRotationIsXyzw) {
       {"l2.json", "record 0", "rotation"});
 }
 
+// Fuzz findings (fuzz/README.md): a number beyond double range made nlohmann
+// throw out_of_range, which escaped as a raw library error (exit 1) instead of
+// an InputError naming the file. The first two inputs are the fuzzers' own.
+TEST(LogFilesTest, NumberOverflowIsAnInputErrorNamingTheFile) {
+  ExpectInputError([] { ParseTrackedObjects("81e400er]", "labels.json"); },
+                   {"labels.json", "invalid JSON", "overflow"});
+  ExpectInputError(
+      [] {
+        ParseCityFromEgo(R"({"rotation": [1.0, 0.0, 0.0, 0.0], )"
+                         R"("translation": [-111e400975952, 846.5, 0.33]})",
+                         "pose.json");
+      },
+      {"pose.json", "invalid JSON"});
+  ExpectInputError(
+      [] { ParseVehicleCalibration(R"({"camera_data_": [], "skew_": 1.1e400})", "calibration.json"); },
+      {"calibration.json", "invalid JSON"});
+}
+
 TEST(LogFilesTest, ClassMappingFollowsLabelSemantics) {
   const ClassList& c = kArgoverseClasses;
   EXPECT_EQ(ArgoverseClassIndex("VEHICLE"), c.IndexOf("vehicle"));
@@ -527,7 +545,7 @@ TEST(BuildSampleTest, CityMapsLoadOncePerCity) {
   EXPECT_EQ(first->cols, 3);
   EXPECT_EQ(first->values, (std::vector<std::uint8_t>{0, 1, 1, 0, 0, 1}));
   EXPECT_EQ(first->pixel_from_world(1, 2), -200.0);
-  EXPECT_EQ(first->class_index, 0);
+  EXPECT_EQ(first->layer, "drivable_area");
   ExpectInputError([&] { maps.DrivableArea("MIA"); }, {"MIA", "driveable_area_mat"});
   fs::remove_all(dir);
 }

@@ -151,7 +151,13 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     // for the polygon layers.
     {
       od::value version;
-      if (!top.find_field_unordered("version").get(version)) {
+      // Only NO_SUCH_FIELD means "absent": after any other error (malformed
+      // JSON) the iterator is abandoned, and using it again is undefined
+      // behaviour inside simdjson (a fuzz finding, fuzz/README.md).
+      const simdjson::error_code error = top.find_field_unordered("version").get(version);
+      if (error != simdjson::SUCCESS && error != simdjson::NO_SUCH_FIELD)
+        at.Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+      if (error == simdjson::SUCCESS) {
         at.field = "version";
         const std::string_view text = RequireString(version, at);
         if (text != "1.0" && text != "1.1" && text != "1.2" && text != "1.3")
@@ -208,11 +214,11 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     });
 
     const ValidityChecker checker;
-    const auto emit = [&](const std::string& polygon_token, int class_index) {
+    const auto emit = [&](const std::string& polygon_token, const char* layer) {
       const auto it = polygons.find(polygon_token);
       if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
       scene::MapPolygon polygon;
-      polygon.class_index = class_index;
+      polygon.layer = layer;
       polygon.world = it->second;
       polygon.valid = checker.IsValid(polygon.world);
       out.push_back(std::move(polygon));
@@ -220,14 +226,12 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
     ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
       const std::vector<std::string> tokens =
           RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
-      for (const std::string& token : tokens) emit(token, 0);
+      for (const std::string& token : tokens) emit(token, "drivable_area");
     });
-    static constexpr std::array<std::pair<const char*, int>, 3> kSingleLayers = {
-        {{"ped_crossing", 1}, {"walkway", 2}, {"carpark_area", 3}}};
-    for (const auto& [layer, class_index] : kSingleLayers) {
+    for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, class_index);
+        emit(token, layer);
       });
     }
   } catch (const simdjson::simdjson_error& e) {
