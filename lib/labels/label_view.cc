@@ -302,6 +302,18 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
   const Eigen::Vector3d origin = sample.sweep.world_from_points * sample.sweep.origin_in_points;
   const double needed = HalfExtentCovering(views, origin.head<2>()) + trace.resolution_m;
   trace.half_extent_m = std::max(trace.half_extent_m, needed);
+  // The keyframe's annotated obstacles hide what they hide whatever the
+  // sweeps saw (the shadow rule; the ground trace ignores them).
+  std::vector<visibility::ObstacleBox> obstacles;
+  if (trace.rule == visibility::VisibilityRule::kShadow) {
+    obstacles.reserve(sample.boxes.size());
+    for (const scene::Box& box : sample.boxes)
+      obstacles.push_back({geom::BoxFootprint(box.center_world, box.world_from_box_rotation,
+                                              box.length_m, box.width_m, box.height_m),
+                           box.center_world.z() - 0.5 * box.height_m,
+                           box.center_world.z() + 0.5 * box.height_m});
+    trace.keyframe_boxes = obstacles;
+  }
   visibility::TraceStats trace_stats;
   observed_ = visibility::TraceObservations(sweeps, trace, &trace_stats);
   stats_->points_traced += trace_stats.num_traced;

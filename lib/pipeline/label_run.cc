@@ -146,7 +146,13 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
   context.fov_of_cameras = options.fov_of_cameras;
   context.unmapped = options.unmapped;
   context.min_lidar_points = options.min_lidar_points;
+  context.trace.rule = options.visibility;
   return context;
+}
+
+std::string VisibilityOption(visibility::VisibilityRule rule) {
+  return rule == visibility::VisibilityRule::kShadow ? "visibility=shadow"
+                                                     : "visibility=ground-trace";
 }
 
 void CheckRunOptions(const LabelRunOptions& options) {

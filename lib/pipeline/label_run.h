@@ -25,6 +25,8 @@ struct LabelRunOptions {
   labels::Semantics semantics = labels::Semantics::kDefault;
   labels::UnmappedPolicy unmapped = labels::UnmappedPolicy::kInvalid;
   int min_lidar_points = 0;
+  // Default semantics: which LiDAR visibility rule (--visibility).
+  visibility::VisibilityRule visibility = visibility::VisibilityRule::kShadow;
   ParallelOptions parallel;
   bool show_progress = true;
   OutputFormat format;   // PNG layout and/or tar shards
@@ -128,6 +130,10 @@ std::vector<LabelOutput> LabelSampleOutputs(
     const labels::LabelContext& context, labels::LabelStats* stats,
     const std::function<std::filesystem::path(const std::string&, const scene::Camera*)>& path_of,
     const std::function<std::string(const scene::Camera*)>& metadata);
+
+// "visibility=shadow" | "visibility=ground-trace" for labels.json's options
+// (default semantics only: compat output records nothing new).
+std::string VisibilityOption(visibility::VisibilityRule rule);
 
 // "bevforge" | "roddick", as written in labels.json.
 std::string SemanticsName(labels::Semantics semantics);

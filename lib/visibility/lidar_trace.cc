@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "core/check.h"
@@ -69,6 +70,7 @@ class AzimuthBins {
   explicit AzimuthBins(double bin_rad)
       : per_quadrant_(std::max(1, static_cast<int>(std::ceil(2.0 / bin_rad)))) {}
   int count() const { return 4 * per_quadrant_; }
+  int per_quadrant() const { return per_quadrant_; }
   int Of(float dx, float dy) const {
     const float ax = std::abs(dx), ay = std::abs(dy);
     const float sum = ax + ay;
@@ -90,12 +92,475 @@ struct FarthestReturn {
   std::uint32_t point = 0;  // into the world points
 };
 
+// The old rule: ground-band returns ray-traced, sweeps OR-ed.
+void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& options,
+                     const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                     ObservationGrid* grid, TraceStats* stats) {
+  const double inv_res = 1.0 / grid->resolution_m;
+  std::uint8_t* observed = grid->observed.data();
+  const int size = grid->size;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  thread_local std::vector<FarthestReturn> farthest;
+  const float max_height = static_cast<float>(options.max_height_above_ground_m);
+  constexpr float kNoGround = std::numeric_limits<float>::infinity();
+  std::size_t k = 0;
+  for (const SweepView& s : sweeps) {
+    const Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
+    const double ox = (origin.x() - grid->x_min_m) * inv_res;
+    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    farthest.assign(bins.count(), FarthestReturn{});
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    const float inv_res_f = static_cast<float>(inv_res);
+    for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
+      const Eigen::Vector3f& w = world[k];
+      // Returns outside the grid have no ground estimate; their height is unknown.
+      const float ground_z = ground.At(w.x(), w.y());
+      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
+      ++stats->num_traced;
+      const float px = w.x() * inv_res_f;
+      const float py = w.y() * inv_res_f;
+      // The return's own cell; px, py >= 0 since it has a ground.
+      const int col = std::min(static_cast<int>(px), size - 1);
+      const int row = std::min(static_cast<int>(py), size - 1);
+      observed[static_cast<std::size_t>(row) * size + col] = 1;
+      const float dx = px - fox;
+      const float dy = py - foy;
+      FarthestReturn& f = farthest[bins.Of(dx, dy)];
+      const float d2 = dx * dx + dy * dy;
+      if (d2 > f.distance2) f = {d2, static_cast<std::uint32_t>(k)};
+    }
+    for (const FarthestReturn& f : farthest) {
+      if (f.distance2 < 0) continue;
+      ++stats->num_rays;
+      const Eigen::Vector3f& end = world[f.point];
+      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
+        observed[static_cast<std::size_t>(row) * size + col] = 1;
+      });
+    }
+  }
+}
+
+// A return as the shadow rule bins it: horizontal range from the sweep's
+// origin and, for an obstacle, where its shadow ends (cells).
+struct BinnedReturn {
+  float range = 0;
+  float shadow_end = -1;  // < 0: a ground return
+};
+
+// Shadowed range intervals of one sweep, per azimuth bin (squared cells).
+struct ShadowInterval {
+  float start2 = 0;
+  float end2 = 0;
+};
+
+// Cell states of the shadow rule.
+constexpr std::uint8_t kUndecided = 0;
+constexpr std::uint8_t kSeen = 1;
+constexpr std::uint8_t kHidden = 2;  // by the keyframe: no earlier sweep may undo it
+
+class SweepShadows {
+ public:
+  // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
+  // in cells and oz in metres.
+  void Build(const std::vector<Eigen::Vector3f>& world, std::size_t first, std::size_t count,
+             const GroundHeight& ground, const AzimuthBins& bins, double ox, double oy, double oz,
+             const TraceOptions& options, double resolution_m, TraceStats* stats) {
+    const int num_bins = bins.count();
+    const float inv_res = static_cast<float>(1.0 / resolution_m);
+    const float res = static_cast<float>(resolution_m);
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    const float foz = static_cast<float>(oz);
+    const float min_height = static_cast<float>(options.obstacle_min_height_m);
+    const float tan_margin = static_cast<float>(std::tan(options.obstacle_top_margin_rad));
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    bin_of_.resize(count);
+    returns_.resize(count);
+    count_.assign(num_bins + 1, 0);
+    int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
+    for (std::size_t i = 0; i < count; ++i) {
+      const Eigen::Vector3f& w = world[first + i];
+      const float ground_z = ground.At(w.x(), w.y());
+      bin_of_[i] = -1;
+      if (ground_z == kInf) continue;  // outside the grid
+      const float dx = w.x() * inv_res - fox;
+      const float dy = w.y() * inv_res - foy;
+      const float range = std::sqrt(dx * dx + dy * dy);
+      if (!(range > 1e-3f)) continue;  // straight above or below the sensor
+      ++num_in_grid;
+      BinnedReturn r{range, -1};
+      if (w.z() - ground_z > min_height) {
+        ++num_obstacles;
+        // The sight line over the top (the return's elevation plus the
+        // margin) meets the ground at H (1 + u t) / (u - t): u = tan of the
+        // return's depression, t = tan(margin), H = sensor above the ground.
+        const float sensor_height = foz - ground_z;
+        const float u = (foz - w.z()) / (range * res);
+        r.shadow_end = kInf;
+        if (sensor_height > 0 && u > tan_margin)
+          r.shadow_end = std::max(
+              range, sensor_height * (1 + u * tan_margin) / (u - tan_margin) * inv_res);
+      }
+      const int b = bins.Of(dx, dy);
+      bin_of_[i] = b;
+      returns_[i] = r;
+      ++count_[b + 1];
+    }
+    stats->num_traced += num_in_grid;
+    stats->num_rays += num_obstacles;
+    for (int b = 0; b < num_bins; ++b) count_[b + 1] += count_[b];
+    sorted_.resize(count_[num_bins]);
+    fill_ = count_;
+    for (std::size_t i = 0; i < count; ++i)
+      if (bin_of_[i] >= 0) sorted_[fill_[bin_of_[i]]++] = returns_[i];
+
+    // Per bin: sort by range (ground first on ties), then sweep outwards.
+    const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
+    first_interval_.assign(num_bins + 1, 0);
+    intervals_.clear();
+    auto emit = [this](float start, float end) {
+      if (end > start) intervals_.push_back({start * start, end * end});
+    };
+    for (int b = 0; b < num_bins; ++b) {
+      BinnedReturn* begin = sorted_.data() + count_[b];
+      BinnedReturn* end = sorted_.data() + count_[b + 1];
+      for (BinnedReturn* p = begin + 1; p < end; ++p)  // insertion sort: a few dozen at most
+        for (BinnedReturn* q = p; q > begin && Before(*q, q[-1]); --q) std::swap(*q, q[-1]);
+      bool active = false;
+      float start = 0, stop = 0;
+      for (const BinnedReturn* p = begin; p < end; ++p) {
+        if (p->shadow_end < 0) {
+          // A ground return well beyond the obstacle: the beam passed over it.
+          if (active && p->range >= start + clip_gap) {
+            emit(start, std::min(stop, p->range));
+            active = false;
+          }
+        } else if (active && p->range <= stop) {
+          stop = std::max(stop, p->shadow_end);
+        } else {
+          if (active) emit(start, stop);
+          active = true;
+          start = p->range;
+          stop = p->shadow_end;
+        }
+      }
+      if (active) emit(start, stop);
+      first_interval_[b + 1] = static_cast<int>(intervals_.size());
+    }
+
+    // Bins without returns borrow the nearest bin with returns (circularly;
+    // on a tie the lower index), within max_azimuth_fill_bins.
+    source_.assign(num_bins, -1);
+    const int reach = options.max_azimuth_fill_bins;
+    int any = -1;
+    for (int b = 0; b < num_bins && any < 0; ++b)
+      if (count_[b + 1] > count_[b]) any = b;
+    if (any < 0) {
+      ResolveProfiles();
+      return;
+    }
+    distance_.assign(num_bins, std::numeric_limits<int>::max());
+    // Forward (bins after a bin with returns), then backward.
+    for (int pass = 0; pass < 2; ++pass) {
+      int last = -1, gap = 0;
+      for (int n = 0; n <= num_bins; ++n) {
+        const int b = pass == 0 ? (any + n) % num_bins : ((any - n) % num_bins + num_bins) % num_bins;
+        if (count_[b + 1] > count_[b]) {
+          last = b;
+          gap = 0;
+          source_[b] = b;
+          distance_[b] = 0;
+          continue;
+        }
+        ++gap;
+        if (last < 0 || gap > reach) continue;
+        // The backward pass wins ties when its source has the lower index.
+        if (gap < distance_[b] || (gap == distance_[b] && last < source_[b])) {
+          distance_[b] = gap;
+          source_[b] = last;
+        }
+      }
+    }
+    ResolveProfiles();
+  }
+
+  // The keyframe's state of a cell in bin `b`: kUndecided (no returns near
+  // enough), kHidden (in a shadow) or kSeen.
+  template <typename Profile>
+  static std::uint8_t ClassifyStateIn(const Profile* profiles, const ShadowInterval* intervals,
+                                      int b, float range2) {
+    const Profile& p = profiles[b];
+    bool hidden = (range2 >= p.start2) & (range2 < p.end2);
+    if (p.more_begin < p.more_end) [[unlikely]]
+      for (int i = p.more_begin; i < p.more_end; ++i)
+        hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
+    const std::uint8_t known = hidden ? kHidden : kSeen;
+    return p.more_begin < 0 ? kUndecided : known;
+  }
+
+  // Bin `b`: -1 = no returns near enough (unknown), 0 = seen, 1 = in a shadow.
+  int Classify(int b, float range2) const {
+    const BinProfile& p = profiles_[b];
+    if (p.more_begin < 0) return -1;
+    if (range2 >= p.start2 && range2 < p.end2) return 1;
+    for (int i = p.more_begin; i < p.more_end; ++i)
+      if (range2 >= intervals_[i].start2 && range2 < intervals_[i].end2) return 1;
+    return 0;
+  }
+
+ public:
+  // A bin's first shadow inline (most bins have at most one; none: start2 =
+  // end2 = 0) and the rest in intervals_; more_begin < 0: unknown.
+  struct BinProfile {
+    float start2 = 0;
+    float end2 = 0;
+    int more_begin = -1;
+    int more_end = -1;
+  };
+  // Raw arrays for the cell loop: its uint8 stores may alias anything, so
+  // members would be reloaded per cell.
+  const BinProfile* profiles() const { return profiles_.data(); }
+  const ShadowInterval* intervals() const { return intervals_.data(); }
+
+ private:
+  void ResolveProfiles() {
+    profiles_.assign(source_.size(), BinProfile{});
+    for (std::size_t b = 0; b < source_.size(); ++b) {
+      const int src = source_[b];
+      if (src < 0) continue;
+      BinProfile& p = profiles_[b];
+      const int first = first_interval_[src], last = first_interval_[src + 1];
+      if (first < last) p.start2 = intervals_[first].start2, p.end2 = intervals_[first].end2;
+      p.more_begin = std::min(first + 1, last);
+      p.more_end = last;
+    }
+  }
+
+  static bool Before(const BinnedReturn& a, const BinnedReturn& b) {
+    if (a.range != b.range) return a.range < b.range;
+    return a.shadow_end < b.shadow_end;  // ground (-1) first
+  }
+  std::vector<int> bin_of_;
+  std::vector<BinnedReturn> returns_;
+  std::vector<BinnedReturn> sorted_;
+  std::vector<int> count_, fill_;
+  std::vector<int> first_interval_;
+  std::vector<ShadowInterval> intervals_;
+  std::vector<int> source_, distance_;
+  std::vector<BinProfile> profiles_;
+};
+
+// Andrew's monotone chain; counter-clockwise, no collinear points.
+std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
+  std::sort(points.begin(), points.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
+  });
+  auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+  };
+  std::vector<Eigen::Vector2d> hull(2 * points.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    while (k >= 2 && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
+    hull[k++] = points[i];
+  }
+  for (std::size_t i = points.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
+    hull[k++] = points[i];
+  }
+  hull.resize(k > 1 ? k - 1 : k);
+  return hull;
+}
+
+// The direction (dx, dy) at the centre of azimuth bin `b`: the inverse of
+// AzimuthBins::Of's diamond angle.
+Eigen::Vector2d BinDirection(int b, int per_quadrant) {
+  const int quadrant = b / per_quadrant;
+  const double t = (b % per_quadrant + 0.5) / per_quadrant;
+  // Quadrants 0 and 2 measure ay / (ax + ay), 1 and 3 ax / (ax + ay).
+  const double ax = quadrant % 2 == 0 ? 1 - t : t, ay = quadrant % 2 == 0 ? t : 1 - t;
+  return {quadrant == 0 || quadrant == 3 ? ax : -ax, quadrant <= 1 ? ay : -ay};
+}
+
+// The keyframe's annotated boxes as shadowed range intervals per azimuth bin
+// (squared cells), exact along each bin's centre ray: a ray through the
+// footprint from t_in to t_out hides the ground from t_in to where the sight
+// line over the top face's farthest point t_out meets the box's bottom plane,
+// t_out H / (H - h) (endless when the top is at or above the sensor).
+class BoxShadows {
+ public:
+  void Build(std::span<const ObstacleBox> boxes, const ObservationGrid& grid,
+             const AzimuthBins& bins, double ox, double oy, double oz) {
+    const int num_bins = bins.count();
+    first_.assign(num_bins + 1, 0);
+    entries_.clear();
+    if (boxes.empty()) return;
+    const double inv_res = 1.0 / grid.resolution_m;
+    const Eigen::Vector2d origin(ox, oy);
+    for (const ObstacleBox& box : boxes) {
+      std::vector<Eigen::Vector2d> corners;
+      for (const Eigen::Vector2d& p : box.footprint_world)
+        corners.push_back(
+            {(p.x() - grid.x_min_m) * inv_res - ox, (p.y() - grid.y_min_m) * inv_res - oy});
+      const std::vector<Eigen::Vector2d> hull = ConvexHull(corners);  // counter-clockwise
+      if (hull.size() < 3) continue;
+      // A box holding the sensor (the ego's own) would hide everything.
+      bool inside = true;
+      for (std::size_t i = 0; i < hull.size() && inside; ++i) {
+        const Eigen::Vector2d e = hull[(i + 1) % hull.size()] - hull[i];
+        inside = e.x() * -hull[i].y() - e.y() * -hull[i].x() > 0;
+      }
+      const double sensor_above = oz - box.bottom_z_m;
+      const double height = box.top_z_m - box.bottom_z_m;
+      if (inside || sensor_above <= 0 || !(height > 0)) continue;
+      const double factor = height < sensor_above ? sensor_above / (sensor_above - height)
+                                                  : std::numeric_limits<double>::infinity();
+      // The bins the footprint spans: under pi from outside, so the shortest
+      // circular range holding every corner's bin.
+      const int b0 = bins.Of(static_cast<float>(hull[0].x()), static_cast<float>(hull[0].y()));
+      int lo = 0, hi = 0;
+      for (const Eigen::Vector2d& c : hull) {
+        const int b = bins.Of(static_cast<float>(c.x()), static_cast<float>(c.y()));
+        const int delta = ((b - b0) % num_bins + num_bins + num_bins / 2) % num_bins - num_bins / 2;
+        lo = std::min(lo, delta);
+        hi = std::max(hi, delta);
+      }
+      for (int d = lo; d <= hi; ++d) {
+        const int b = ((b0 + d) % num_bins + num_bins) % num_bins;
+        const Eigen::Vector2d dir = BinDirection(b, bins.per_quadrant()).normalized();
+        // Cyrus-Beck: the ray t * dir against the hull's inner half-planes.
+        double t_in = 0, t_out = std::numeric_limits<double>::infinity();
+        for (std::size_t i = 0; i < hull.size(); ++i) {
+          const Eigen::Vector2d a = hull[i], e = hull[(i + 1) % hull.size()] - a;
+          // Inside: cross(e, p - a) >= 0; along the ray: num + t * den.
+          const double num = e.x() * -a.y() - e.y() * -a.x();
+          const double den = e.x() * dir.y() - e.y() * dir.x();
+          if (den == 0) {
+            if (num < 0) t_out = -1;
+          } else if (den > 0) {
+            t_in = std::max(t_in, -num / den);
+          } else {
+            t_out = std::min(t_out, -num / den);
+          }
+        }
+        if (!(t_in < t_out)) continue;
+        const double end = t_out * factor;
+        entries_.push_back({b, {static_cast<float>(t_in * t_in),
+                                static_cast<float>(std::isinf(end) ? end : end * end)}});
+      }
+    }
+    // Counting sort by bin.
+    for (const Entry& e : entries_) ++first_[e.bin + 1];
+    for (int b = 0; b < num_bins; ++b) first_[b + 1] += first_[b];
+    intervals_.resize(entries_.size());
+    fill_ = first_;
+    for (const Entry& e : entries_) intervals_[fill_[e.bin]++] = e.interval;
+  }
+  const int* first() const { return first_.data(); }
+  const ShadowInterval* intervals() const { return intervals_.data(); }
+
+ private:
+  struct Entry {
+    int bin;
+    ShadowInterval interval;
+  };
+  std::vector<Entry> entries_;
+  std::vector<int> first_, fill_;
+  std::vector<ShadowInterval> intervals_;
+};
+
+void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
+                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                  ObservationGrid* grid, TraceStats* stats) {
+  const double inv_res = 1.0 / grid->resolution_m;
+  const int size = grid->size;
+  thread_local std::vector<std::uint8_t> state;
+  state.assign(grid->observed.size(), kUndecided);
+  thread_local SweepShadows shadows;
+  thread_local std::vector<int> bin_row;
+  thread_local BoxShadows boxes;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  std::size_t first = 0;
+  for (std::size_t s = 0; s < sweeps.size(); ++s) {
+    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
+    const double ox = (origin.x() - grid->x_min_m) * inv_res;
+    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    const std::size_t count = sweeps[s].points.size();
+    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
+                  grid->resolution_m, stats);
+    first += count;
+    const bool keyframe = s == 0;
+    if (keyframe) boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    // Column where dx = col + 0.5 - ox turns >= 0 (the same float test as below).
+    int split = 0;
+    while (split < size && static_cast<float>(split) + 0.5f - fox < 0) ++split;
+    const int per_quadrant = bins.per_quadrant();
+    const float per_quadrant_f = static_cast<float>(per_quadrant);
+    bin_row.resize(size);
+    for (int row = 0; row < size; ++row) {
+      const float dy = static_cast<float>(row) + 0.5f - foy;
+      std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
+      if (keyframe) {
+        // Every cell is undecided: the bins of the row's
+        // two halves, each of one quadrant, in a loop the compiler
+        // vectorises; AzimuthBins::Of's formula.
+        const float ay = std::abs(dy);
+        for (int half = 0; half < 2; ++half) {
+          const bool right = half == 1;  // dx >= 0
+          const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
+          const bool odd = right != (dy >= 0);
+          const int base = quadrant * per_quadrant;
+          const int c0 = right ? split : 0, c1 = right ? size : split;
+          int* bins_out = bin_row.data();
+          for (int col = c0; col < c1; ++col) {
+            const float ax = std::abs(static_cast<float>(col) + 0.5f - fox);
+            const float sum = std::max(ax + ay, 1e-30f);
+            const float t = (odd ? ax : ay) / sum;
+            bins_out[col] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+          }
+        }
+        // Branch-free but for bins with a second shadow (rare).
+        const SweepShadows::BinProfile* profiles = shadows.profiles();
+        const ShadowInterval* intervals = shadows.intervals();
+        const int* row_bins = bin_row.data();
+        const int* box_first = boxes.first();
+        const ShadowInterval* box_intervals = boxes.intervals();
+        for (int col = 0; col < size; ++col) {
+          const float dx = static_cast<float>(col) + 0.5f - fox;
+          const float range2 = dx * dx + dy * dy;
+          const int b = row_bins[col];
+          const std::uint8_t state_here =
+              SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
+          bool boxed = false;
+          for (int i = box_first[b]; i < box_first[b + 1]; ++i)
+            boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
+          out[col] = boxed ? kHidden : state_here;
+        }
+        continue;
+      }
+      // Earlier sweeps: only the cells the keyframe left undecided (few;
+      // memchr skips the rest).
+      std::uint8_t* const row_end = out + size;
+      for (auto* p = static_cast<std::uint8_t*>(std::memchr(out, kUndecided, size)); p != nullptr;
+           p = static_cast<std::uint8_t*>(std::memchr(p + 1, kUndecided, row_end - p - 1))) {
+        const float dx = static_cast<float>(p - out) + 0.5f - fox;
+        if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+        if (p + 1 == row_end) break;
+      }
+    }
+  }
+  std::uint8_t* observed = grid->observed.data();
+  const std::uint8_t* final_state = state.data();
+  const std::size_t cells = state.size();
+  for (std::size_t i = 0; i < cells; ++i) observed[i] = final_state[i] == kSeen;
+}
+
 }  // namespace
 
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
                                   TraceStats* stats) {
   BEV_CHECK(options.resolution_m > 0 && options.half_extent_m > 0 && options.ground_cell_m > 0 &&
-            options.ground_radius_cells >= 0);
+            options.ground_radius_cells >= 0 && options.max_azimuth_fill_bins >= 0);
   ObservationGrid grid;
   grid.resolution_m = options.resolution_m;
   grid.size = static_cast<int>(std::ceil(2 * options.half_extent_m / options.resolution_m));
@@ -127,54 +592,14 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   }
   ground.Finish();
 
-  const double inv_res = 1.0 / grid.resolution_m;
-  std::uint8_t* observed = grid.observed.data();
-  const int size = grid.size;
-  const AzimuthBins bins(options.azimuth_bin_rad);
-  thread_local std::vector<FarthestReturn> farthest;
-  const float max_height = static_cast<float>(options.max_height_above_ground_m);
-  constexpr float kNoGround = std::numeric_limits<float>::infinity();
-  int num_traced = 0;
-  int num_rays = 0;
-  k = 0;
-  for (const SweepView& s : sweeps) {
-    const Eigen::Vector3d origin = s.world_from_points * s.origin_in_points;
-    const double ox = (origin.x() - grid.x_min_m) * inv_res;
-    const double oy = (origin.y() - grid.y_min_m) * inv_res;
-    farthest.assign(bins.count(), FarthestReturn{});
-    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
-    const float inv_res_f = static_cast<float>(inv_res);
-    for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
-      const Eigen::Vector3f& w = world[k];
-      // Returns outside the grid have no ground estimate; their height is unknown.
-      const float ground_z = ground.At(w.x(), w.y());
-      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
-      ++num_traced;
-      const float px = w.x() * inv_res_f;
-      const float py = w.y() * inv_res_f;
-      // The return's own cell; px, py >= 0 since it has a ground.
-      const int col = std::min(static_cast<int>(px), size - 1);
-      const int row = std::min(static_cast<int>(py), size - 1);
-      observed[static_cast<std::size_t>(row) * size + col] = 1;
-      const float dx = px - fox;
-      const float dy = py - foy;
-      FarthestReturn& f = farthest[bins.Of(dx, dy)];
-      const float d2 = dx * dx + dy * dy;
-      if (d2 > f.distance2) f = {d2, static_cast<std::uint32_t>(k)};
-    }
-    for (const FarthestReturn& f : farthest) {
-      if (f.distance2 < 0) continue;
-      ++num_rays;
-      const Eigen::Vector3f& end = world[f.point];
-      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
-        observed[static_cast<std::size_t>(row) * size + col] = 1;
-      });
-    }
-  }
+  TraceStats local;
+  if (options.rule == VisibilityRule::kGroundTrace)
+    TraceGroundBand(sweeps, options, world, ground, &grid, &local);
+  else
+    TraceShadows(sweeps, options, world, ground, &grid, &local);
   if (stats != nullptr) {
+    *stats = local;
     stats->num_points = static_cast<int>(total);
-    stats->num_traced = num_traced;
-    stats->num_rays = num_rays;
   }
   return grid;
 }
