@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <map>
@@ -8,6 +9,7 @@
 #include "core/input_error.h"
 #include "dataset/argoverse/calibration.h"
 #include "dataset/nuscenes/tables.h"
+#include "imageio/jpeg.h"
 #include "tools/subcommands.h"
 #include "viewer/gallery.h"
 #include "viewer/label_set.h"
@@ -20,7 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct ViewFlags {
-  std::vector<std::string> inputs;  // LABEL.png | OUTDIR, then optional keys
+  std::vector<std::string> inputs;  // LABEL.png|.npy | OUTDIR, then optional keys
   std::string dataroot;
   std::string out_file;
   std::string layers;  // comma-separated class names or bits
@@ -30,7 +32,8 @@ struct ViewFlags {
   bool stats = false;
 };
 
-// One label to show: its file and its key (path under the label folder, no .png).
+// One label to show: its file and its key (path under the label folder, no
+// extension).
 struct Item {
   fs::path png;
   std::string key;
@@ -61,17 +64,142 @@ class CameraFinder {
                      "'" + info_.dataset + "' has no camera lookup (nuscenes, argoverse)");
   }
 
+  // Ground views: the sample's cameras (as fields of view) and, for the LiDAR
+  // frame, where the ego lies in it.
+  viewer::GroundMarkers FindRig(const Item& item) {
+    if (info_.dataset == "nuscenes") return FindNuScenesRig(item);
+    if (info_.dataset == "argoverse") return FindArgoverseRig(item);
+    throw InputError(labels_json_, "labels", "dataset",
+                     "'" + info_.dataset + "' has no camera lookup (nuscenes, argoverse)");
+  }
+
  private:
+  void LoadNuScenes() {
+    namespace nu = dataset::nuscenes;
+    if (tables_) return;
+    if (info_.dataset_version.empty())
+      throw InputError(labels_json_, "labels", "dataset_version",
+                       "missing: --dataroot needs it to find the nuScenes tables");
+    tables_ = nu::LoadTables(dataroot_, info_.dataset_version);
+    for (nu::Index i = 0; i < tables_->sample_data.size(); ++i)
+      by_token_.emplace(tables_->sample_data[i].token, i);
+    for (nu::Index i = 0; i < tables_->samples.size(); ++i)
+      sample_by_token_.emplace(tables_->samples[i].token, i);
+  }
+
+  // The channels to draw: labels.json's cameras, else every camera sensor.
+  std::vector<std::string> CameraNames(const std::vector<std::string>& all) const {
+    return info_.cameras.empty() ? all : info_.cameras;
+  }
+
+  viewer::GroundMarkers FindNuScenesRig(const Item& item) {
+    namespace nu = dataset::nuscenes;
+    LoadNuScenes();
+    // Ground labels are named <sample token>.png|.npy.
+    const std::string stem = item.png.stem().string();
+    const std::optional<nu::Token> token = nu::Token::FromHex(stem);
+    if (!token) throw InputError(item.png, "file name is not a nuScenes sample token");
+    const auto it = sample_by_token_.find(*token);
+    if (it == sample_by_token_.end())
+      throw InputError(item.png, "no sample " + stem + " in " +
+                                     (dataroot_ / info_.dataset_version).string());
+    const nu::Index sample = it->second;
+    auto ego_from = [&](const nu::CalibratedSensor& sensor) {
+      return geom::MakeRigid3(sensor.rotation_wxyz,
+                              Eigen::Vector3d(sensor.translation[0], sensor.translation[1],
+                                              sensor.translation[2]));
+    };
+    viewer::GroundMarkers markers;
+    std::vector<std::string> all;
+    for (const nu::Sensor& sensor : tables_->sensors)
+      if (sensor.modality == "camera") all.push_back(sensor.channel);
+    for (const std::string& channel : CameraNames(all)) {
+      const nu::Index data_index = tables_->SampleDataOf(sample, channel);
+      if (data_index == nu::kNone) continue;  // a sample without this camera
+      const nu::SampleData& data = tables_->sample_data[data_index];
+      const nu::CalibratedSensor& sensor = tables_->calibrated_sensors[data.calibrated_sensor];
+      if (!sensor.has_intrinsics) continue;
+      viewer::CameraFrustum camera;
+      camera.name = channel;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) camera.intrinsics(r, c) = sensor.intrinsics_rowmajor[r * 3 + c];
+      camera.width_px = data.width_px;
+      camera.ego_from_camera = ego_from(sensor);
+      markers.cameras.push_back(std::move(camera));
+    }
+    if (info_.frame == viewer::LabelFrame::kLidar) {
+      const nu::Index lidar = tables_->SampleDataOf(sample, "LIDAR_TOP");
+      if (lidar == nu::kNone)
+        throw InputError(item.png, "sample " + stem + " has no LIDAR_TOP keyframe");
+      markers.view_from_ego =
+          ego_from(tables_->calibrated_sensors[tables_->sample_data[lidar].calibrated_sensor])
+              .inverse();
+    }
+    return markers;
+  }
+
+  viewer::GroundMarkers FindArgoverseRig(const Item& item) {
+    // <split>/<log>/<log>_<lidar ts>.png|.npy, as the generator writes them.
+    const fs::path key(item.key);
+    std::vector<std::string> parts;
+    for (const fs::path& part : key) parts.push_back(part.string());
+    if (parts.size() != 3 || parts[2].rfind(parts[1] + "_", 0) != 0)
+      throw InputError(item.png, "not an Argoverse ground label path <split>/<log>/<log>_<ts>");
+    const fs::path log_dir = dataroot_ / parts[0] / parts[1];
+    const dataset::argoverse::VehicleCalibration& calibration = Calibration(log_dir);
+    viewer::GroundMarkers markers;
+    std::vector<std::string> all;
+    for (const auto& camera : calibration.cameras) all.push_back(camera.name);
+    for (const std::string& name : CameraNames(all)) {
+      const dataset::argoverse::CameraCalibration* found = calibration.Find(name);
+      if (found == nullptr)
+        throw InputError(log_dir / "vehicle_calibration_info.json", "image_raw_" + name,
+                         "camera_data_", "no such camera");
+      viewer::CameraFrustum camera;
+      camera.name = name;
+      camera.intrinsics = found->Intrinsics();
+      camera.ego_from_camera = found->ego_from_camera;
+      camera.width_px = ArgoverseImageWidth(log_dir / name, *found);
+      markers.cameras.push_back(std::move(camera));
+    }
+    if (info_.frame == viewer::LabelFrame::kLidar)
+      markers.view_from_ego = calibration.ego_from_up_lidar.inverse();
+    return markers;
+  }
+
+  // The calibration has no image size: read it from one of the camera's JPEGs.
+  // A log without images (a metadata-only copy) falls back to 2 cx, the
+  // centred principal point of the ring cameras.
+  int ArgoverseImageWidth(const fs::path& camera_dir,
+                          const dataset::argoverse::CameraCalibration& calibration) {
+    const auto cached = widths_.find(camera_dir.string());
+    if (cached != widths_.end()) return cached->second;
+    int width = static_cast<int>(std::lround(2.0 * calibration.focal_center_x_px));
+    std::error_code error;
+    std::vector<fs::path> jpegs;
+    for (const auto& entry : fs::directory_iterator(camera_dir, error))
+      if (entry.path().extension() == ".jpg") jpegs.push_back(entry.path());
+    if (!jpegs.empty()) {
+      const fs::path first = *std::min_element(jpegs.begin(), jpegs.end());
+      width = imageio::ReadJpegInfo(ReadFileBytes(first), first.string()).width;
+    }
+    widths_.emplace(camera_dir.string(), width);
+    return width;
+  }
+
+  const dataset::argoverse::VehicleCalibration& Calibration(const fs::path& log_dir) {
+    auto it = calibrations_.find(log_dir.string());
+    if (it == calibrations_.end())
+      it = calibrations_
+               .emplace(log_dir.string(), dataset::argoverse::ReadVehicleCalibration(
+                                              log_dir / "vehicle_calibration_info.json"))
+               .first;
+    return it->second;
+  }
+
   viewer::CameraModel FindNuScenes(const Item& item) {
     namespace nu = dataset::nuscenes;
-    if (!tables_) {
-      if (info_.dataset_version.empty())
-        throw InputError(labels_json_, "labels", "dataset_version",
-                         "missing: --dataroot needs it to find the nuScenes tables");
-      tables_ = nu::LoadTables(dataroot_, info_.dataset_version);
-      for (nu::Index i = 0; i < tables_->sample_data.size(); ++i)
-        by_token_.emplace(tables_->sample_data[i].token, i);
-    }
+    LoadNuScenes();
     // nuScenes labels are named <camera sample_data token>.png.
     const std::string stem = item.png.stem().string();
     const std::optional<nu::Token> token = nu::Token::FromHex(stem);
@@ -108,13 +236,7 @@ class CameraFinder {
       throw InputError(item.png,
                        "not an Argoverse label path <split>/<log>/<camera>/<camera>_<ts>.png");
     const fs::path log_dir = dataroot_ / parts[0] / parts[1];
-    auto it = calibrations_.find(log_dir.string());
-    if (it == calibrations_.end())
-      it = calibrations_
-               .emplace(log_dir.string(), dataset::argoverse::ReadVehicleCalibration(
-                                              log_dir / "vehicle_calibration_info.json"))
-               .first;
-    const dataset::argoverse::CameraCalibration* calibration = it->second.Find(parts[2]);
+    const dataset::argoverse::CameraCalibration* calibration = Calibration(log_dir).Find(parts[2]);
     if (calibration == nullptr)
       throw InputError(log_dir / "vehicle_calibration_info.json", "image_raw_" + parts[2],
                        "camera_data_", "no such camera");
@@ -132,6 +254,8 @@ class CameraFinder {
   fs::path labels_json_;
   std::optional<dataset::nuscenes::Tables> tables_;
   std::map<dataset::nuscenes::Token, dataset::nuscenes::Index> by_token_;
+  std::map<dataset::nuscenes::Token, dataset::nuscenes::Index> sample_by_token_;
+  std::map<std::string, int> widths_;
   std::map<std::string, dataset::argoverse::VehicleCalibration> calibrations_;
 };
 
@@ -161,6 +285,37 @@ std::vector<int> ParseLayers(const std::string& list, const viewer::LabelSetInfo
   return layers;
 }
 
+// How a label's cells go on the screen: camera labels far at the top; ego
+// labels forward (x) up and left (y) left; LiDAR labels with the car's forward
+// up: nuScenes LIDAR_TOP points y forward (drawn +y up, x right), Argoverse's
+// up LiDAR x forward (drawn as the ego frame).
+viewer::PanelStyle PanelStyleOf(const viewer::LabelSetInfo& info) {
+  viewer::PanelStyle style;
+  if (info.frame == viewer::LabelFrame::kEgo)
+    style.orientation = viewer::PanelOrientation::kForwardX;
+  else if (info.frame == viewer::LabelFrame::kLidar)
+    style.orientation = info.dataset == "nuscenes" ? viewer::PanelOrientation::kForwardY
+                                                   : viewer::PanelOrientation::kForwardX;
+  // v2 sets may list objects before map layers (lss: vehicle is bit 0): the
+  // composite stacks map and raster layers first, then objects, each in bit order.
+  if (!info.object_layer.empty()) {
+    for (int pass = 0; pass < 2; ++pass)
+      for (int c = 0; c < info.num_classes(); ++c)
+        if (info.object_layer[static_cast<std::size_t>(c)] == (pass == 1))
+          style.draw_order.push_back(c);
+  }
+  return style;
+}
+
+std::string MarkerNote(const viewer::LabelSetInfo& info, const viewer::GroundMarkers& markers,
+                       bool have_dataset) {
+  std::string note = "red: ego car, forward up";
+  if (info.frame == viewer::LabelFrame::kLidar && !have_dataset)
+    note = "red: ego car drawn at the LiDAR (no --dataroot)";
+  if (!markers.cameras.empty()) note += "; magenta: camera FoVs";
+  return note;
+}
+
 int RunView(const ViewFlags& flags) {
   const fs::path input = flags.inputs.front();
   fs::path label_dir;
@@ -185,15 +340,18 @@ int RunView(const ViewFlags& flags) {
     items.clear();
     for (const std::string& key : keys) {
       fs::path png = label_dir / key;
-      if (png.extension() != ".png") png += ".png";
+      if (png.extension() != info.extension()) png += info.extension();
       items.push_back({png, KeyOf(fs::path(key).replace_extension())});
     }
   } else if (input_is_dir) {
-    std::vector<fs::path> all = viewer::ListLabelPngs(label_dir);
+    std::vector<fs::path> all = viewer::ListLabelFiles(label_dir, info.extension());
     // A gallery written inside the label folder holds figure PNGs, not labels.
     if (!flags.html_dir.empty() && fs::exists(flags.html_dir))
       std::erase_if(all, [&](const fs::path& p) { return IsUnder(label_dir / p, flags.html_dir); });
-    if (all.empty()) throw InputError(label_dir, "no label PNGs in this folder");
+    if (all.empty())
+      throw InputError(label_dir, info.file_kind == viewer::LabelFileKind::kNpy
+                                      ? "no label .npy files in this folder"
+                                      : "no label PNGs in this folder");
     std::size_t count = 1;
     if (flags.grid > 0)
       count = std::min<std::size_t>(static_cast<std::size_t>(flags.grid), all.size());
@@ -205,6 +363,8 @@ int RunView(const ViewFlags& flags) {
 
   viewer::FigureOptions options;
   options.layers = ParseLayers(flags.layers, info);
+  options.frame = info.frame;
+  options.style = PanelStyleOf(info);
   std::optional<CameraFinder> finder;
   if (!flags.dataroot.empty()) finder.emplace(flags.dataroot, info, labels_json);
   const bool want_figures = !flags.html_dir.empty() || !flags.out_file.empty() || !flags.stats;
@@ -216,14 +376,23 @@ int RunView(const ViewFlags& flags) {
                label_dir.string() + ")";
   page.grid = info.grid;
   page.class_names = info.class_names;
+  page.style = options.style;
   for (std::size_t i = 0; i < items.size(); ++i) {
     const Item& item = items[i];
-    const LabelBits label = viewer::ReadLabel(item.png, info);
+    const viewer::Label label = viewer::ReadLabel(item.png, info);
     viewer::Accumulate(viewer::CountClasses(label, info.num_classes()), &stats);
     if (!want_figures) continue;
     std::optional<viewer::CameraModel> camera;
-    if (finder) camera = finder->Find(item);
-    options.title = item.key + "  [" + info.dataset + "]";
+    viewer::GroundMarkers markers;
+    if (info.ground_view()) {
+      if (finder) markers = finder->FindRig(item);
+      markers.note = MarkerNote(info, markers, finder.has_value());
+      options.ground = &markers;
+    } else if (finder) {
+      camera = finder->Find(item);
+    }
+    options.title = item.key + "  [" + info.dataset + ", " +
+                    std::string(viewer::LabelFrameName(info.frame)) + " frame]";
     viewer::RgbImage figure =
         viewer::RenderFigure(label, info.class_names, options, camera ? &*camera : nullptr);
     if (!flags.html_dir.empty())
@@ -262,14 +431,18 @@ void RegisterView(CLI::App& app, Action* action) {
   static ViewFlags flags_storage;
   ViewFlags* flags = &flags_storage;
   CLI::App* sub = app.add_subcommand(
-      "view", "Render labels as figures: BEV map (far at the top) + legend + camera overlay");
+      "view",
+      "Render labels as figures: BEV map (camera labels far at the top, ego/lidar labels forward "
+      "up with the ego car and camera fields of view) + legend (+ camera overlay)");
   sub->add_option("inputs", flags->inputs,
-                  "LABEL.png or OUTDIR (the folder with labels.json), then optional label keys "
-                  "(paths under OUTDIR, .png optional) for a contact sheet")
+                  "LABEL.png|.npy or OUTDIR (the folder with labels.json), then optional label "
+                  "keys (paths under OUTDIR, extension optional) for a contact sheet")
       ->required();
   sub->add_option("--dataroot", flags->dataroot,
-                  "Dataset root: project the label onto its camera image (nuscenes: the PNG stem "
-                  "is the sample_data token; argoverse: <split>/<log>/<camera>/...)")
+                  "Dataset root: camera labels are projected onto their camera image (nuscenes: "
+                  "the PNG stem is the sample_data token; argoverse: <split>/<log>/<camera>/...); "
+                  "ego/lidar labels get the sample's camera fields of view (nuscenes: the stem "
+                  "is the sample token; argoverse: <split>/<log>/<log>_<ts>)")
       ->check(CLI::ExistingDirectory);
   sub->add_option("--out", flags->out_file, "Figure PNG to write (default bevforge-view.png)");
   // One string split here: a vector option would take a following positional as a layer.

@@ -50,22 +50,29 @@ std::string ScriptSafeJson(const nlohmann::json& value) {
   return out;
 }
 
-// The page's script. It mirrors RenderBev's colour rule (highest-index class,
-// INVALID black, far at the top) restricted to the ticked classes.
+// The page's script. It mirrors RenderBev's colour rule (top class of the draw
+// order, INVALID black, cells placed by the orientation) restricted to the
+// ticked classes.
 constexpr const char* kScript = R"JS(
 "use strict";
 const DATA = JSON.parse(document.getElementById("gallery-data").textContent);
 const ROWS = DATA.rows, COLS = DATA.cols, NUM_CLASSES = DATA.num_classes;
 const INVALID_BIT = NUM_CLASSES;
+// Screen size of a canvas: "y_up" (forward = +y) draws rows across.
+const ORIENT = DATA.orientation;
+const WIDTH = ORIENT === "y_up" ? ROWS : COLS, HEIGHT = ORIENT === "y_up" ? COLS : ROWS;
+// Stacking order of the composite, bottom first.
+const ORDER = DATA.order;
 
 function decode(runs) {
-  const values = new Uint16Array(ROWS * COLS);
+  const low = new Uint32Array(ROWS * COLS), high = new Uint32Array(ROWS * COLS);
   let at = 0;
-  for (let i = 0; i + 1 < runs.length; i += 2) {
-    values.fill(runs[i], at, at + runs[i + 1]);
-    at += runs[i + 1];
+  for (let i = 0; i + 2 < runs.length; i += 3) {
+    low.fill(runs[i], at, at + runs[i + 2]);
+    high.fill(runs[i + 1], at, at + runs[i + 2]);
+    at += runs[i + 2];
   }
-  return values;
+  return {low, high};
 }
 const LABELS = DATA.labels.map(decode);
 
@@ -76,21 +83,35 @@ function enabledBits() {
   return enabled;
 }
 
-function colourOf(value, enabled) {
-  if (enabled[INVALID_BIT] && (value >> INVALID_BIT) & 1) return DATA.invalid;
-  for (let c = NUM_CLASSES - 1; c >= 0; --c)
-    if (enabled[c] && (value >> c) & 1) return DATA.palette[c];
+function hasBit(low, high, bit) {
+  return bit < 32 ? (low >>> bit) & 1 : (high >>> (bit - 32)) & 1;
+}
+
+function colourOf(low, high, enabled) {
+  if (enabled[INVALID_BIT] && hasBit(low, high, INVALID_BIT)) return DATA.invalid;
+  for (let k = ORDER.length - 1; k >= 0; --k) {
+    const c = ORDER[k];
+    if (enabled[c] && hasBit(low, high, c)) return DATA.palette[c];
+  }
   return DATA.empty;
 }
 
-function draw(canvas, values, enabled) {
+// The screen pixel of cell (row, col), as RenderBev places it.
+function screenAt(row, col) {
+  if (ORIENT === "x_up") return [COLS - 1 - col, ROWS - 1 - row];
+  if (ORIENT === "y_up") return [row, COLS - 1 - col];
+  return [col, ROWS - 1 - row];  // camera: far at the top
+}
+
+function draw(canvas, label, enabled) {
   const context = canvas.getContext("2d");
-  const image = context.createImageData(COLS, ROWS);
+  const image = context.createImageData(WIDTH, HEIGHT);
   for (let row = 0; row < ROWS; ++row) {
-    const y = ROWS - 1 - row;  // far at the top
     for (let col = 0; col < COLS; ++col) {
-      const rgb = colourOf(values[row * COLS + col], enabled);
-      const at = 4 * (y * COLS + col);
+      const i = row * COLS + col;
+      const rgb = colourOf(label.low[i], label.high[i], enabled);
+      const [x, y] = screenAt(row, col);
+      const at = 4 * (y * WIDTH + x);
       image.data[at] = rgb[0];
       image.data[at + 1] = rgb[1];
       image.data[at + 2] = rgb[2];
@@ -110,7 +131,7 @@ function redraw() {
 function countColour(rgb) {
   let count = 0;
   document.querySelectorAll("canvas.bev").forEach(canvas => {
-    const pixels = canvas.getContext("2d").getImageData(0, 0, COLS, ROWS).data;
+    const pixels = canvas.getContext("2d").getImageData(0, 0, WIDTH, HEIGHT).data;
     for (let i = 0; i < pixels.length; i += 4)
       if (pixels[i] === rgb[0] && pixels[i + 1] === rgb[1] && pixels[i + 2] === rgb[2]) ++count;
   });
@@ -168,13 +189,14 @@ canvas.bev { display: block; margin-top: 4px; width: 300px; height: auto; image-
 
 }  // namespace
 
-std::vector<std::uint32_t> RunLengthEncode(const LabelBits& label) {
+std::vector<std::uint32_t> RunLengthEncode(const Label& label) {
   std::vector<std::uint32_t> runs;
-  const std::uint16_t* values = label.data();
+  const std::uint64_t* values = label.data();
   for (std::size_t i = 0; i < label.size();) {
     std::size_t end = i + 1;
     while (end < label.size() && values[end] == values[i]) ++end;
-    runs.push_back(values[i]);
+    runs.push_back(static_cast<std::uint32_t>(values[i] & 0xffffffffu));
+    runs.push_back(static_cast<std::uint32_t>(values[i] >> 32));
     runs.push_back(static_cast<std::uint32_t>(end - i));
     i = end;
   }
@@ -194,7 +216,7 @@ std::string GalleryFileId(int index, std::string_view name) {
 }
 
 GalleryEntry WriteGalleryFigure(const std::filesystem::path& gallery_dir, int index,
-                                const std::string& name, const LabelBits& label,
+                                const std::string& name, const Label& label,
                                 const RgbImage& figure) {
   const std::string id = GalleryFileId(index, name);
   GalleryEntry entry;
@@ -214,6 +236,15 @@ std::string GalleryHtml(const GalleryPage& page) {
   data["rows"] = page.grid.rows;
   data["cols"] = page.grid.cols;
   data["num_classes"] = num_classes;
+  switch (page.style.orientation) {
+    case PanelOrientation::kCameraFarUp: data["orientation"] = "camera"; break;
+    case PanelOrientation::kForwardX: data["orientation"] = "x_up"; break;
+    case PanelOrientation::kForwardY: data["orientation"] = "y_up"; break;
+  }
+  std::vector<int> order = page.style.draw_order;
+  if (order.empty())
+    for (int c = 0; c < num_classes; ++c) order.push_back(c);
+  data["order"] = order;
   data["palette"] = nlohmann::json::array();
   for (int c = 0; c < num_classes; ++c) {
     const Rgb color = ClassColor(c);
@@ -268,8 +299,9 @@ std::string GalleryHtml(const GalleryPage& page) {
     html += "<div class=\"card\"><a href=\"" + href + "\"><img src=\"" +
             EscapeHtml(entry.thumb_href) + "\" alt=\"" + EscapeHtml(entry.name) +
             "\"></a><a href=\"" + href + "\"><canvas class=\"bev\" data-index=\"" +
-            std::to_string(i) + "\" width=\"" + std::to_string(page.grid.cols) + "\" height=\"" +
-            std::to_string(page.grid.rows) + "\"></canvas></a><div class=\"name\">" +
+            std::to_string(i) + "\" width=\"" +
+            std::to_string(PanelWidthCells(page.grid, page.style.orientation)) + "\" height=\"" +
+            std::to_string(PanelHeightCells(page.grid, page.style.orientation)) + "\"></canvas></a><div class=\"name\">" +
             EscapeHtml(entry.name) + "</div></div>\n";
   }
   html += "</section>\n<pre id=\"selftest-log\"></pre>\n";

@@ -12,12 +12,12 @@ namespace bev::viewer {
 namespace {
 
 TEST(RunLengthEncodeTest, HandCountedRuns) {
-  LabelBits label(GridSpec{0, 0, 1, 2, 3});  // 6 cells, row-major
+  Label label(GridSpec{0, 0, 1, 2, 3});  // 6 cells, row-major
   label.at(0, 1) = 5;
   label.at(0, 2) = 5;
   label.at(1, 0) = 5;
   label.at(1, 2) = 16384;
-  EXPECT_EQ(RunLengthEncode(label), (std::vector<std::uint32_t>{0, 1, 5, 3, 0, 1, 16384, 1}));
+  EXPECT_EQ(RunLengthEncode(label), (std::vector<std::uint32_t>{0, 0, 1, 5, 0, 3, 0, 0, 1, 16384, 0, 1}));
 }
 
 TEST(GalleryFileIdTest, SafeAndUnique) {
@@ -27,7 +27,7 @@ TEST(GalleryFileIdTest, SafeAndUnique) {
 
 TEST(GalleryTest, WritesFiguresThumbnailsAndASelfContainedPage) {
   const std::filesystem::path dir = testing::MakeTempDir("viewer-gallery");
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(0, 0) = 1u << 4;
   const RgbImage figure(800, 450, {10, 20, 30});
   GalleryPage page;
@@ -60,8 +60,20 @@ TEST(GalleryTest, WritesFiguresThumbnailsAndASelfContainedPage) {
   EXPECT_EQ(html.find("http"), std::string::npos);
   EXPECT_EQ(html.find("<script src"), std::string::npos);
   EXPECT_EQ(html.find("<link"), std::string::npos);
-  // The runs of the label: cell 0 = 16 (car), then 39 199 empty cells.
-  EXPECT_NE(html.find("[[16,1,0,39199]]"), std::string::npos);
+  // The runs of the label as (low, high, length): cell 0 = 16 (car), then 39 199 empty cells.
+  EXPECT_NE(html.find("[[16,0,1,0,0,39199]]"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace bev::viewer
+
+namespace bev::viewer {
+namespace {
+
+TEST(RunLengthEncodeTest, WideValuesSplitIntoLowAndHighHalves) {
+  Label label(GridSpec{0, 0, 1, 1, 2});
+  label.at(0, 0) = (std::uint64_t{1} << 40) | 3;  // high half 2^8 = 256, low 3
+  EXPECT_EQ(RunLengthEncode(label), (std::vector<std::uint32_t>{3, 256, 1, 0, 0, 1}));
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "core/files.h"
 #include "core/input_error.h"
 #include "imageio/png.h"
+#include "records/label_npy.h"
 #include "records/label_png.h"
 #include "records/labels_json.h"
 #include "testing/testing.h"
@@ -101,7 +102,7 @@ TEST_F(ReadLabelTest, RoundTripsARecordsLabel) {
   label.at(3, 4) = (1u << 14) | 1u;
   label.at(195, 199) = 1u << 13;
   records::WriteLabelPng(dir_ / "a.png", label);
-  EXPECT_EQ(ReadLabel(dir_ / "a.png", info_), label);
+  EXPECT_EQ(ReadLabel(dir_ / "a.png", info_), WidenLabel(label));
 }
 
 TEST_F(ReadLabelTest, ForeignPngsAreInputErrorsNamingTheFile) {
@@ -140,6 +141,100 @@ TEST(ListLabelPngsTest, RecursiveSortedWithoutTempFiles) {
   EXPECT_EQ(labels[0], "a.png");
   EXPECT_EQ(labels[1], "b.png");
   EXPECT_EQ(labels[2].generic_string(), "train/log/cam/cam_1.png");
+}
+
+// A v2 labels.json as records writes it: an ego (or lidar) grid and `n` layers,
+// layer 0 from boxes, the rest from map polygons.
+std::string GroundJson(int n, geom::ViewFrame frame = geom::ViewFrame::kEgo) {
+  LayerSet layers;
+  layers.name = "test";
+  layers.layers.push_back({"vehicle", {.boxes = {"vehicle.*"}}});
+  for (int k = 1; k < n; ++k)
+    layers.layers.push_back({"map" + std::to_string(k), {.map_polygons = {"drivable_area"}}});
+  records::LabelSetDescription description{"nuscenes", "v1.0-mini", "bevforge", "0.1.0",
+                                           "<out>/<sample token>.png", GridSpec{}, layers,
+                                           {"CAM_FRONT"}, {}, std::nullopt};
+  records::LabelSetDescription::View view;
+  view.preset = "custom";
+  view.frame = frame;
+  view.ground = geom::GroundGrid{-10.0, 30.0, -20.0, 20.0, 0.5};  // 80 x 80 cells
+  description.view = view;
+  return records::LabelSetJson(description);
+}
+
+TEST(LabelSetJsonV2Test, ReadsAnEgoViewAndItsLayers) {
+  const LabelSetInfo info = ParseLabelSetJson(GroundJson(6), "labels.json");
+  EXPECT_EQ(info.format_version, 2);
+  EXPECT_EQ(info.frame, LabelFrame::kEgo);
+  // Row = i along x from -10 m, col = j along y from -20 m.
+  EXPECT_EQ(info.grid, (GridSpec{-20.0, -10.0, 0.5, 80, 80}));
+  EXPECT_EQ(info.file_kind, LabelFileKind::kPng16);
+  EXPECT_STREQ(info.extension(), ".png");
+  ASSERT_EQ(info.num_classes(), 6);
+  EXPECT_EQ(info.class_names[0], "vehicle");
+  EXPECT_EQ(info.invalid_bit(), 6);
+  EXPECT_EQ(info.object_layer, (std::vector<bool>{true, false, false, false, false, false}));
+  EXPECT_EQ(ParseLabelSetJson(GroundJson(3, geom::ViewFrame::kLidar), "l.json").frame,
+            LabelFrame::kLidar);
+}
+
+TEST(LabelSetJsonV2Test, TwentyLayersAreUint32Npy) {
+  const LabelSetInfo info = ParseLabelSetJson(GroundJson(20), "labels.json");
+  EXPECT_EQ(info.file_kind, LabelFileKind::kNpy);
+  EXPECT_EQ(info.dtype, "uint32");
+  EXPECT_STREQ(info.extension(), ".npy");
+  EXPECT_EQ(info.invalid_bit(), 20);
+}
+
+TEST(LabelSetJsonV2Test, BadFieldsNameFileRecordAndField) {
+  auto edited = [](std::string text, const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return text.replace(at, from.size(), to);
+  };
+  const std::string newer = ErrorOf([&] {
+    ParseLabelSetJson(edited(GroundJson(6), "bevforge-labels-v2", "bevforge-labels-v3"),
+                      "/o/labels.json");
+  });
+  EXPECT_NE(newer.find("/o/labels.json"), std::string::npos) << newer;
+  EXPECT_NE(newer.find("bevforge-labels-v3"), std::string::npos) << newer;
+  const std::string nx = ErrorOf([&] {
+    ParseLabelSetJson(edited(GroundJson(6), "\"nx\": 80", "\"nx\": 81"), "labels.json");
+  });
+  EXPECT_NE(nx.find("view"), std::string::npos) << nx;
+  EXPECT_NE(nx.find("nx"), std::string::npos) << nx;
+  // 20 layers + INVALID do not fit a 16-bit PNG.
+  std::string small = edited(GroundJson(20), "\"kind\": \"npy\"", "\"kind\": \"png16\"");
+  small = edited(small, "\"dtype\": \"uint32\"", "\"dtype\": \"uint16\"");
+  const std::string too_small = ErrorOf([&] { ParseLabelSetJson(small, "labels.json"); });
+  EXPECT_NE(too_small.find("encoding"), std::string::npos) << too_small;
+  const std::string frame = ErrorOf([&] {
+    ParseLabelSetJson(edited(GroundJson(6), "\"frame\": \"ego\"", "\"frame\": \"sky\""),
+                      "labels.json");
+  });
+  EXPECT_NE(frame.find("frame"), std::string::npos) << frame;
+}
+
+TEST(ReadLabelV2Test, NpyLabelsKeepBitsAboveSixteen) {
+  const std::filesystem::path dir = testing::MakeTempDir("viewer-npy");
+  const LabelSetInfo info = ParseLabelSetJson(GroundJson(20), "labels.json");
+  Grid<std::uint64_t> label(info.grid);
+  label.at(3, 70) = (std::uint64_t{1} << 19) | 1;
+  label.at(79, 0) = std::uint64_t{1} << 20;  // INVALID
+  WriteFileAtomic(dir / "a.npy", records::EncodeLabelNpy(label, records::LabelEncoding::kNpyU32));
+  const Label read = ReadLabel(dir / "a.npy", info);
+  EXPECT_EQ(read.at(3, 70), (std::uint64_t{1} << 19) | 1);
+  EXPECT_EQ(read.at(79, 0), std::uint64_t{1} << 20);
+  EXPECT_EQ(read.at(0, 0), 0u);
+  // A PNG where labels.json says npy, and a .npy of another size, are refused by name.
+  records::WriteLabelPng(dir / "b.png", LabelBits(info.grid));
+  EXPECT_NE(ErrorOf([&] { ReadLabel(dir / "b.png", info); }).find("b.png"), std::string::npos);
+  Grid<std::uint64_t> small(GridSpec{0, 0, 1, 4, 4});
+  WriteFileAtomic(dir / "c.npy", records::EncodeLabelNpy(small, records::LabelEncoding::kNpyU32));
+  EXPECT_NE(ErrorOf([&] { ReadLabel(dir / "c.npy", info); }).find("c.npy"), std::string::npos);
+  WriteFileAtomic(dir / "d.npy.bevtmp.1", std::string("x"));
+  EXPECT_EQ(ListLabelFiles(dir, ".npy"),
+            (std::vector<std::filesystem::path>{"a.npy", "c.npy"}));
 }
 
 }  // namespace

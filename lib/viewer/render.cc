@@ -62,34 +62,69 @@ int CameraColumnPx(const GridSpec& grid, int cell_px, const PixelRect& panel) {
 
 }  // namespace
 
-RgbImage RenderBev(const LabelBits& label, int num_classes, int layer, int cell_px) {
-  BEV_CHECK(cell_px >= 1 && layer < num_classes && num_classes <= 15);
+int PanelWidthCells(const GridSpec& grid, PanelOrientation orientation) {
+  return orientation == PanelOrientation::kForwardY ? grid.rows : grid.cols;
+}
+int PanelHeightCells(const GridSpec& grid, PanelOrientation orientation) {
+  return orientation == PanelOrientation::kForwardY ? grid.cols : grid.rows;
+}
+
+Eigen::Vector2d PanelPointPx(const GridSpec& grid, PanelOrientation orientation, int cell_px,
+                             double plane_x_m, double plane_z_m) {
+  const double scale = cell_px / grid.resolution_m;
+  switch (orientation) {
+    case PanelOrientation::kCameraFarUp:
+      return {(plane_x_m - grid.x_min_m) * scale, (grid.z_max_m() - plane_z_m) * scale};
+    case PanelOrientation::kForwardX:
+      return {(grid.x_max_m() - plane_x_m) * scale, (grid.z_max_m() - plane_z_m) * scale};
+    case PanelOrientation::kForwardY:
+      return {(plane_z_m - grid.z_min_m) * scale, (grid.x_max_m() - plane_x_m) * scale};
+  }
+  return {0, 0};
+}
+
+RgbImage RenderBev(const Label& label, int num_classes, int layer, int cell_px,
+                   const PanelStyle& style) {
+  BEV_CHECK(cell_px >= 1 && layer < num_classes && num_classes <= kMaxLayers);
   const GridSpec& grid = label.spec();
-  RgbImage image(grid.cols * cell_px, grid.rows * cell_px, kEmptyColor);
-  const std::uint16_t invalid_mask = static_cast<std::uint16_t>(1u << num_classes);
+  const PanelOrientation orientation = style.orientation;
+  RgbImage image(PanelWidthCells(grid, orientation) * cell_px,
+                 PanelHeightCells(grid, orientation) * cell_px, kEmptyColor);
+  const std::uint64_t invalid_mask = std::uint64_t{1} << num_classes;
   for (int row = 0; row < grid.rows; ++row) {
-    const std::uint16_t* values = label.row_data(row);
-    const int y0 = (grid.rows - 1 - row) * cell_px;  // far at the top
+    const std::uint64_t* values = label.row_data(row);
     for (int col = 0; col < grid.cols; ++col) {
-      const std::uint16_t bits = values[col];
+      const std::uint64_t bits = values[col];
       Rgb color = kEmptyColor;
       if (bits & invalid_mask) {
         color = kInvalidColor;
       } else if (layer < 0) {
-        const int top = TopClass(bits, num_classes);
+        const int top = style.draw_order.empty() ? TopClass(bits, num_classes)
+                                                 : TopClassInOrder(bits, style.draw_order);
         if (top >= 0) color = ClassColor(top);
-      } else if (bits & (1u << layer)) {
+      } else if (bits & (std::uint64_t{1} << layer)) {
         color = ClassColor(layer);
       }
       if (color == kEmptyColor) continue;
+      // The cell's top-left corner on the screen.
+      int x0 = col;
+      int y0 = grid.rows - 1 - row;  // far (or forward) at the top
+      if (orientation == PanelOrientation::kForwardX) {
+        x0 = grid.cols - 1 - col;  // +y (left) to the left
+      } else if (orientation == PanelOrientation::kForwardY) {
+        x0 = row;                  // +x to the right
+        y0 = grid.cols - 1 - col;  // +y (forward) at the top
+      }
+      x0 *= cell_px;
+      y0 *= cell_px;
       for (int dy = 0; dy < cell_px; ++dy)
-        for (int dx = 0; dx < cell_px; ++dx) image.set(col * cell_px + dx, y0 + dy, color);
+        for (int dx = 0; dx < cell_px; ++dx) image.set(x0 + dx, y0 + dy, color);
     }
   }
   return image;
 }
 
-void OverlayLabel(const LabelBits& label, int num_classes, const Eigen::Matrix3d& intrinsics,
+void OverlayLabel(const Label& label, int num_classes, const Eigen::Matrix3d& intrinsics,
                   const geom::Rigid3& ego_from_camera, const OverlayOptions& options,
                   RgbImage* image) {
   const GridSpec& grid = label.spec();
@@ -97,7 +132,7 @@ void OverlayLabel(const LabelBits& label, int num_classes, const Eigen::Matrix3d
   // Only the ego z of a ray matters for the ground intersection.
   const Eigen::RowVector3d ego_z_row = ego_from_camera.linear().row(2);
   const double camera_height_m = ego_from_camera.translation().z();
-  const std::uint16_t invalid_mask = static_cast<std::uint16_t>(1u << num_classes);
+  const std::uint64_t invalid_mask = std::uint64_t{1} << num_classes;
   for (int v = 0; v < image->height; ++v) {
     // The ray of pixel (u, v) in the camera frame is base + u * step.
     const Eigen::Vector3d base = camera_from_pixel.col(1) * v + camera_from_pixel.col(2);
@@ -111,7 +146,7 @@ void OverlayLabel(const LabelBits& label, int num_classes, const Eigen::Matrix3d
       if (!(s > 0) || !std::isfinite(s)) continue;
       const auto cell = grid.CellAt(s * ray_camera.x(), s * ray_camera.z());
       if (!cell) continue;
-      const std::uint16_t bits = label.at(*cell);
+      const std::uint64_t bits = label.at(*cell);
       Rgb color;
       if (bits & invalid_mask) {
         if (!options.shade_invalid) continue;
@@ -166,11 +201,12 @@ RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px) {
 }
 
 FigureLayout LayoutFigure(const GridSpec& grid, int cell_px, int num_bev_panels,
-                          int camera_width_px, int camera_height_px) {
+                          int camera_width_px, int camera_height_px,
+                          PanelOrientation orientation) {
   BEV_CHECK(num_bev_panels >= 1 && cell_px >= 1);
   FigureLayout layout;
-  const int bev_width = grid.cols * cell_px;
-  const int bev_height = grid.rows * cell_px;
+  const int bev_width = PanelWidthCells(grid, orientation) * cell_px;
+  const int bev_height = PanelHeightCells(grid, orientation) * cell_px;
   for (int i = 0; i < num_bev_panels; ++i)
     layout.bev_panels.push_back({kMarginPx + i * (bev_width + kGapPx), kPanelTopPx, bev_width,
                                  bev_height});
@@ -189,38 +225,128 @@ FigureLayout LayoutFigure(const GridSpec& grid, int cell_px, int num_bev_panels,
   return layout;
 }
 
-RgbImage RenderFigure(const LabelBits& label, std::span<const std::string> class_names,
+namespace {
+
+// view_from_ego reduced to the ground plane: yaw and x, y (roll, pitch and z
+// dropped, as the label's view frame drops them).
+struct Planar {
+  double cos_yaw = 1, sin_yaw = 0, tx = 0, ty = 0;
+  explicit Planar(const geom::Rigid3& view_from_ego) {
+    const double yaw = std::atan2(view_from_ego.linear()(1, 0), view_from_ego.linear()(0, 0));
+    cos_yaw = std::cos(yaw);
+    sin_yaw = std::sin(yaw);
+    tx = view_from_ego.translation().x();
+    ty = view_from_ego.translation().y();
+  }
+  Eigen::Vector2d Point(double x, double y) const {
+    return {cos_yaw * x - sin_yaw * y + tx, sin_yaw * x + cos_yaw * y + ty};
+  }
+  Eigen::Vector2d Direction(double x, double y) const {
+    return {cos_yaw * x - sin_yaw * y, sin_yaw * x + cos_yaw * y};
+  }
+};
+
+// Ground views: the camera frusta (1 px lines, not antialiased, so they keep
+// their exact colour), then the ego car over them, clipped to the
+// panel (drawn into `panel_px`, a view of the figure).
+void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
+                       PanelOrientation orientation, int cell_px, cv::Mat panel_px) {
+  const Planar planar(markers.view_from_ego);
+  // View (x, y) -> panel pixel; the plane's x axis is the view's y.
+  auto to_px = [&](const Eigen::Vector2d& view_xy) {
+    const Eigen::Vector2d p = PanelPointPx(grid, orientation, cell_px, view_xy.y(), view_xy.x());
+    return cv::Point(static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y())));
+  };
+  // A third of the panel's longer side: long enough to read the direction,
+  // short enough not to hatch the whole label.
+  const double ray_m = std::max(grid.cols, grid.rows) * grid.resolution_m / 3.0;
+  for (const CameraFrustum& camera : markers.cameras) {
+    const Eigen::Vector3d& origin_ego = camera.ego_from_camera.translation();
+    const Eigen::Vector2d origin = planar.Point(origin_ego.x(), origin_ego.y());
+    const double fx = camera.intrinsics(0, 0);
+    const double cx = camera.intrinsics(0, 2);
+    if (!(fx > 0) || camera.width_px <= 0) continue;
+    for (const double u : {0.0, static_cast<double>(camera.width_px)}) {
+      const Eigen::Vector3d ray_ego = camera.ego_from_camera.linear() * Eigen::Vector3d((u - cx) / fx, 0, 1);
+      Eigen::Vector2d direction = planar.Direction(ray_ego.x(), ray_ego.y());
+      if (direction.norm() < 1e-9) continue;  // looking straight down
+      direction.normalize();
+      cv::line(panel_px, to_px(origin), to_px(origin + ray_m * direction),
+               ToScalar(kFrustumColor), 1, cv::LINE_8);
+    }
+  }
+  // The car: rear axle at the ego origin, 1 m overhang behind, pointed nose.
+  // At least 14 px long so it stays visible on coarse grids.
+  const double length_m = 4.6;
+  const double scale = std::max(1.0, 14.0 * grid.resolution_m / cell_px / length_m);
+  const double outline[5][2] = {{-1.0, -0.95}, {3.0, -0.95}, {3.6, 0.0}, {3.0, 0.95}, {-1.0, 0.95}};
+  cv::Point car[5];
+  for (int k = 0; k < 5; ++k)
+    car[k] = to_px(planar.Point(scale * outline[k][0], scale * outline[k][1]));
+  cv::fillConvexPoly(panel_px, car, 5, ToScalar(kCameraMarkerColor), cv::LINE_AA);
+  const cv::Point* polygon[1] = {car};
+  const int count[1] = {5};
+  cv::polylines(panel_px, polygon, count, 1, true, ToScalar(kTextColor), 1, cv::LINE_AA);
+}
+
+std::string PanelCaption(LabelFrame frame, PanelOrientation orientation, const GridSpec& grid) {
+  const std::string x = FormatMetres(grid.z_min_m) + ".." + FormatMetres(grid.z_max_m()) + " m";
+  const std::string y = FormatMetres(grid.x_min_m) + ".." + FormatMetres(grid.x_max_m()) + " m";
+  const std::string name(LabelFrameName(frame));
+  switch (orientation) {
+    case PanelOrientation::kCameraFarUp:
+      return "x " + y + ", z " + x;
+    case PanelOrientation::kForwardX:
+      return name + " x " + x + " up, y " + y + " left";
+    case PanelOrientation::kForwardY:
+      return name + " y " + y + " up, x " + x + " right";
+  }
+  return "";
+}
+
+}  // namespace
+
+RgbImage RenderFigure(const Label& label, std::span<const std::string> class_names,
                       const FigureOptions& options, const CameraModel* camera) {
   const int num_classes = static_cast<int>(class_names.size());
   const GridSpec& grid = label.spec();
+  const PanelOrientation orientation = options.style.orientation;
+  const bool ground_view = orientation != PanelOrientation::kCameraFarUp;
   std::vector<int> layers = options.layers;
   if (layers.empty()) layers.push_back(-1);
 
   RgbImage camera_image;
-  if (camera != nullptr) {
+  if (camera != nullptr && !ground_view) {
     camera_image = DecodeCameraImage(*camera);
     OverlayLabel(label, num_classes, camera->intrinsics, camera->ego_from_camera, options.overlay,
                  &camera_image);
   }
   const FigureLayout layout =
       LayoutFigure(grid, options.cell_px, static_cast<int>(layers.size()), camera_image.width,
-                   camera_image.height);
+                   camera_image.height, orientation);
   // The legend needs n + 2 rows; a tiny grid must not clip it.
   const int legend_bottom = kPanelTopPx + (num_classes + 2) * kLegendRowPx;
   const int height = std::max(layout.height, legend_bottom + kMarginPx);
   RgbImage figure(layout.width, height, kBackgroundColor);
 
   PutText(&figure, options.title, kMarginPx, kMarginPx + 14, 0.5);
-  const std::string extent = "x " + FormatMetres(grid.x_min_m) + ".." +
-                             FormatMetres(grid.x_max_m()) + " m, z " +
-                             FormatMetres(grid.z_min_m) + ".." + FormatMetres(grid.z_max_m()) +
-                             " m";
+  const std::string extent = PanelCaption(options.frame, orientation, grid);
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const PixelRect& panel = layout.bev_panels[i];
-    Paste(RenderBev(label, num_classes, layers[i], options.cell_px), panel.x, panel.y, &figure);
+    Paste(RenderBev(label, num_classes, layers[i], options.cell_px, options.style), panel.x,
+          panel.y, &figure);
     const std::string caption =
-        layers[i] < 0 ? "all classes, " + extent : class_names[static_cast<std::size_t>(layers[i])];
+        layers[i] < 0 ? (ground_view ? "all layers, " : "all classes, ") + extent
+                      : class_names[static_cast<std::size_t>(layers[i])];
     PutText(&figure, caption, panel.x, kPanelTopPx - 5, 0.4);
+    if (ground_view) {
+      if (options.ground != nullptr) {
+        cv::Mat mat = Wrap(&figure);
+        DrawGroundMarkers(*options.ground, grid, orientation, options.cell_px,
+                          mat(cv::Rect(panel.x, panel.y, panel.width, panel.height)));
+      }
+      continue;
+    }
     // Camera marker: apex on the panel's bottom edge (z = z_min) at x = 0.
     const int marker_x = CameraColumnPx(grid, options.cell_px, panel);
     if (marker_x >= 0) {
@@ -244,8 +370,9 @@ RgbImage RenderFigure(const LabelBits& label, std::span<const std::string> class
     cv::line(mat, {x0, y - 5}, {x0, y}, ToScalar(kTextColor), 1);
     cv::line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ToScalar(kTextColor), 1);
     PutText(&figure, FormatMetres(kScaleBarLengthM) + " m", x0 + length_px + 6, y + 4, 0.4);
+    if (ground_view && options.ground != nullptr)
+      PutText(&figure, options.ground->note, x0 + length_px + 50, y + 4, 0.4);
   }
-
   // Legend: every class in bit order, then INVALID, then "no class".
   for (int j = 0; j < num_classes + 2; ++j) {
     const int y = layout.legend.y + j * kLegendRowPx;
@@ -261,7 +388,7 @@ RgbImage RenderFigure(const LabelBits& label, std::span<const std::string> class
     PutText(&figure, name, layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
   }
 
-  if (camera != nullptr) {
+  if (!camera_image.rgb.empty()) {
     Paste(ResizeToHeight(camera_image, layout.camera.height), layout.camera.x, layout.camera.y,
           &figure);
     PutText(&figure, "camera, label on the ground (z_ego = 0)", layout.camera.x, kPanelTopPx - 5,

@@ -8,6 +8,7 @@
 
 #include "core/grid.h"
 #include "geom/pose.h"
+#include "viewer/label_set.h"
 #include "viewer/rgb_image.h"
 
 namespace bev::viewer {
@@ -25,13 +26,43 @@ struct CameraModel {
   std::string jpeg_source;  // file name, for error messages
 };
 
+// How a panel puts the label's cells on the screen (x right, y down):
+//   kCameraFarUp: camera labels (v1): row r (depth) upwards, far at the top;
+//     col c (camera x) to the right. Panel cols x rows cells.
+//   kForwardX: ego-type frames, x forward: row i (view x) upwards, col j
+//     (view +y = left) to the LEFT, so the car's forward is up and its left is
+//     left. Panel ny x nx cells.
+//   kForwardY: frames whose +y is forward (nuScenes LIDAR_TOP: x right, y
+//     forward): col j (view y) upwards, row i (view x) to the right. Panel
+//     nx x ny cells.
+enum class PanelOrientation { kCameraFarUp, kForwardX, kForwardY };
+
+// Panel size in cells (width, height) for `grid` drawn with `orientation`.
+int PanelWidthCells(const GridSpec& grid, PanelOrientation orientation);
+int PanelHeightCells(const GridSpec& grid, PanelOrientation orientation);
+// The panel pixel (x right, y down; fractional, from the panel's top-left
+// corner) of a point of the label's plane in GridSpec coordinates: plane_x
+// along the columns, plane_z along the rows (v2: plane_x = view y, plane_z =
+// view x).
+Eigen::Vector2d PanelPointPx(const GridSpec& grid, PanelOrientation orientation, int cell_px,
+                             double plane_x_m, double plane_z_m);
+
+struct PanelStyle {
+  PanelOrientation orientation = PanelOrientation::kCameraFarUp;
+  // The composite's stacking order, bottom first (class indices); empty: index
+  // order (the highest index on top).
+  std::vector<int> draw_order;
+};
+
 // One BEV panel. Layer -1 is the composite: each cell in the colour of its
-// highest-index class (kClassPalette), white when it has none. Layer c >= 0:
-// class c's colour where bit c is set, white elsewhere. In both, INVALID cells
-// are black. Far at the top: grid row r is image rows
+// top class (the highest index, or the last of style.draw_order; ClassColor),
+// white when it has none. Layer c >= 0: class c's colour where bit c is set,
+// white elsewhere. In both, INVALID cells are black. Cells are placed as
+// style.orientation says; kCameraFarUp: grid row r is image rows
 // [(rows - 1 - r) * cell_px, (rows - r) * cell_px), column c image columns
 // [c * cell_px, (c + 1) * cell_px) (x_min at the left).
-RgbImage RenderBev(const LabelBits& label, int num_classes, int layer, int cell_px);
+RgbImage RenderBev(const Label& label, int num_classes, int layer, int cell_px,
+                   const PanelStyle& style = {});
 
 struct OverlayOptions {
   double alpha = 0.45;  // weight of the class colour
@@ -43,7 +74,7 @@ struct OverlayOptions {
 // reduced to the ground point's camera-frame (x, z) -- the label's BEV plane --
 // and, when that point lies in a cell with a class, blended with the colour of
 // the cell's highest-index class. Pixels at or above the horizon are unchanged.
-void OverlayLabel(const LabelBits& label, int num_classes, const Eigen::Matrix3d& intrinsics,
+void OverlayLabel(const Label& label, int num_classes, const Eigen::Matrix3d& intrinsics,
                   const geom::Rigid3& ego_from_camera, const OverlayOptions& options,
                   RgbImage* image);
 
@@ -64,8 +95,9 @@ RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px);
 //   cols * cell_px, height rows * cell_px; then the legend column
 //   (kLegendWidthPx), then the camera panel (camera image resized to the BEV
 //   height). Under the panels a band of kScaleBandPx holds the camera marker
-//   (a red triangle whose apex touches the bottom edge of each BEV panel at
-//   x = 0) and, under panel 0, a 10 m scale bar starting kScaleBarInsetPx right
+//   (camera views: a red triangle whose apex touches the bottom edge of each
+//   BEV panel at x = 0; ground views have the ego car inside the panel
+//   instead) and, under panel 0, a 10 m scale bar starting kScaleBarInsetPx right
 //   of the panel's left edge, kScaleBarOffsetPx below its bottom edge.
 //   Legend entry j (classes in bit order, then INVALID, then "no class") has a
 //   kLegendSwatchPx square swatch at (legend_left, kPanelTopPx + j * kLegendRowPx).
@@ -102,19 +134,49 @@ struct FigureLayout {
 // with a camera panel of a `camera_width_px` x `camera_height_px` image (0 x 0:
 // none).
 FigureLayout LayoutFigure(const GridSpec& grid, int cell_px, int num_bev_panels,
-                          int camera_width_px, int camera_height_px);
+                          int camera_width_px, int camera_height_px,
+                          PanelOrientation orientation = PanelOrientation::kCameraFarUp);
+
+// A camera drawn on a ground view as its horizontal field of view: two lines
+// (kFrustumColor, a third of the panel's longer side long) from the camera's
+// position along the rays through the image's left (u = 0) and right
+// (u = width) edges, u = fx * x / z + cx on the camera's x-z plane, projected
+// onto the ground.
+struct CameraFrustum {
+  std::string name;
+  Eigen::Matrix3d intrinsics = Eigen::Matrix3d::Identity();
+  int width_px = 0;
+  geom::Rigid3 ego_from_camera = geom::Rigid3::Identity();
+};
+
+// What a ground view (ego / lidar frame) draws over its panels: the ego car
+// (a red outline, 4.6 m x 1.9 m from 1 m behind the ego origin, the rear axle
+// in both datasets, pointed at the front) and the cameras' fields of view.
+struct GroundMarkers {
+  // Ego points -> the label's view frame (x, y); only yaw and x, y are used.
+  // Identity for the ego frame; for the LiDAR frame lidar_from_ego when the
+  // dataset is known (else identity: the car is drawn at the LiDAR).
+  geom::Rigid3 view_from_ego = geom::Rigid3::Identity();
+  std::vector<CameraFrustum> cameras;
+  std::string note;  // printed beside the scale bar, e.g. what the marks are
+};
 
 struct FigureOptions {
   std::string title;
+  LabelFrame frame = LabelFrame::kCamera;  // for the caption
+  PanelStyle style;
+  // Ground views: the ego car and camera frusta; null: none drawn.
+  const GroundMarkers* ground = nullptr;
   // Layers to show side by side (class indices); empty: one composite panel.
   std::vector<int> layers;
   int cell_px = kDefaultCellPx;
   OverlayOptions overlay;
 };
 
-// One sample as a figure (see the layout above). `camera` may be null: BEV only.
+// One sample as a figure (see the layout above). `camera` may be null: BEV only
+// (ground views always: their label covers all cameras).
 // `class_names` are in bit order; their count is the number of classes.
-RgbImage RenderFigure(const LabelBits& label, std::span<const std::string> class_names,
+RgbImage RenderFigure(const Label& label, std::span<const std::string> class_names,
                       const FigureOptions& options, const CameraModel* camera);
 
 // Figures side by side, `columns` per row, each in a cell as large as the

@@ -38,7 +38,7 @@ TEST(TopClassTest, HighestIndexWins) {
 }
 
 TEST(RenderBevTest, CellWithClassesZeroAndFourShowsFour) {
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(10, 20) = Bit(0) | Bit(4);
   label.at(10, 21) = Bit(0);
   const RgbImage bev = RenderBev(label, kNum, -1, kCell);
@@ -55,7 +55,7 @@ TEST(RenderBevTest, CellWithClassesZeroAndFourShowsFour) {
 }
 
 TEST(RenderBevTest, InvalidIsBlackWhateverTheClasses) {
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(0, 0) = kInvalid | Bit(4) | Bit(0);
   label.at(0, 1) = kInvalid;
   const RgbImage bev = RenderBev(label, kNum, -1, kCell);
@@ -67,7 +67,7 @@ TEST(RenderBevTest, InvalidIsBlackWhateverTheClasses) {
 }
 
 TEST(RenderBevTest, SingleLayerShowsOnlyThatClass) {
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(5, 5) = Bit(0) | Bit(4);
   label.at(5, 6) = Bit(4);
   const RgbImage drivable = RenderBev(label, kNum, 0, 1);
@@ -77,7 +77,7 @@ TEST(RenderBevTest, SingleLayerShowsOnlyThatClass) {
 
 TEST(RenderFigureTest, FarRowsAppearAtTheTop) {
   // Class 2 only in the 16 farthest rows, class 3 only in the 16 nearest.
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   for (int row = 180; row < kRows; ++row)
     for (int col = 0; col < kCols; ++col) label.at(row, col) = Bit(2);
   for (int row = 0; row < 16; ++row)
@@ -92,7 +92,7 @@ TEST(RenderFigureTest, FarRowsAppearAtTheTop) {
 
 TEST(RenderFigureTest, CellsLandWhereTheLayoutSays) {
   // An asymmetric cell: row 50 (z = 13.5 m), col 150 (x = +12.5 m, right half).
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(50, 150) = Bit(9);
   label.at(120, 30) = Bit(0) | Bit(4);
   label.at(121, 30) = kInvalid | Bit(6);
@@ -108,7 +108,7 @@ TEST(RenderFigureTest, CellsLandWhereTheLayoutSays) {
 }
 
 TEST(RenderFigureTest, LegendHasASwatchOfEveryClass) {
-  const RgbImage figure = RenderFigure(LabelBits(GridSpec{}), kNames, {}, nullptr);
+  const RgbImage figure = RenderFigure(Label(GridSpec{}), kNames, {}, nullptr);
   const int legend_x = kMarginPx + kCols * kCell + kGapPx;  // after one panel
   for (int j = 0; j < kNum + 2; ++j) {
     SCOPED_TRACE("legend row " + std::to_string(j));
@@ -130,7 +130,7 @@ TEST(RenderFigureTest, LegendHasASwatchOfEveryClass) {
 }
 
 TEST(RenderFigureTest, LayersSideBySide) {
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   label.at(60, 70) = Bit(0) | Bit(4);
   FigureOptions options;
   options.layers = {4, 0};
@@ -144,7 +144,7 @@ TEST(RenderFigureTest, LayersSideBySide) {
 }
 
 TEST(RenderFigureTest, CameraMarkerAndScaleBarUnderThePanel) {
-  const RgbImage figure = RenderFigure(LabelBits(GridSpec{}), kNames, {}, nullptr);
+  const RgbImage figure = RenderFigure(Label(GridSpec{}), kNames, {}, nullptr);
   const int bottom = kPanelTopPx + kRows * kCell;
   // x = 0 m is 25 m / 0.25 m = 100 cells from the left edge.
   const int camera_x = kMarginPx + 100 * kCell;
@@ -183,7 +183,7 @@ Rgb Blended(Rgb base, Rgb color, double alpha) {
   return {mix(base.r, color.r), mix(base.g, color.g), mix(base.b, color.b)};
 }
 
-void SetBlock(LabelBits* label, int row0, int row1, int col0, int col1, std::uint16_t bits) {
+void SetBlock(Label* label, int row0, int row1, int col0, int col1, std::uint16_t bits) {
   for (int row = row0; row < row1; ++row)
     for (int col = col0; col < col1; ++col) label->at(row, col) = bits;
 }
@@ -191,7 +191,7 @@ void SetBlock(LabelBits* label, int row0, int row1, int col0, int col1, std::uin
 TEST(OverlayLabelTest, GroundCellProjectsToTheExpectedRow) {
   const Rgb grey{100, 100, 100};
   const CameraModel camera = ForwardCamera(640, 480, grey);
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   // z = 10 m, x = 0: rows 34..38 (z 9.5..10.75), cols 98..101 (x -0.5..0.5).
   SetBlock(&label, 34, 39, 98, 102, Bit(0) | Bit(4));
   // z = 15 m: rows 54..57 (z 14.5..15.5), same columns.
@@ -215,7 +215,7 @@ TEST(OverlayLabelTest, GroundCellProjectsToTheExpectedRow) {
 TEST(OverlayLabelTest, InvalidGroundIsShadedOnlyWhenAsked) {
   const Rgb grey{100, 100, 100};
   const CameraModel camera = ForwardCamera(640, 480, grey);
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   SetBlock(&label, 34, 39, 98, 102, kInvalid | Bit(4));
   RgbImage shaded(640, 480, grey);
   OverlayLabel(label, kNum, camera.intrinsics, camera.ego_from_camera, {}, &shaded);
@@ -229,7 +229,7 @@ TEST(OverlayLabelTest, InvalidGroundIsShadedOnlyWhenAsked) {
 TEST(RenderFigureTest, CameraPanelIsTheOverlaidImageAtBevHeight) {
   const Rgb grey{100, 100, 100};
   const CameraModel camera = ForwardCamera(640, 480, grey);
-  LabelBits label(GridSpec{});
+  Label label(GridSpec{});
   SetBlock(&label, 34, 39, 90, 110, Bit(4));  // z 9.5..10.75, x -2.5..2.5
   const RgbImage figure = RenderFigure(label, kNames, {}, &camera);
   const int camera_x = kMarginPx + kCols * kCell + kGapPx + kLegendWidthPx + kGapPx;
@@ -282,6 +282,146 @@ TEST(ResizeTest, KeepsAspectAndFlatColour) {
   EXPECT_EQ(small.height, 392);
   EXPECT_EQ(small.at(300, 200), (Rgb{10, 200, 30}));
   EXPECT_EQ(ShrinkToWidth(image, 360).height, 203);  // round(900 * 360 / 1600) = round(202.5)
+}
+
+}  // namespace
+}  // namespace bev::viewer
+
+namespace bev::viewer {
+namespace {
+
+// A 20 m x 20 m ego grid at 1 m: x (rows, i) and y (cols, j) in [-10, 10).
+// As GridSpec: x axis (columns) = ego y, z axis (rows) = ego x.
+const GridSpec kEgoGrid{/*x_min_m=*/-10.0, /*z_min_m=*/-10.0, /*resolution_m=*/1.0, 20, 20};
+constexpr int kEgoCell = 4;
+const PixelRect kEgoPanel{kMarginPx, kPanelTopPx, 80, 80};
+
+std::vector<std::string> LayerNames(int n) {
+  std::vector<std::string> names;
+  for (int k = 0; k < n; ++k) names.push_back("layer" + std::to_string(k));
+  return names;
+}
+
+RgbImage EgoFigure(const Label& label, const std::vector<std::string>& names,
+                   PanelOrientation orientation, const GroundMarkers& markers) {
+  FigureOptions options;
+  options.frame = LabelFrame::kEgo;
+  options.style.orientation = orientation;
+  options.cell_px = kEgoCell;
+  options.ground = &markers;
+  return RenderFigure(label, names, options, nullptr);
+}
+
+// Forward up, left left: hand-placed cells against the ego car.
+TEST(GroundFigureTest, EgoCellsAheadAreAboveTheCarAndLeftCellsLeftOfIt) {
+  Label label(kEgoGrid);
+  label.at(15, 10) = 1u << 0;  // i = 15: x = 5.5 m ahead; j = 10: y = 0.5 m
+  label.at(10, 17) = 1u << 1;  // i = 10: x = 0.5 m; j = 17: y = 7.5 m (left)
+  label.at(2, 3) = 1u << 2;    // x = -7.5 m (behind), y = -6.5 m (right)
+  const RgbImage figure =
+      EgoFigure(label, LayerNames(3), PanelOrientation::kForwardX, GroundMarkers{});
+  // Cell (i, j) covers panel columns [(ny-1-j)*4, +4) and rows [(nx-1-i)*4, +4).
+  auto at = [&](int px, int py) { return figure.at(kEgoPanel.x + px, kEgoPanel.y + py); };
+  EXPECT_EQ(at(9 * 4 + 1, 4 * 4 + 1), ClassColor(0));   // (15, 10): column 9, row 4
+  EXPECT_EQ(at(2 * 4 + 1, 9 * 4 + 1), ClassColor(1));   // (10, 17): column 2, row 9
+  EXPECT_EQ(at(16 * 4 + 1, 17 * 4 + 1), ClassColor(2)); // (2, 3): column 16, row 17
+  // The ego origin (x = 0, y = 0) is panel pixel (40, 40); the car body spans
+  // ego x in [-1, 3.6] m, so ego (1, 0) at pixel (40, 36) is red.
+  EXPECT_EQ(at(40, 36), kCameraMarkerColor);
+  EXPECT_EQ(at(40, 41), kCameraMarkerColor);  // ego x = -0.25 m, still the car
+  // So the cell ahead (row 4) is above the car (rows 26..44), the cell on the
+  // left (column 2) left of it (columns 36..44), the one behind-right below-right.
+  EXPECT_EQ(at(40, 10), kEmptyColor);  // x = 7.5 m ahead: nothing there
+}
+
+TEST(GroundFigureTest, LidarFrameWithYForwardIsDrawnYUpXRight) {
+  Label label(kEgoGrid);
+  label.at(15, 10) = 1u << 0;  // x = 5.5 m (right), y = 0.5 m
+  label.at(10, 17) = 1u << 1;  // x = 0.5 m, y = 7.5 m (forward)
+  const RgbImage figure =
+      EgoFigure(label, LayerNames(2), PanelOrientation::kForwardY, GroundMarkers{});
+  // Cell (i, j) covers panel columns [i*4, +4) and rows [(ny-1-j)*4, +4).
+  auto at = [&](int px, int py) { return figure.at(kEgoPanel.x + px, kEgoPanel.y + py); };
+  EXPECT_EQ(at(15 * 4 + 1, 9 * 4 + 1), ClassColor(0));  // right of the centre
+  EXPECT_EQ(at(10 * 4 + 1, 2 * 4 + 1), ClassColor(1));  // above the centre
+  // With view_from_ego = identity the car points up the panel (its +x, which
+  // is drawn to the right here, so the car lies along the row): ego (1, 0) at
+  // panel pixel (44, 40).
+  EXPECT_EQ(at(44, 40), kCameraMarkerColor);
+}
+
+TEST(GroundFigureTest, CameraFieldOfViewLinesLeaveTheCameraAtItsHalfAngle) {
+  // A front camera 1.5 m ahead of the ego origin, optical axis along ego +x,
+  // camera x = ego -y, camera y = ego -z; fx = cx = 500, 1000 px wide: the
+  // image edges are 45 degrees either side.
+  GroundMarkers markers;
+  CameraFrustum camera;
+  camera.intrinsics << 500, 0, 500, 0, 500, 300, 0, 0, 1;
+  camera.width_px = 1000;
+  Eigen::Matrix3d ego_from_camera_rotation;
+  ego_from_camera_rotation << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  camera.ego_from_camera.linear() = ego_from_camera_rotation;
+  camera.ego_from_camera.translation() = Eigen::Vector3d(1.5, 0, 1.6);
+  markers.cameras.push_back(camera);
+  const RgbImage figure =
+      EgoFigure(Label(kEgoGrid), LayerNames(2), PanelOrientation::kForwardX, markers);
+  auto at = [&](int px, int py) { return figure.at(kEgoPanel.x + px, kEgoPanel.y + py); };
+  // The camera is panel pixel (40, 34); its left edge runs to ego (4.5, 3) =
+  // pixel (28, 22), its right edge to ego (4.5, -3) = pixel (52, 22). Straight
+  // ahead, ego (4.5, 0) = pixel (40, 22), is inside the field of view: no line.
+  EXPECT_EQ(at(28, 22), kFrustumColor);
+  EXPECT_EQ(at(52, 22), kFrustumColor);
+  EXPECT_EQ(at(40, 22), kEmptyColor);
+  // Lines are a third of the panel's 20 m side long: 2 m beyond it (ego
+  // (8.5, 7) = pixel (12, 6), 9.2 m from the camera) nothing is drawn.
+  EXPECT_EQ(at(12, 6), kEmptyColor);
+}
+
+TEST(GroundFigureTest, MoreThanSixteenLayersRenderAndTheLegendListsThemAll) {
+  constexpr int kLayers = 20;
+  Label label(kEgoGrid);
+  label.at(15, 10) = std::uint64_t{1} << 18;  // layer 18
+  label.at(5, 5) = (std::uint64_t{1} << 19) | (std::uint64_t{1} << kLayers);  // INVALID wins
+  const RgbImage figure =
+      EgoFigure(label, LayerNames(kLayers), PanelOrientation::kForwardX, GroundMarkers{});
+  EXPECT_EQ(figure.at(kEgoPanel.x + 9 * 4 + 1, kEgoPanel.y + 4 * 4 + 1), ClassColor(18));
+  EXPECT_EQ(figure.at(kEgoPanel.x + 14 * 4 + 1, kEgoPanel.y + 14 * 4 + 1), kInvalidColor);
+  // Legend: 20 layers, INVALID, "no class", one row each beside the panel.
+  const int legend_x = kEgoPanel.x + kEgoPanel.width + kGapPx;
+  for (int j = 0; j < kLayers + 2; ++j) {
+    const Rgb expected = j < kLayers ? ClassColor(j) : j == kLayers ? kInvalidColor : kEmptyColor;
+    EXPECT_EQ(figure.at(legend_x + 3, kPanelTopPx + j * kLegendRowPx + 3), expected) << j;
+  }
+  EXPECT_GE(figure.height, kPanelTopPx + (kLayers + 2) * kLegendRowPx);
+  // The single-layer panel of layer 18 shows it too.
+  FigureOptions options;
+  options.style.orientation = PanelOrientation::kForwardX;
+  options.cell_px = kEgoCell;
+  options.layers = {18};
+  const RgbImage single = RenderFigure(label, LayerNames(kLayers), options, nullptr);
+  EXPECT_EQ(single.at(kEgoPanel.x + 9 * 4 + 1, kEgoPanel.y + 4 * 4 + 1), ClassColor(18));
+}
+
+TEST(GroundFigureTest, DrawOrderPutsObjectsOverMapLayers) {
+  Label label(kEgoGrid);
+  label.at(15, 10) = (1u << 0) | (1u << 2);  // layer 0 (object) and 2 (map)
+  PanelStyle style;
+  style.orientation = PanelOrientation::kForwardX;
+  style.draw_order = {1, 2, 0};  // map layers 1, 2 first, object 0 on top
+  EXPECT_EQ(RenderBev(label, 3, -1, 1, style).at(9, 4), ClassColor(0));
+  style.draw_order.clear();  // index order: 2 on top
+  EXPECT_EQ(RenderBev(label, 3, -1, 1, style).at(9, 4), ClassColor(2));
+}
+
+TEST(PaletteTest, SixtyFourDistinctColoursNoneWhiteBlackOrAMarker) {
+  for (int a = 0; a < kPaletteSize; ++a) {
+    const Rgb ca = ClassColor(a);
+    EXPECT_NE(ca, kEmptyColor) << a;
+    EXPECT_NE(ca, kInvalidColor) << a;
+    EXPECT_NE(ca, kCameraMarkerColor) << a;
+    EXPECT_NE(ca, kFrustumColor) << a;
+    for (int b = a + 1; b < kPaletteSize; ++b) EXPECT_NE(ca, ClassColor(b)) << a << " " << b;
+  }
 }
 
 }  // namespace

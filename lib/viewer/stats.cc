@@ -6,18 +6,18 @@
 
 namespace bev::viewer {
 
-ClassStats CountClasses(const LabelBits& label, int num_classes) {
+ClassStats CountClasses(const Label& label, int num_classes) {
   ClassStats stats;
   stats.num_labels = 1;
   stats.class_cells.assign(static_cast<std::size_t>(num_classes), 0);
   stats.total_cells = static_cast<std::int64_t>(label.size());
-  const std::uint16_t invalid_mask = static_cast<std::uint16_t>(1u << num_classes);
-  const std::uint16_t* values = label.data();
+  const std::uint64_t invalid_mask = std::uint64_t{1} << num_classes;
+  const std::uint64_t* values = label.data();
   for (std::size_t i = 0; i < label.size(); ++i) {
     if (values[i] & invalid_mask) continue;
     ++stats.visible_cells;
     for (int c = 0; c < num_classes; ++c)
-      if (values[i] & (1u << c)) ++stats.class_cells[static_cast<std::size_t>(c)];
+      if (values[i] & (std::uint64_t{1} << c)) ++stats.class_cells[static_cast<std::size_t>(c)];
   }
   return stats;
 }

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/grid.h"
+#include "viewer/label_set.h"
 
 namespace bev::viewer {
 
@@ -27,7 +28,7 @@ struct ClassStats {
   }
 };
 
-ClassStats CountClasses(const LabelBits& label, int num_classes);
+ClassStats CountClasses(const Label& label, int num_classes);
 // Adds `more` into `*total` (same number of classes).
 void Accumulate(const ClassStats& more, ClassStats* total);
 

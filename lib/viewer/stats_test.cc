@@ -12,7 +12,7 @@ constexpr int kNum = 14;
 constexpr std::uint16_t kInvalid = 1u << kNum;
 
 TEST(CountClassesTest, CountsOnlyVisibleCells) {
-  LabelBits label(GridSpec{});  // 39 200 cells
+  Label label(GridSpec{});  // 39 200 cells
   for (int col = 0; col < 10; ++col) label.at(0, col) = 1u << 0;            // 10 road
   for (int col = 0; col < 5; ++col) label.at(0, col) |= 1u << 4;            // 5 of them car
   for (int col = 0; col < 20; ++col) label.at(1, col) = kInvalid | 1u << 0;  // hidden road
@@ -35,7 +35,7 @@ TEST(CountClassesTest, CountsOnlyVisibleCells) {
 }
 
 TEST(FormatStatsTableTest, OneLinePerClassWithCounts) {
-  LabelBits label(GridSpec{2, 1, 1, 2, 2});  // 4 cells
+  Label label(GridSpec{2, 1, 1, 2, 2});  // 4 cells
   label.at(0, 0) = 1u << 1;
   label.at(0, 1) = 1u << 1;
   label.at(1, 0) = 1u << 2;  // invalid bit for 2 classes
