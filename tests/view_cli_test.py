@@ -144,6 +144,152 @@ def test_figure_stats_sheet_layers(tmp):
     check(not (tmp / "never.png").exists(), "a figure was written for a bad --layers")
 
 
+# Ego (v2) labels: the layer set beyond 16 bits is a .npy; figures are drawn
+# forward up (ego x up, ego y to the left) with the ego car at the origin.
+EGO_X0, EGO_X1, EGO_Y0, EGO_Y1, EGO_RES = -10.0, 30.0, -15.0, 15.0, 0.5
+EGO_NX, EGO_NY = 80, 60
+EGO_LAYERS = [f"map{k}" for k in range(10)] + [f"obj{k}" for k in range(10, 20)]  # 20 layers
+EGO_INVALID = len(EGO_LAYERS)
+EGO_FIG_W = MARGIN + EGO_NY * CELL + GAP + LEGEND_W + MARGIN  # 326
+# The legend (20 layers, INVALID, "no class", the ego car: 23 rows of 16 px) is
+# taller than the 160 px panel.
+EGO_FIG_H = max(PANEL_TOP + EGO_NX * CELL + SCALE_BAND + MARGIN, PANEL_TOP + 23 * 16 + MARGIN)
+RED = (220, 0, 0)
+
+
+def palette_colour(k):
+    """lib/viewer/palette.h's rule for bits >= 16, written down again: golden-angle
+    hues at alternating saturation and value, HSV -> 8-bit by rounding."""
+    import colorsys
+    j = k - 16
+    hue = (0.11 + j * 0.6180339887498949) % 1.0
+    saturation = 1.0 if j % 2 == 0 else 0.7
+    value = 0.45 if j % 3 == 0 else (0.65 if j % 3 == 1 else 0.85)
+    return tuple(int(255.0 * c + 0.5) for c in colorsys.hsv_to_rgb(hue, saturation, value))
+
+
+def write_ego_labels_json(out, names, kind, dtype, frame="ego"):
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "labels.json").write_text(json.dumps({
+        "format": "bevforge-labels-v2", "dataset": "nuscenes", "dataset_version": "v1.0-mini",
+        "view": {"frame": frame, "x_min_m": EGO_X0, "x_max_m": EGO_X1, "y_min_m": EGO_Y0,
+                 "y_max_m": EGO_Y1, "resolution_m": EGO_RES, "nx": EGO_NX, "ny": EGO_NY},
+        "layers": [{"name": n, "bit": i,
+                    "sources": {"boxes": ["vehicle.*"]} if n.startswith("obj")
+                    else {"map_polygons": ["drivable_area"]}} for i, n in enumerate(names)],
+        "invalid_bit": len(names), "encoding": {"kind": kind, "dtype": dtype}}))
+
+
+def ego_xy(i, j, panel=0, panel_width=EGO_NY * CELL):
+    """Top-left figure pixel of cell [i, j]: i (x, forward) up, j (y, left) to the left."""
+    return (MARGIN + panel * (panel_width + GAP) + (EGO_NY - 1 - j) * CELL,
+            PANEL_TOP + (EGO_NX - 1 - i) * CELL)
+
+
+def test_ego_labels_beyond_16_layers(tmp):
+    out = tmp / "ego"
+    write_ego_labels_json(out, EGO_LAYERS, "npy", "uint32")
+    a = np.zeros((EGO_NX, EGO_NY), "<u4")
+    a[:, :] = 1 << 0                       # map0 everywhere
+    a[70, 30] |= 1 << 18                   # obj18 at x = 25.25 m ahead, y = 0.25 m
+    a[30, 50] |= 1 << 1                    # map1 at x = 5.25 m, y = 10.25 m (left)
+    a[5, 5] |= 1 << 19                     # obj19 behind-right: x = -7.25, y = -12.25
+    a[0:4, 0:4] = 1 << EGO_INVALID
+    b = np.zeros((EGO_NX, EGO_NY), "<u4")
+    b[40:44, 10:12] = (1 << 12) | (1 << 3)  # object over map: obj12 shows
+    np.save(out / "s1.npy", a)
+    np.save(out / "s2.npy", b)
+
+    fig = tmp / "ego.png"
+    r = run(out / "s1.npy", "--out", fig)
+    check(r.returncode == 0, f"ego view exit {r.returncode}: {r.stderr}")
+    if r.returncode != 0:
+        return
+    image = Image.open(fig).convert("RGB")
+    check(image.size == (EGO_FIG_W, EGO_FIG_H), f"ego figure {image.size}, expected "
+          f"{(EGO_FIG_W, EGO_FIG_H)}")
+    check(pixel(image, *ego_xy(70, 30)) == palette_colour(18), "obj18 (bit 18) cell not its colour")
+    check(pixel(image, *ego_xy(30, 50)) == (227, 119, 194), "map1 (bit 1) cell not its colour")
+    check(pixel(image, *ego_xy(5, 5)) == palette_colour(19), "obj19 cell not its colour")
+    check(pixel(image, *ego_xy(2, 2)) == BLACK, "invalid cell not black")
+    check(pixel(image, *ego_xy(40, 40)) == PALETTE[0], "map0 cell not grey")
+    # The ego car: origin x = 0 (i = 20), y = 0 (j = 30) is panel pixel (60, 120);
+    # its body covers ego x in [-1, 3.6] m, so ego (1, 0) -> panel (60, 116) is red.
+    car_x, car_y = MARGIN + 60, PANEL_TOP + 116
+    check(pixel(image, car_x, car_y) == RED, f"no ego car at {(car_x, car_y)}: "
+          f"{pixel(image, car_x, car_y)}")
+    ahead, left = ego_xy(70, 30), ego_xy(30, 50)
+    check(ahead[1] < car_y, "a cell ahead is not above the car")
+    check(left[0] < car_x, "a cell on the left is not left of the car")
+    behind = ego_xy(5, 5)
+    check(behind[0] > car_x and behind[1] > car_y, "a cell behind-right is not below-right")
+    # The legend lists all 20 layers, INVALID and "no class".
+    legend_x = MARGIN + EGO_NY * CELL + GAP
+    for row in range(EGO_INVALID + 2):
+        want = (PALETTE[0] if row == 0 else palette_colour(row) if row >= 16 else None) \
+            if row < EGO_INVALID else (BLACK if row == EGO_INVALID else WHITE)
+        if want is not None:
+            got = pixel(image, legend_x + 3, PANEL_TOP + row * 16 + 3)
+            check(got == want, f"legend row {row}: {got}, expected {want}")
+    got = pixel(image, legend_x + 3, PANEL_TOP + (EGO_INVALID + 2) * 16 + 3)
+    check(got == RED, f"legend row after 'no class' is not the red ego car: {got}")
+
+    # The composite stacks objects over map layers.
+    r = run(out / "s2.npy", "--out", tmp / "ego2.png")
+    check(r.returncode == 0, f"ego view s2 exit {r.returncode}: {r.stderr}")
+    image2 = Image.open(tmp / "ego2.png").convert("RGB")
+    # obj12 is bit 12: the paper palette's entry 12.
+    check(pixel(image2, *ego_xy(41, 11)) == (255, 152, 150), "obj12 is not drawn over map3")
+
+    r = run(out, "--stats")
+    check(r.returncode == 0, f"ego --stats exit {r.returncode}: {r.stderr}")
+    stack = np.stack([a, b]).astype(np.uint64)
+    visible = (stack >> EGO_INVALID) & 1 == 0
+    for c, name in enumerate(EGO_LAYERS):
+        count = int(((stack >> c) & 1 == 1)[visible].sum())
+        line = [l for l in r.stdout.splitlines() if l.split()[:2] == [str(c), name]]
+        check(len(line) == 1 and line[0].split()[2] == str(count),
+              f"ego --stats {name}: expected {count} in {line}")
+
+    r = run(out / "s1.npy", "--layers", "obj18,map1", "--out", tmp / "ego-layers.png")
+    check(r.returncode == 0, f"ego --layers exit {r.returncode}: {r.stderr}")
+    layers = Image.open(tmp / "ego-layers.png").convert("RGB")
+    check(layers.size[0] == EGO_FIG_W + EGO_NY * CELL + GAP, f"ego layers size {layers.size}")
+    check(pixel(layers, *ego_xy(70, 30, 0)) == palette_colour(18), "panel 0 is not obj18")
+    check(pixel(layers, *ego_xy(70, 31, 0)) == WHITE, "panel 0 shows more than obj18")
+    check(pixel(layers, *ego_xy(30, 50, 1)) == (227, 119, 194), "panel 1 is not map1")
+
+    r = run(out, "--grid", 2, "--out", tmp / "ego-sheet.png")
+    check(r.returncode == 0, f"ego --grid exit {r.returncode}: {r.stderr}")
+    sheet = Image.open(tmp / "ego-sheet.png").convert("RGB")
+    check(sheet.size == (2 * EGO_FIG_W + GAP, EGO_FIG_H), f"ego sheet size {sheet.size}")
+    x, y = ego_xy(41, 11)
+    check(pixel(sheet, EGO_FIG_W + GAP + x, y) == (255, 152, 150), "ego sheet tile 2 is not s2")
+
+    # A PNG-encoded ego label (<= 15 layers) goes the same way.
+    png_out = tmp / "ego-png"
+    write_ego_labels_json(png_out, ["map0", "obj1"], "png16", "uint16")
+    c = np.zeros((EGO_NX, EGO_NY), np.uint16)
+    c[70, 30] = 1 << 1
+    write_label(png_out / "t.png", c)
+    r = run(png_out / "t.png", "--out", tmp / "ego-png.png")
+    check(r.returncode == 0, f"ego png exit {r.returncode}: {r.stderr}")
+    check(pixel(Image.open(tmp / "ego-png.png").convert("RGB"), *ego_xy(70, 30)) ==
+          (227, 119, 194), "png ego cell not at the forward-up place")
+
+    # Bad input: a truncated .npy is named, exit 2, no figure.
+    data = (out / "s1.npy").read_bytes()
+    (out / "s3.npy").write_bytes(data[: len(data) // 2])
+    r = run(out / "s3.npy", "--out", tmp / "never-ego.png")
+    check(r.returncode == 2 and "s3.npy" in r.stderr, f"truncated npy: {r.returncode} {r.stderr}")
+    check(not (tmp / "never-ego.png").exists(), "a figure was written for a truncated npy")
+    # A layer set that does not fit its dtype is refused by field.
+    write_ego_labels_json(tmp / "ego-bad", EGO_LAYERS, "png16", "uint16")
+    np.save(tmp / "ego-bad" / "x.npy", a)
+    r = run(tmp / "ego-bad" / "x.npy", "--out", tmp / "never-ego.png")
+    check(r.returncode == 2 and "encoding" in r.stderr, f"png16 with 20 layers: {r.stderr}")
+
+
 def test_bad_inputs(tmp):
     out = tmp / "bad"
     write_labels_json(out)
@@ -236,6 +382,7 @@ def main():
     try:
         test_figure_stats_sheet_layers(tmp)
         test_bad_inputs(tmp)
+        test_ego_labels_beyond_16_layers(tmp)
         test_nuscenes_camera_overlay(tmp)
         test_argoverse_camera_overlay(tmp)
     finally:

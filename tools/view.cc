@@ -307,13 +307,10 @@ viewer::PanelStyle PanelStyleOf(const viewer::LabelSetInfo& info) {
   return style;
 }
 
-std::string MarkerNote(const viewer::LabelSetInfo& info, const viewer::GroundMarkers& markers,
-                       bool have_dataset) {
-  std::string note = "red: ego car, forward up";
+std::string MarkerNote(const viewer::LabelSetInfo& info, bool have_dataset) {
   if (info.frame == viewer::LabelFrame::kLidar && !have_dataset)
-    note = "red: ego car drawn at the LiDAR (no --dataroot)";
-  if (!markers.cameras.empty()) note += "; magenta: camera FoVs";
-  return note;
+    return "ego car, at the LiDAR";  // without the dataset its mount is unknown
+  return "ego car, forward up";
 }
 
 int RunView(const ViewFlags& flags) {
@@ -386,7 +383,7 @@ int RunView(const ViewFlags& flags) {
     viewer::GroundMarkers markers;
     if (info.ground_view()) {
       if (finder) markers = finder->FindRig(item);
-      markers.note = MarkerNote(info, markers, finder.has_value());
+      markers.note = MarkerNote(info, finder.has_value());
       options.ground = &markers;
     } else if (finder) {
       camera = finder->Find(item);

@@ -12,8 +12,9 @@ namespace bev::viewer {
 // The fixed class palette, by class index (bit), the same for every dataset so a
 // figure reads the same everywhere. The first 16 entries are the paper-sized
 // sets' colours; entries 16..63 (layer sets beyond a 16-bit label) are spread
-// around the hue circle by the golden angle at alternating saturation and
-// value. All 64 are distinct, and none is white (visible, no class), black
+// around the hue circle by the golden angle (hue 0.11 + 0.618 k, k = index -
+// 16) at saturation 1.0 / 0.7 (k even / odd) and value 0.45 / 0.65 / 0.85
+// (k mod 3 = 0 / 1 / 2), each channel rounded from 255 * [0, 1]. All 64 are distinct, and none is white (visible, no class), black
 // (INVALID) or a marker colour (render_test checks).
 inline constexpr int kPaletteSize = 64;
 inline constexpr std::array<Rgb, 16> kClassPalette = {{
@@ -66,8 +67,10 @@ inline const std::array<Rgb, kPaletteSize>& ClassPalette() {
     for (int i = 16; i < kPaletteSize; ++i) {
       const int k = i - 16;
       const double hue = std::fmod(0.11 + k * 0.6180339887498949, 1.0);
-      const double saturation = (k % 2 == 0) ? 0.85 : 0.55;
-      const double value = (k % 3 == 0) ? 0.95 : (k % 3 == 1) ? 0.75 : 0.55;
+      // Darker and more saturated than the first 16 (light, Tableau-like), so a
+      // layer beyond 16 does not pass for one of them.
+      const double saturation = (k % 2 == 0) ? 1.0 : 0.7;
+      const double value = (k % 3 == 0) ? 0.45 : (k % 3 == 1) ? 0.65 : 0.85;
       p[i] = detail::HsvToRgb(hue, saturation, value);
     }
     return p;

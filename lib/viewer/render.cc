@@ -25,6 +25,22 @@ cv::Scalar ToScalar(Rgb c) { return cv::Scalar(c.r, c.g, c.b); }
 
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
+// `text` shortened in the middle ("abc...xyz") until it fits `max_width_px`
+// at `scale` (long Argoverse keys would run off the figure).
+std::string FitText(const std::string& text, int max_width_px, double scale) {
+  auto width = [&](const std::string& t) {
+    int baseline = 0;
+    return cv::getTextSize(t, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &baseline).width;
+  };
+  if (width(text) <= max_width_px) return text;
+  for (std::size_t keep = text.size(); keep > 2; --keep) {
+    const std::size_t head = keep / 2;
+    const std::string shortened = text.substr(0, head) + "..." + text.substr(text.size() - (keep - head));
+    if (width(shortened) <= max_width_px) return shortened;
+  }
+  return "...";
+}
+
 void PutText(RgbImage* image, const std::string& text, int x, int baseline_y, double scale) {
   cv::Mat mat = Wrap(image);
   cv::putText(mat, text, cv::Point(x, baseline_y), kFont, scale, ToScalar(kTextColor), 1,
@@ -324,21 +340,29 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
   const FigureLayout layout =
       LayoutFigure(grid, options.cell_px, static_cast<int>(layers.size()), camera_image.width,
                    camera_image.height, orientation);
-  // The legend needs n + 2 rows; a tiny grid must not clip it.
-  const int legend_bottom = kPanelTopPx + (num_classes + 2) * kLegendRowPx;
+  // The legend needs n + 2 rows (ground views: + the car and the camera
+  // lines); a tiny grid must not clip it.
+  const bool marker_rows = ground_view && options.ground != nullptr;
+  const int legend_rows =
+      num_classes + 2 + (marker_rows ? 1 + (options.ground->cameras.empty() ? 0 : 1) : 0);
+  const int legend_bottom = kPanelTopPx + legend_rows * kLegendRowPx;
   const int height = std::max(layout.height, legend_bottom + kMarginPx);
   RgbImage figure(layout.width, height, kBackgroundColor);
 
-  PutText(&figure, options.title, kMarginPx, kMarginPx + 14, 0.5);
+  PutText(&figure, FitText(options.title, figure.width - 2 * kMarginPx, 0.5), kMarginPx,
+          kMarginPx + 14, 0.5);
   const std::string extent = PanelCaption(options.frame, orientation, grid);
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const PixelRect& panel = layout.bev_panels[i];
     Paste(RenderBev(label, num_classes, layers[i], options.cell_px, options.style), panel.x,
           panel.y, &figure);
     const std::string caption =
-        layers[i] < 0 ? (ground_view ? "all layers, " : "all classes, ") + extent
+        layers[i] < 0 ? (ground_view ? extent : "all classes, " + extent)
                       : class_names[static_cast<std::size_t>(layers[i])];
-    PutText(&figure, caption, panel.x, kPanelTopPx - 5, 0.4);
+    // A caption may run over the gap, and the last one over the legend column.
+    const int caption_width =
+        panel.width + (i + 1 == layers.size() ? kGapPx + kLegendWidthPx : kGapPx / 2);
+    PutText(&figure, FitText(caption, caption_width, 0.4), panel.x, kPanelTopPx - 5, 0.4);
     if (ground_view) {
       if (options.ground != nullptr) {
         cv::Mat mat = Wrap(&figure);
@@ -370,8 +394,6 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     cv::line(mat, {x0, y - 5}, {x0, y}, ToScalar(kTextColor), 1);
     cv::line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ToScalar(kTextColor), 1);
     PutText(&figure, FormatMetres(kScaleBarLengthM) + " m", x0 + length_px + 6, y + 4, 0.4);
-    if (ground_view && options.ground != nullptr)
-      PutText(&figure, options.ground->note, x0 + length_px + 50, y + 4, 0.4);
   }
   // Legend: every class in bit order, then INVALID, then "no class".
   for (int j = 0; j < num_classes + 2; ++j) {
@@ -386,6 +408,22 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
                   ToScalar({110, 110, 110}), 1);
     FillRect({layout.legend.x, y, kLegendSwatchPx, kLegendSwatchPx}, color, &figure);
     PutText(&figure, name, layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
+  }
+  // Ground views: what the marks over the panel are (a red swatch, a magenta line).
+  if (marker_rows) {
+    int y = layout.legend.y + (num_classes + 2) * kLegendRowPx;
+    FillRect({layout.legend.x, y, kLegendSwatchPx, kLegendSwatchPx}, kCameraMarkerColor, &figure);
+    PutText(&figure, FitText(options.ground->note, kLegendWidthPx - kLegendSwatchPx - 6, 0.38),
+            layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
+    if (!options.ground->cameras.empty()) {
+      y += kLegendRowPx;
+      cv::Mat mat = Wrap(&figure);
+      cv::line(mat, {layout.legend.x, y + kLegendSwatchPx / 2},
+               {layout.legend.x + kLegendSwatchPx - 1, y + kLegendSwatchPx / 2},
+               ToScalar(kFrustumColor), 2);
+      PutText(&figure, "camera fields of view", layout.legend.x + kLegendSwatchPx + 6, y + 10,
+              0.38);
+    }
   }
 
   if (!camera_image.rgb.empty()) {

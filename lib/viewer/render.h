@@ -99,7 +99,8 @@ RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px);
 //   BEV panel at x = 0; ground views have the ego car inside the panel
 //   instead) and, under panel 0, a 10 m scale bar starting kScaleBarInsetPx right
 //   of the panel's left edge, kScaleBarOffsetPx below its bottom edge.
-//   Legend entry j (classes in bit order, then INVALID, then "no class") has a
+//   Legend entry j (classes in bit order, then INVALID, then "no class", then
+//   on ground views the ego car and, with cameras, their fields of view) has a
 //   kLegendSwatchPx square swatch at (legend_left, kPanelTopPx + j * kLegendRowPx).
 inline constexpr int kMarginPx = 8;
 inline constexpr int kTitleBandPx = 20;
@@ -158,7 +159,9 @@ struct GroundMarkers {
   // dataset is known (else identity: the car is drawn at the LiDAR).
   geom::Rigid3 view_from_ego = geom::Rigid3::Identity();
   std::vector<CameraFrustum> cameras;
-  std::string note;  // printed beside the scale bar, e.g. what the marks are
+  // The car's legend entry (after "no class", then "camera fields of view"
+  // when there are cameras).
+  std::string note = "ego car, forward up";
 };
 
 struct FigureOptions {
