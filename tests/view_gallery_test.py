@@ -62,18 +62,50 @@ def write_set(out):
     return labels
 
 
-def expected_counts(labels):
+# A v2 ego set of 20 layers (.npy): layers 0..9 from boxes, 10..19 from map
+# polygons; the composite draws the objects over the map layers all the same.
+EGO_NAMES = [f"obj{k}" for k in range(10)] + [f"map{k}" for k in range(10, 20)]
+EGO_INVALID = len(EGO_NAMES)
+EGO_NX, EGO_NY = 60, 40
+EGO_ORDER = list(range(10, 20)) + list(range(10))  # bottom first: map layers, then objects
+
+
+def write_ego_set(out):
+    out.mkdir(parents=True)
+    (out / "labels.json").write_text(json.dumps({
+        "format": "bevforge-labels-v2", "dataset": "nuscenes", "dataset_version": "v1.0-mini",
+        "view": {"frame": "ego", "x_min_m": -15.0, "x_max_m": 15.0, "y_min_m": -10.0,
+                 "y_max_m": 10.0, "resolution_m": 0.5, "nx": EGO_NX, "ny": EGO_NY},
+        "layers": [{"name": n, "bit": i,
+                    "sources": {"boxes": ["vehicle.*"]} if n.startswith("obj")
+                    else {"map_polygons": ["drivable_area"]}} for i, n in enumerate(EGO_NAMES)],
+        "invalid_bit": EGO_INVALID, "encoding": {"kind": "npy", "dtype": "uint32"}}))
+    rng = np.random.default_rng(7)
+    labels = {}
+    for i in range(2):
+        values = np.zeros((EGO_NX, EGO_NY), "<u4")
+        for c in range(EGO_INVALID):
+            r, k = int(rng.integers(0, EGO_NX - 8)), int(rng.integers(0, EGO_NY - 8))
+            values[r:r + 3 + c % 5, k:k + 4] |= np.uint32(1 << c)
+        values[:, : 3 + i] |= np.uint32(1 << EGO_INVALID)
+        np.save(out / f"sample{i}.npy", values)
+        labels[f"sample{i}"] = values.astype(np.uint64)
+    return labels
+
+
+def expected_counts(labels, invalid=INVALID, order=None):
     """Canvas pixels per toggle colour with everything ticked: INVALID wins, else
     the highest class set (one canvas pixel per cell)."""
-    counts = [0] * (INVALID + 1)
+    order = list(range(invalid)) if order is None else order
+    counts = [0] * (invalid + 1)
     for values in labels.values():
-        invalid = (values >> INVALID) & 1 == 1
-        counts[INVALID] += int(invalid.sum())
+        is_invalid = (values >> invalid) & 1 == 1
+        counts[invalid] += int(is_invalid.sum())
         top = np.full(values.shape, -1)
-        for c in range(INVALID):
+        for c in order:  # bottom first: the last set one wins
             top[((values >> c) & 1) == 1] = c
-        for c in range(INVALID):
-            counts[c] += int(((top == c) & ~invalid).sum())
+        for c in range(invalid):
+            counts[c] += int(((top == c) & ~is_invalid).sum())
     return counts
 
 
@@ -166,6 +198,27 @@ def main():
         if shot.exists():
             colours = np.asarray(Image.open(shot).convert("RGB")).reshape(-1, 3)
             check(len(np.unique(colours, axis=0)) > 20, "screenshot is (nearly) blank")
+
+        # A v2 ego set of 20 layers: a checkbox per layer, counts as numpy's
+        # with objects over map layers, canvases ny wide and nx high (forward up).
+        ego_labels = write_ego_set(tmp / "ego")
+        ego_gallery = tmp / "ego-gallery"
+        r = subprocess.run([BINARY, "view", tmp / "ego", "--html", ego_gallery],
+                           capture_output=True, text=True, timeout=300)
+        check(r.returncode == 0, f"ego view --html exit {r.returncode}: {r.stderr}")
+        ego_page = (ego_gallery / "index.html").read_text()
+        check(f'width="{EGO_NY}" height="{EGO_NX}"' in ego_page, "ego canvas is not ny x nx")
+        parsed, run = dump_dom(chromium, tmp / "profile-ego",
+                               (ego_gallery / "index.html").as_uri() + "?selftest=1")
+        check(parsed.body.get("data-selftest") == "pass",
+              f"ego self-test: {parsed.body.get('data-selftest')}\n{parsed.log}")
+        ego_expected = expected_counts(ego_labels, EGO_INVALID, EGO_ORDER)
+        ego_lines = parsed.log.strip().splitlines()
+        check(len(ego_lines) == EGO_INVALID + 1, f"ego self-test log: {len(ego_lines)} lines")
+        for bit, line in enumerate(ego_lines):
+            fields = dict(f.split("=") for f in line.split() if "=" in f)
+            check(fields.get("before") == str(ego_expected[bit]),
+                  f"ego toggle {bit}: canvas {fields.get('before')}, numpy {ego_expected[bit]}")
 
         # The image check must be able to fail: drop one thumbnail.
         thumbs[0].unlink()
