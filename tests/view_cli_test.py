@@ -290,6 +290,70 @@ def test_ego_labels_beyond_16_layers(tmp):
     check(r.returncode == 2 and "encoding" in r.stderr, f"png16 with 20 layers: {r.stderr}")
 
 
+def quaternion_matrix(wxyz):
+    w, x, y, z = wxyz
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def test_ego_camera_frusta_from_dataroot(tmp):
+    """`view --dataroot` on an lss label: the CAM_FRONT field-of-view lines pass
+    where the tables put them (the ray through u = 0 and u = width from fx, cx,
+    computed here from calibrated_sensor.json), and not without --dataroot."""
+    root, out = tmp / "nu-root", tmp / "nu-lss"
+    r = subprocess.run([BINARY, "synth", "nuscenes", root, "--scenes", "1", "--samples", "1"],
+                       capture_output=True, text=True, timeout=300)
+    check(r.returncode == 0, f"synth: {r.stderr}")
+    r = subprocess.run([BINARY, "generate", "nuscenes", "--dataroot", root, "--version",
+                        "v1.0-mini", "--out", out, "--preset", "lss", "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    check(r.returncode == 0, f"generate lss: {r.stderr}")
+    if r.returncode != 0:
+        return
+    meta = json.loads((out / "labels.json").read_text())["view"]
+    label = sorted(out.glob("*.png"))[0]
+    tables = root / "v1.0-mini"
+    sensors = {s["token"]: s["channel"] for s in json.loads((tables / "sensor.json").read_text())}
+    calibrated = {c["token"]: c for c in json.loads((tables / "calibrated_sensor.json").read_text())}
+    front = [d for d in json.loads((tables / "sample_data.json").read_text())
+             if d["sample_token"] == label.stem and d["is_key_frame"]
+             and sensors[calibrated[d["calibrated_sensor_token"]]["sensor_token"]] == "CAM_FRONT"]
+    check(len(front) == 1, f"CAM_FRONT keyframes of {label.stem}: {len(front)}")
+    if len(front) != 1:
+        return
+    sensor = calibrated[front[0]["calibrated_sensor_token"]]
+    k = np.array(sensor["camera_intrinsic"])
+    rotation = quaternion_matrix(sensor["rotation"])
+    origin = np.array(sensor["translation"])[:2]
+
+    def to_pixel(x, y):  # ego (x, y) -> figure pixel, forward up, left left
+        return (MARGIN + (meta["y_max_m"] - y) / meta["resolution_m"] * CELL,
+                PANEL_TOP + (meta["x_max_m"] - x) / meta["resolution_m"] * CELL)
+
+    with_root, without = tmp / "frusta.png", tmp / "no-frusta.png"
+    r = run(label, "--dataroot", root, "--out", with_root)
+    check(r.returncode == 0, f"view --dataroot lss: {r.stderr}")
+    r = run(label, "--out", without)
+    check(r.returncode == 0, f"view lss: {r.stderr}")
+    if not (with_root.exists() and without.exists()):
+        return
+    a = np.asarray(Image.open(with_root).convert("RGB")).astype(int)
+    b = np.asarray(Image.open(without).convert("RGB")).astype(int)
+    magenta = np.array([255, 0, 255])
+    for u in (0.0, float(front[0]["width"])):
+        ray = rotation @ np.array([(u - k[0][2]) / k[0][0], 0.0, 1.0])
+        direction = ray[:2] / np.linalg.norm(ray[:2])
+        for distance in (8.0, 15.0):
+            px, py = to_pixel(*(origin + distance * direction))
+            x, y = int(round(px)), int(round(py))
+            # A 1 px line: within a pixel of the computed point.
+            near_a = (a[y - 1:y + 2, x - 1:x + 2] == magenta).all(axis=2).any()
+            near_b = (b[y - 1:y + 2, x - 1:x + 2] == magenta).all(axis=2).any()
+            check(near_a, f"no CAM_FRONT FoV line near {(x, y)} (u = {u}, {distance} m)")
+            check(not near_b, f"a FoV line without --dataroot at {(x, y)}")
+
+
 def test_bad_inputs(tmp):
     out = tmp / "bad"
     write_labels_json(out)
@@ -383,6 +447,7 @@ def main():
         test_figure_stats_sheet_layers(tmp)
         test_bad_inputs(tmp)
         test_ego_labels_beyond_16_layers(tmp)
+        test_ego_camera_frusta_from_dataroot(tmp)
         test_nuscenes_camera_overlay(tmp)
         test_argoverse_camera_overlay(tmp)
     finally:
