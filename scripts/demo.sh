@@ -44,6 +44,11 @@ labels=("$out/labels/nuscenes"/*.png)  # a glob, not ls | head: pipefail + SIGPI
 "$bin" view "$out/labels/nuscenes" --grid 24 --dataroot "$out/nuscenes" --html "$out/gallery"
 "$bin" view "$out/labels/argoverse" --grid 7 --dataroot "$out/argoverse" --out "$out/argoverse-sheet.png"
 
+step "ego-centred labels (--preset lss) drawn forward up with the car and the camera fields of view"
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
+  --out "$out/labels/nuscenes-lss" --preset lss --quiet
+"$bin" view "$out/labels/nuscenes-lss" --grid 6 --dataroot "$out/nuscenes" --out "$out/ego-sheet.png"
+
 cat <<MSG
 
 Demo finished. Results:
@@ -52,6 +57,7 @@ Demo finished. Results:
   Argoverse labels:  $out/labels/argoverse
   class statistics:  $out/labels/*/stats.json, stats.yaml
   splits:            $out/naive-overlap.json, $out/splits/
-  figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png
+  figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png,
+                     $out/ego-sheet.png (ego-centred lss labels)
   gallery:           $out/gallery/index.html
 MSG

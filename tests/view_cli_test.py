@@ -302,7 +302,7 @@ def test_ego_camera_frusta_from_dataroot(tmp):
     where the tables put them (the ray through u = 0 and u = width from fx, cx,
     computed here from calibrated_sensor.json), and not without --dataroot."""
     root, out = tmp / "nu-root", tmp / "nu-lss"
-    r = subprocess.run([BINARY, "synth", "nuscenes", root, "--scenes", "1", "--samples", "1"],
+    r = subprocess.run([BINARY, "synth", "nuscenes", root, "--scenes", "2", "--samples", "2"],
                        capture_output=True, text=True, timeout=300)
     check(r.returncode == 0, f"synth: {r.stderr}")
     r = subprocess.run([BINARY, "generate", "nuscenes", "--dataroot", root, "--version",
@@ -352,6 +352,30 @@ def test_ego_camera_frusta_from_dataroot(tmp):
             near_b = (b[y - 1:y + 2, x - 1:x + 2] == magenta).all(axis=2).any()
             check(near_a, f"no CAM_FRONT FoV line near {(x, y)} (u = {u}, {distance} m)")
             check(not near_b, f"a FoV line without --dataroot at {(x, y)}")
+
+    # --scene: the scene's samples in time order (the sample.json chain), one tile each.
+    scenes = json.loads((tables / "scene.json").read_text())
+    samples = {x["token"]: x for x in json.loads((tables / "sample.json").read_text())}
+    scene = [x for x in scenes if x["name"] == "scene-0002"][0]
+    chain, token = [], scene["first_sample_token"]
+    while token:
+        chain.append(token)
+        token = samples[token]["next"]
+    r = run(out, "--scene", "scene-0002", "--dataroot", root, "--columns", 1,
+            "--out", tmp / "scene.png")
+    check(r.returncode == 0 and f"{len(chain)} labels" in r.stdout, f"--scene: {r.stdout} {r.stderr}")
+    singles = []
+    for i, token in enumerate(chain):
+        r = run(out / f"{token}.png", "--dataroot", root, "--out", tmp / f"single{i}.png")
+        singles.append(np.asarray(Image.open(tmp / f"single{i}.png").convert("RGB")))
+    if (tmp / "scene.png").exists() and len(singles) == len(chain):
+        sheet = np.asarray(Image.open(tmp / "scene.png").convert("RGB"))
+        h = singles[0].shape[0]
+        for i, single in enumerate(singles):
+            tile = sheet[i * (h + GAP): i * (h + GAP) + h, : single.shape[1]]
+            check(np.array_equal(tile, single), f"--scene tile {i} is not sample {chain[i]}")
+    r = run(out, "--scene", "scene-0042", "--dataroot", root, "--out", tmp / "never-scene.png")
+    check(r.returncode == 1 and "scene-0042" in r.stderr, f"unknown --scene: {r.stderr}")
 
 
 def test_bad_inputs(tmp):

@@ -29,6 +29,7 @@ struct ViewFlags {
   int grid = 0;
   int columns = 0;
   std::string html_dir;
+  std::string scene;  // only this scene's (nuScenes) or log's (Argoverse) labels, in time order
   bool stats = false;
 };
 
@@ -62,6 +63,36 @@ class CameraFinder {
     if (info_.dataset == "argoverse") return FindArgoverse(item);
     throw InputError(labels_json_, "labels", "dataset",
                      "'" + info_.dataset + "' has no camera lookup (nuscenes, argoverse)");
+  }
+
+  // The label keys of nuScenes scene `name` in time order (its samples; for
+  // camera labels each sample's camera sample_data tokens in `cameras` order).
+  std::vector<std::string> NuScenesSceneKeys(const std::string& name) {
+    namespace nu = dataset::nuscenes;
+    LoadNuScenes();
+    std::string known;
+    for (const nu::Scene& scene : tables_->scenes) {
+      known += " " + scene.name;
+      if (scene.name != name) continue;
+      std::vector<std::string> keys;
+      for (const nu::Index sample : scene.samples) {
+        if (info_.ground_view()) {
+          keys.push_back(tables_->samples[sample].token.Hex());
+          continue;
+        }
+        std::vector<std::string> channels = info_.cameras;
+        if (channels.empty())
+          for (const nu::Sensor& sensor : tables_->sensors)
+            if (sensor.modality == "camera") channels.push_back(sensor.channel);
+        for (const std::string& channel : channels) {
+          const nu::Index data = tables_->SampleDataOf(sample, channel);
+          if (data != nu::kNone) keys.push_back(tables_->sample_data[data].token.Hex());
+        }
+      }
+      return keys;
+    }
+    throw std::invalid_argument("--scene: no scene '" + name + "' in " +
+                                (dataroot_ / info_.dataset_version).string() + "; it has:" + known);
   }
 
   // Ground views: the sample's cameras (as fields of view) and, for the LiDAR
@@ -313,6 +344,31 @@ std::string MarkerNote(const viewer::LabelSetInfo& info, bool have_dataset) {
   return "ego car, forward up";
 }
 
+// The labels of --scene, in time order: nuScenes needs --dataroot (the scene's
+// samples); an Argoverse log's labels are the ones under <split>/<log>/, whose
+// names sort by timestamp.
+std::vector<fs::path> SceneLabels(const std::vector<fs::path>& all, const ViewFlags& flags,
+                                  const viewer::LabelSetInfo& info, const fs::path& labels_json) {
+  std::vector<fs::path> selected;
+  if (info.dataset == "nuscenes") {
+    if (flags.dataroot.empty())
+      throw std::invalid_argument("--scene needs --dataroot for nuScenes (the scene's samples)");
+    CameraFinder finder(flags.dataroot, info, labels_json);
+    std::map<std::string, fs::path> by_stem;
+    for (const fs::path& path : all) by_stem.emplace(path.stem().string(), path);
+    for (const std::string& key : finder.NuScenesSceneKeys(flags.scene))
+      if (const auto it = by_stem.find(key); it != by_stem.end()) selected.push_back(it->second);
+    return selected;
+  }
+  for (const fs::path& path : all)
+    for (const fs::path& part : path.parent_path())
+      if (part == flags.scene) {
+        selected.push_back(path);
+        break;
+      }
+  return selected;
+}
+
 int RunView(const ViewFlags& flags) {
   const fs::path input = flags.inputs.front();
   fs::path label_dir;
@@ -345,18 +401,20 @@ int RunView(const ViewFlags& flags) {
     // A gallery written inside the label folder holds figure PNGs, not labels.
     if (!flags.html_dir.empty() && fs::exists(flags.html_dir))
       std::erase_if(all, [&](const fs::path& p) { return IsUnder(label_dir / p, flags.html_dir); });
+    if (!flags.scene.empty()) all = SceneLabels(all, flags, info, labels_json);
     if (all.empty())
-      throw InputError(label_dir, info.file_kind == viewer::LabelFileKind::kNpy
-                                      ? "no label .npy files in this folder"
-                                      : "no label PNGs in this folder");
+      throw InputError(label_dir, (flags.scene.empty() ? std::string() : "scene " + flags.scene + ": ") +
+                                      (info.file_kind == viewer::LabelFileKind::kNpy
+                                           ? "no label .npy files in this folder"
+                                           : "no label PNGs in this folder"));
     std::size_t count = 1;
     if (flags.grid > 0)
       count = std::min<std::size_t>(static_cast<std::size_t>(flags.grid), all.size());
-    else if (!flags.html_dir.empty() || flags.stats)
+    else if (!flags.html_dir.empty() || flags.stats || !flags.scene.empty())
       count = all.size();
     for (std::size_t i = 0; i < count; ++i) items.push_back({label_dir / all[i], KeyOf(all[i])});
   }
-  const bool sheet = items.size() > 1 && (flags.grid > 0 || !keys.empty());
+  const bool sheet = items.size() > 1 && (flags.grid > 0 || !keys.empty() || !flags.scene.empty());
 
   viewer::FigureOptions options;
   options.layers = ParseLayers(flags.layers, info);
@@ -450,6 +508,9 @@ void RegisterView(CLI::App& app, Action* action) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--html", flags->html_dir,
                   "Write a static gallery (index.html, figures/, thumbs/) into this folder");
+  sub->add_option("--scene", flags->scene,
+                  "Only the labels of this nuScenes scene (needs --dataroot) or Argoverse log, in "
+                  "time order (with --grid N: its first N; else a sheet of all)");
   sub->add_flag("--stats", flags->stats,
                 "Print per-class cell counts and the visible fraction (of all labels of OUTDIR)");
   sub->callback([action, flags] { *action = [flags] { return RunView(*flags); }; });
