@@ -378,6 +378,45 @@ def test_ego_camera_frusta_from_dataroot(tmp):
     check(r.returncode == 1 and "scene-0042" in r.stderr, f"unknown --scene: {r.stderr}")
 
 
+def test_argoverse_ego_frusta_from_dataroot(tmp):
+    """Argoverse lss labels: the ring_front_center field of view lies where
+    vehicle_calibration_info.json and the log's JPEG width put it."""
+    root, out = tmp / "av-ego-root", tmp / "av-ego"
+    r = subprocess.run([BINARY, "synth", "argoverse", root, "--logs", "1", "--frames", "1"],
+                       capture_output=True, text=True, timeout=300)
+    check(r.returncode == 0, f"synth argoverse: {r.stderr}")
+    r = subprocess.run([BINARY, "generate", "argoverse", "--root", root, "--splits", "train1",
+                        "--preset", "lss", "--out", out, "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    check(r.returncode == 0, f"generate argoverse lss: {r.stderr}")
+    labels = sorted(out.glob("train1/*/*.png"))
+    check(len(labels) == 1, f"Argoverse ego labels: {labels}")
+    if r.returncode != 0 or len(labels) != 1:
+        return
+    meta = json.loads((out / "labels.json").read_text())["view"]
+    log_dir = root / "train1" / labels[0].parent.name
+    calibration = json.loads((log_dir / "vehicle_calibration_info.json").read_text())
+    camera = [c["value"] for c in calibration["camera_data_"]
+              if c["key"] == "image_raw_ring_front_center"][0]
+    width = Image.open(sorted((log_dir / "ring_front_center").glob("*.jpg"))[0]).size[0]
+    rotation = quaternion_matrix(camera["vehicle_SE3_camera_"]["rotation"]["coefficients"])
+    origin = np.array(camera["vehicle_SE3_camera_"]["translation"])[:2]
+    fig = tmp / "av-ego.png"
+    r = run(labels[0], "--dataroot", root, "--out", fig)
+    check(r.returncode == 0, f"view Argoverse ego --dataroot: {r.stderr}")
+    if r.returncode != 0:
+        return
+    a = np.asarray(Image.open(fig).convert("RGB")).astype(int)
+    for u in (0.0, float(width)):
+        ray = rotation @ np.array([(u - camera["focal_center_x_px_"]) /
+                                   camera["focal_length_x_px_"], 0.0, 1.0])
+        x_m, y_m = origin + 10.0 * ray[:2] / np.linalg.norm(ray[:2])
+        x = int(round(MARGIN + (meta["y_max_m"] - y_m) / meta["resolution_m"] * CELL))
+        y = int(round(PANEL_TOP + (meta["x_max_m"] - x_m) / meta["resolution_m"] * CELL))
+        check((a[y - 1:y + 2, x - 1:x + 2] == [255, 0, 255]).all(axis=2).any(),
+              f"no ring_front_center FoV line near {(x, y)} (u = {u})")
+
+
 def test_bad_inputs(tmp):
     out = tmp / "bad"
     write_labels_json(out)
@@ -472,6 +511,7 @@ def main():
         test_bad_inputs(tmp)
         test_ego_labels_beyond_16_layers(tmp)
         test_ego_camera_frusta_from_dataroot(tmp)
+        test_argoverse_ego_frusta_from_dataroot(tmp)
         test_nuscenes_camera_overlay(tmp)
         test_argoverse_camera_overlay(tmp)
     finally:
