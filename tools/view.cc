@@ -446,10 +446,14 @@ int RunView(const ViewFlags& flags) {
     } else if (finder) {
       camera = finder->Find(item);
     }
-    options.title = item.key + "  [" + info.dataset + ", " +
-                    std::string(viewer::LabelFrameName(info.frame)) + " frame]";
+    // Camera figures keep their v1 title; ground views name their frame.
+    options.title = item.key + "  [" + info.dataset +
+                    (info.ground_view()
+                         ? ", " + std::string(viewer::LabelFrameName(info.frame)) + " frame]"
+                         : "]");
     viewer::RgbImage figure =
         viewer::RenderFigure(label, info.class_names, options, camera ? &*camera : nullptr);
+    options.ground = nullptr;  // `markers` ends with this iteration
     if (!flags.html_dir.empty())
       page.entries.push_back(
           viewer::WriteGalleryFigure(flags.html_dir, static_cast<int>(i), item.key, label, figure));
