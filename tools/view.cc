@@ -156,6 +156,16 @@ class CameraFinder {
         for (int c = 0; c < 3; ++c) camera.intrinsics(r, c) = sensor.intrinsics_rowmajor[r * 3 + c];
       camera.width_px = data.width_px;
       camera.ego_from_camera = ego_from(sensor);
+      viewer::CameraModel image;
+      image.intrinsics = camera.intrinsics;
+      image.width_px = data.width_px;
+      image.height_px = data.height_px;
+      image.ego_from_camera = camera.ego_from_camera;
+      const fs::path jpeg = dataroot_ / std::string(tables_->Filename(data));
+      image.jpeg_bytes = ReadFileBytes(jpeg);
+      image.jpeg_source = jpeg.string();
+      markers.images.push_back(std::move(image));
+      markers.image_names.push_back(channel);
       markers.cameras.push_back(std::move(camera));
     }
     if (info_.frame == viewer::LabelFrame::kLidar) {
@@ -191,11 +201,54 @@ class CameraFinder {
       camera.intrinsics = found->Intrinsics();
       camera.ego_from_camera = found->ego_from_camera;
       camera.width_px = ArgoverseImageWidth(log_dir / name, *found);
+      // The camera's image nearest the sweep, when the log has images.
+      const std::string sweep_ts = parts[2].substr(parts[1].size() + 1);
+      if (const std::optional<fs::path> jpeg = NearestImage(log_dir / name, name, sweep_ts)) {
+        viewer::CameraModel image;
+        image.intrinsics = camera.intrinsics;
+        image.ego_from_camera = camera.ego_from_camera;
+        image.jpeg_bytes = ReadFileBytes(*jpeg);
+        image.jpeg_source = jpeg->string();
+        markers.images.push_back(std::move(image));
+        markers.image_names.push_back(name);
+      }
       markers.cameras.push_back(std::move(camera));
     }
     if (info_.frame == viewer::LabelFrame::kLidar)
       markers.view_from_ego = calibration.ego_from_up_lidar.inverse();
     return markers;
+  }
+
+  // <camera>_<ts>.jpg in `camera_dir` with the timestamp nearest `sweep_ts`
+  // (nanoseconds), or nullopt when there is none.
+  static std::optional<fs::path> NearestImage(const fs::path& camera_dir, const std::string& name,
+                                              const std::string& sweep_ts) {
+    std::int64_t sweep = 0;
+    try {
+      sweep = std::stoll(sweep_ts);
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+    std::optional<fs::path> best;
+    std::int64_t best_gap = 0;
+    std::error_code error;
+    for (const auto& entry : fs::directory_iterator(camera_dir, error)) {
+      const std::string stem = entry.path().stem().string();
+      if (entry.path().extension() != ".jpg" || stem.rfind(name + "_", 0) != 0) continue;
+      std::int64_t ts = 0;
+      try {
+        ts = std::stoll(stem.substr(name.size() + 1));
+      } catch (const std::exception&) {
+        continue;
+      }
+      const std::int64_t gap = ts > sweep ? ts - sweep : sweep - ts;
+      // Ties go to the smaller name, so the choice does not depend on listing order.
+      if (!best || gap < best_gap || (gap == best_gap && entry.path() < *best)) {
+        best = entry.path();
+        best_gap = gap;
+      }
+    }
+    return best;
   }
 
   // The calibration has no image size: read it from one of the camera's JPEGs.
@@ -338,6 +391,33 @@ viewer::PanelStyle PanelStyleOf(const viewer::LabelSetInfo& info) {
   return style;
 }
 
+// Camera thumbnails in the usual arrangement, as a driver would see them:
+// nuScenes front-left, front, front-right over back-left, back, back-right;
+// Argoverse's ring likewise. Other names follow in their given order.
+void ArrangeThumbnails(viewer::GroundMarkers* markers) {
+  static const std::vector<std::string> kOrder = {
+      "CAM_FRONT_LEFT", "CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_BACK_LEFT", "CAM_BACK",
+      "CAM_BACK_RIGHT", "ring_front_left", "ring_front_center", "ring_front_right",
+      "ring_side_left", "ring_rear_left", "ring_rear_right", "ring_side_right"};
+  auto rank = [](const std::string& name) {
+    const auto it = std::find(kOrder.begin(), kOrder.end(), name);
+    return static_cast<int>(it - kOrder.begin());
+  };
+  std::vector<std::size_t> order(markers->images.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return rank(markers->image_names[a]) < rank(markers->image_names[b]);
+  });
+  std::vector<viewer::CameraModel> images;
+  std::vector<std::string> names;
+  for (const std::size_t k : order) {
+    images.push_back(std::move(markers->images[k]));
+    names.push_back(markers->image_names[k]);
+  }
+  markers->images = std::move(images);
+  markers->image_names = std::move(names);
+}
+
 std::string MarkerNote(const viewer::LabelSetInfo& info, bool have_dataset) {
   if (info.frame == viewer::LabelFrame::kLidar && !have_dataset)
     return "ego car, at the LiDAR";  // without the dataset its mount is unknown
@@ -440,7 +520,10 @@ int RunView(const ViewFlags& flags) {
     std::optional<viewer::CameraModel> camera;
     viewer::GroundMarkers markers;
     if (info.ground_view()) {
-      if (finder) markers = finder->FindRig(item);
+      if (finder) {
+        markers = finder->FindRig(item);
+        ArrangeThumbnails(&markers);
+      }
       markers.note = MarkerNote(info, finder.has_value());
       options.ground = &markers;
     } else if (finder) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 
 #include "core/input_error.h"
@@ -142,7 +143,18 @@ RgbImage RenderBev(const Label& label, int num_classes, int layer, int cell_px,
 
 void OverlayLabel(const Label& label, int num_classes, const Eigen::Matrix3d& intrinsics,
                   const geom::Rigid3& ego_from_camera, const OverlayOptions& options,
-                  RgbImage* image) {
+                  RgbImage* image, const geom::Rigid3* view_from_ego) {
+  // Ground labels: camera point -> ego -> view (x, y), as 2 x 3 rows.
+  Eigen::Matrix<double, 2, 3> view_xy_from_camera = Eigen::Matrix<double, 2, 3>::Zero();
+  Eigen::Vector2d view_xy_offset = Eigen::Vector2d::Zero();
+  if (view_from_ego != nullptr) {
+    const double yaw = std::atan2(view_from_ego->linear()(1, 0), view_from_ego->linear()(0, 0));
+    Eigen::Matrix2d rotation;
+    rotation << std::cos(yaw), -std::sin(yaw), std::sin(yaw), std::cos(yaw);
+    view_xy_from_camera = rotation * ego_from_camera.linear().topRows<2>();
+    view_xy_offset = rotation * ego_from_camera.translation().head<2>() +
+                     view_from_ego->translation().head<2>();
+  }
   const GridSpec& grid = label.spec();
   const Eigen::Matrix3d camera_from_pixel = intrinsics.inverse();
   // Only the ego z of a ray matters for the ground intersection.
@@ -160,7 +172,13 @@ void OverlayLabel(const Label& label, int num_classes, const Eigen::Matrix3d& in
       // camera or at the horizon.
       const double s = -camera_height_m / ray_ego_z;
       if (!(s > 0) || !std::isfinite(s)) continue;
-      const auto cell = grid.CellAt(s * ray_camera.x(), s * ray_camera.z());
+      std::optional<CellIndex> cell;
+      if (view_from_ego == nullptr) {
+        cell = grid.CellAt(s * ray_camera.x(), s * ray_camera.z());
+      } else {
+        const Eigen::Vector2d view_xy = view_xy_from_camera * (s * ray_camera) + view_xy_offset;
+        cell = grid.CellAt(view_xy.y(), view_xy.x());  // plane x = view y, plane z = view x
+      }
       if (!cell) continue;
       const std::uint64_t bits = label.at(*cell);
       Rgb color;
@@ -347,7 +365,55 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
       num_classes + 2 + (marker_rows ? 1 + (options.ground->cameras.empty() ? 0 : 1) : 0);
   const int legend_bottom = kPanelTopPx + legend_rows * kLegendRowPx;
   const int height = std::max(layout.height, legend_bottom + kMarginPx);
-  RgbImage figure(layout.width, height, kBackgroundColor);
+
+  // Ground views with camera images: thumbnails right of the legend, 3 a row,
+  // together as high as the panel, the label painted on each one's ground.
+  std::vector<RgbImage> thumbs;
+  int thumb_width = 0;
+  int thumb_height = 0;
+  const int thumb_columns =
+      marker_rows ? std::min<int>(3, static_cast<int>(options.ground->images.size())) : 0;
+  if (thumb_columns > 0) {
+    const int count = static_cast<int>(options.ground->images.size());
+    const int rows = (count + thumb_columns - 1) / thumb_columns;
+    thumb_height = std::max(16, (layout.bev_panels[0].height - (rows - 1) * kThumbGapPx) / rows);
+    for (const CameraModel& model : options.ground->images) {
+      const RgbImage full = DecodeCameraImage(model);
+      RgbImage thumb = ResizeToHeight(full, thumb_height);
+      // The thumbnail's own intrinsics: pixel centres scale about -0.5.
+      const double sx = static_cast<double>(thumb.width) / full.width;
+      const double sy = static_cast<double>(thumb.height) / full.height;
+      Eigen::Matrix3d intrinsics = model.intrinsics;
+      intrinsics.row(0) *= sx;
+      intrinsics.row(1) *= sy;
+      intrinsics(0, 2) += 0.5 * sx - 0.5;
+      intrinsics(1, 2) += 0.5 * sy - 0.5;
+      OverlayLabel(label, num_classes, intrinsics, model.ego_from_camera, options.overlay, &thumb,
+                   &options.ground->view_from_ego);
+      thumb_width = std::max(thumb_width, thumb.width);
+      thumbs.push_back(std::move(thumb));
+    }
+  }
+  const int thumbs_x = layout.legend.x + kLegendWidthPx + kGapPx;
+  const int width = thumbs.empty() ? layout.width
+                                   : thumbs_x + thumb_columns * thumb_width +
+                                         (thumb_columns - 1) * kThumbGapPx + kMarginPx;
+  RgbImage figure(width, height, kBackgroundColor);
+  for (std::size_t k = 0; k < thumbs.size(); ++k) {
+    const int x = thumbs_x + static_cast<int>(k % thumb_columns) * (thumb_width + kThumbGapPx);
+    const int y = kPanelTopPx + static_cast<int>(k / thumb_columns) * (thumb_height + kThumbGapPx);
+    Paste(thumbs[k], x, y, &figure);
+    if (k < options.ground->image_names.size()) {
+      const std::string name = FitText(options.ground->image_names[k], thumbs[k].width - 4, 0.35);
+      int baseline = 0;
+      const cv::Size size = cv::getTextSize(name, kFont, 0.35, 1, &baseline);
+      FillRect({x, y, std::min(thumbs[k].width, size.width + 6), size.height + baseline + 4},
+               kBackgroundColor, &figure);
+      PutText(&figure, name, x + 3, y + size.height + 2, 0.35);
+    }
+  }
+  if (!thumbs.empty())
+    PutText(&figure, "cameras, label on the ground (z_ego = 0)", thumbs_x, kPanelTopPx - 5, 0.4);
 
   PutText(&figure, FitText(options.title, figure.width - 2 * kMarginPx, 0.5), kMarginPx,
           kMarginPx + 14, 0.5);

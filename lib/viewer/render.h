@@ -74,9 +74,14 @@ struct OverlayOptions {
 // reduced to the ground point's camera-frame (x, z) -- the label's BEV plane --
 // and, when that point lies in a cell with a class, blended with the colour of
 // the cell's highest-index class. Pixels at or above the horizon are unchanged.
+//
+// With `view_from_ego` (ground labels: ego / lidar frame) the ground point is
+// taken to the ego frame, then by view_from_ego's yaw and x, y to the label's
+// view (x, y), whose cell is [i, j] = (x, y); without it (camera labels) the
+// camera-frame (x, z) is the plane point.
 void OverlayLabel(const Label& label, int num_classes, const Eigen::Matrix3d& intrinsics,
                   const geom::Rigid3& ego_from_camera, const OverlayOptions& options,
-                  RgbImage* image);
+                  RgbImage* image, const geom::Rigid3* view_from_ego = nullptr);
 
 // Decodes the camera's JPEG; throws InputError naming it when it is not one or
 // its size differs from the model's.
@@ -115,6 +120,10 @@ inline constexpr int kScaleBarInsetPx = 4;
 inline constexpr int kScaleBarOffsetPx = 22;
 inline constexpr double kScaleBarLengthM = 10.0;
 inline constexpr int kDefaultCellPx = 2;
+// Ground views with camera images (GroundMarkers::images): thumbnails from
+// x = legend.x + kLegendWidthPx + kGapPx, y = kPanelTopPx, 3 a row, kThumbGapPx
+// apart, each row (panel height - gaps) / rows high.
+inline constexpr int kThumbGapPx = 4;
 
 struct PixelRect {
   int x = 0;
@@ -159,6 +168,11 @@ struct GroundMarkers {
   // dataset is known (else identity: the car is drawn at the LiDAR).
   geom::Rigid3 view_from_ego = geom::Rigid3::Identity();
   std::vector<CameraFrustum> cameras;
+  // Optional camera images (with --dataroot): shown as thumbnails, 3 a row,
+  // right of the legend, each with the label painted on its ground as
+  // OverlayLabel does (at the thumbnail's size), its name in the corner.
+  std::vector<CameraModel> images;
+  std::vector<std::string> image_names;  // parallel to images
   // The car's legend entry (after "no class", then "camera fields of view"
   // when there are cameras).
   std::string note = "ego car, forward up";

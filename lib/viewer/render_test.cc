@@ -413,6 +413,29 @@ TEST(GroundFigureTest, DrawOrderPutsObjectsOverMapLayers) {
   EXPECT_EQ(RenderBev(label, 3, -1, 1, style).at(9, 4), ClassColor(2));
 }
 
+TEST(GroundFigureTest, CameraThumbnailsShowTheEgoLabelOnTheirGround) {
+  // ForwardCamera: 640 x 480, fx = fy = 500, cx = 320, cy = 240, 1.5 m above
+  // the ego origin looking along +x. The thumbnail is the panel's 80 px high,
+  // round(640 * 80 / 480) = 107 px wide: sx = 107 / 640, sy = 1 / 6.
+  const Rgb grey{100, 100, 100};
+  GroundMarkers markers;
+  markers.images.push_back(ForwardCamera(640, 480, grey));
+  markers.image_names.push_back("CAM_FRONT");
+  Label label(kEgoGrid);
+  for (int i = 15; i < 18; ++i)
+    for (int j = 8; j < 13; ++j) label.at(i, j) = 1u << 0;  // x in [5, 8), y in [-2, 3)
+  const RgbImage figure = EgoFigure(label, LayerNames(2), PanelOrientation::kForwardX, markers);
+  // Thumbnails start right of the legend: legend.x = 8 + 80 + 10 = 98, so x = 98 + 180 + 10.
+  const int thumb_x = kEgoPanel.x + kEgoPanel.width + kGapPx + kLegendWidthPx + kGapPx;
+  EXPECT_EQ(figure.width, thumb_x + 107 + kMarginPx);
+  // Thumbnail pixel (53, 60) is full-image pixel (53.5 / sx - 0.5, 60.5 / sy -
+  // 0.5) = (319.5, 362.5): the ground 1.5 / 0.245 = 6.12 m ahead, y = +0.006 m:
+  // cell [16, 10], layer 0.
+  EXPECT_EQ(figure.at(thumb_x + 53, kPanelTopPx + 60), Blended(grey, ClassColor(0), 0.45));
+  // Pixel (53, 45) is full-image v = 272.5: the ground 23 m ahead, off the grid.
+  EXPECT_EQ(figure.at(thumb_x + 53, kPanelTopPx + 45), grey);
+}
+
 TEST(PaletteTest, SixtyFourDistinctColoursNoneWhiteBlackOrAMarker) {
   for (int a = 0; a < kPaletteSize; ++a) {
     const Rgb ca = ClassColor(a);
