@@ -48,9 +48,7 @@ labels=("$out/labels/nuscenes"/*.png)  # a glob, not ls | head: pipefail + SIGPI
 "$bin" view "$out/labels/nuscenes" --grid 24 --dataroot "$out/nuscenes" --html "$out/gallery"
 "$bin" view "$out/labels/argoverse" --grid 7 --dataroot "$out/argoverse" --out "$out/argoverse-sheet.png"
 
-step "ego-centred labels (--preset lss) drawn forward up with the car and the camera fields of view"
-"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
-  --out "$out/labels/nuscenes-lss" --preset lss --quiet
+step "ego-centred labels (--preset lss) drawn forward up with the car, camera fields of view and images"
 "$bin" view "$out/labels/nuscenes-lss" --grid 6 --dataroot "$out/nuscenes" --out "$out/ego-sheet.png"
 
 cat <<MSG
