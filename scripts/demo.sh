@@ -48,6 +48,9 @@ labels=("$out/labels/nuscenes"/*.png)  # a glob, not ls | head: pipefail + SIGPI
 "$bin" view "$out/labels/nuscenes" --grid 24 --dataroot "$out/nuscenes" --html "$out/gallery"
 "$bin" view "$out/labels/argoverse" --grid 7 --dataroot "$out/argoverse" --out "$out/argoverse-sheet.png"
 
+step "ego-centred labels (--preset lss) drawn forward up with the car, camera fields of view and images"
+"$bin" view "$out/labels/nuscenes-lss" --grid 6 --dataroot "$out/nuscenes" --out "$out/ego-sheet.png"
+
 cat <<MSG
 
 Demo finished. Results:
@@ -57,6 +60,7 @@ Demo finished. Results:
   Argoverse labels:  $out/labels/argoverse
   class statistics:  $out/labels/*/stats.json, stats.yaml
   splits:            $out/naive-overlap.json, $out/splits/
-  figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png
+  figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png,
+                     $out/ego-sheet.png (ego-centred lss labels)
   gallery:           $out/gallery/index.html
 MSG
