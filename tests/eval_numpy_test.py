@@ -20,7 +20,8 @@ from PIL import Image
 
 BINARY = os.environ["BEV_BINARY"]
 VERSION = "v1.0-mini"
-BEV_THRESHOLDS = np.array([35, 40, 45, 50, 55, 60, 65]) / 100.0
+# Both papers compare float32 tensors: float32 thresholds, float32 scores.
+BEV_THRESHOLDS = (np.array([35, 40, 45, 50, 55, 60, 65]) / 100.0).astype(np.float32).astype(np.float64)
 PR_THRESHOLDS = np.arange(1, 101) / 100.0
 
 
@@ -52,6 +53,7 @@ class Reference:
         self.gt_visible = np.zeros(n, dtype=np.int64)
 
     def add(self, bits, scores, cells=None):
+        """`scores`: as float32 tensors hold them (float64 arrays of float32 values)."""
         visible = ((bits >> self.n) & 1) == 0
         sel = np.ones_like(visible) if cells is None else cells
         for c in range(self.n):
@@ -146,8 +148,11 @@ def main():
                 b[ties] = 102  # 0.4 exactly: a tie at t = 0.40
                 for c, name in enumerate(names):
                     Image.fromarray(b[c], mode="L").save(pred / f"{key}.{name}.png")
-                s = b.astype(np.float64) / 255.0
+                s = b.astype(np.float32) / np.float32(255)  # as a trainer's float32 tensor
+                pr = b.astype(np.float64) / 255.0           # PR bins: value / 255 in double
             s = s.astype(np.float64)
+            if form != 2:
+                pr = s
             ref.add(bits, s)
             for bb in range(num_bins):
                 ref_bins[bb].add(bits, s, cells=(dist_bin == bb))
@@ -155,7 +160,7 @@ def main():
             ref_scene.setdefault(scene, Reference(n)).add(bits, s)
             visible = ((bits >> n) & 1) == 0
             for c in range(n):
-                pr_scores[c].append(s[c][visible])
+                pr_scores[c].append(pr[c][visible])
                 pr_gt[c].append((((bits >> c) & 1) == 1)[visible])
 
         result_json = tmp / "eval.json"

@@ -171,6 +171,25 @@ TEST(EvalCountTest, ThresholdTieIsStrictForPonAndInclusiveForBevFusion) {
   }
 }
 
+TEST(EvalCountTest, ThresholdsAreFloat32AsInThePapersTorchCode) {
+  // 0.35f = 0.3499999940... < 0.35: torch's float32 `pred >= 0.35` keeps it,
+  // so BEVFusion's t = 0.35 must too; 0.45f and 0.65f likewise.
+  const ScoreCuts cuts = FloatScoreCuts(0.5);
+  for (const auto& [score, k] : {std::pair{0.35f, 0}, {0.45f, 2}, {0.65f, 6}}) {
+    std::vector<std::uint8_t> levels(16, 0);
+    levels[0] = FastFloatLevel(cuts, score);
+    const std::vector<double> centre = {0.5};
+    const DistancePlan plan = PlanDistanceBins(centre, centre, 5.0);
+    CountTotals totals;
+    totals.Resize(1, plan.num_bins);
+    std::vector<ClassCounts> sample;
+    std::vector<std::uint8_t> scratch;
+    CountSample(std::vector<std::uint64_t>{1}, 1, 1, levels, cuts, plan, {}, &totals, &sample, &scratch);
+    EXPECT_EQ(totals.classes[0].bev_tp[k], 1u) << score;
+    if (k + 1 < 7) EXPECT_EQ(totals.classes[0].bev_tp[k + 1], 0u) << score;
+  }
+}
+
 TEST(EvalTest, V2NpyLabelsAndFloatScoresThroughEvaluate) {
   const fs::path root = testing::MakeTempDir("eval_v2");
   WriteV2Labels(root / "labels", {"k1", "k2"});

@@ -16,7 +16,11 @@ struct Cut {
   bool Passes(double score) const { return strict ? score > value : score >= value; }
 };
 
-double BevThreshold(std::size_t k) { return kBevFusionThresholdsPercent[k] / 100.0; }
+// Both papers' code compares float32 tensors with float32 thresholds; a
+// float32 score compared in double with the float32-rounded threshold gives
+// the same answer.
+double Float32(double value) { return static_cast<double>(static_cast<float>(value)); }
+double BevThreshold(std::size_t k) { return Float32(kBevFusionThresholdsPercent[k] / 100.0); }
 double PrThreshold(int b) { return static_cast<double>(b) / kPrBins; }
 
 int PrBinOf(double score) {
@@ -70,12 +74,14 @@ ScoreCuts ByteScoreCuts(double pon_threshold) {
   ScoreCuts cuts;
   cuts.num_levels = 256;
   // The smallest 8-bit value whose score (value / 255) passes; 256: none does.
+  // The protocols see an 8-bit value as a float32 tensor would hold it,
+  // float32(p) / 255 rounded to float32; the PR bins use p / 255 in double.
   auto min_level = [](const Cut& cut) {
     for (int p = 0; p < 256; ++p)
-      if (cut.Passes(p / 255.0)) return p;
+      if (cut.Passes(static_cast<double>(static_cast<float>(p) / 255.0f))) return p;
     return 256;
   };
-  cuts.pon_min = min_level({pon_threshold, true});
+  cuts.pon_min = min_level({Float32(pon_threshold), true});
   for (std::size_t k = 0; k < kNumBevFusionThresholds; ++k)
     cuts.bev_min[k] = min_level({BevThreshold(k), false});
   cuts.pr_bin_of_level.resize(256);
@@ -84,7 +90,7 @@ ScoreCuts ByteScoreCuts(double pon_threshold) {
 }
 
 ScoreCuts FloatScoreCuts(double pon_threshold) {
-  std::vector<Cut> all = {{pon_threshold, true}};
+  std::vector<Cut> all = {{Float32(pon_threshold), true}};
   for (std::size_t k = 0; k < kNumBevFusionThresholds; ++k) all.push_back({BevThreshold(k), false});
   for (int b = 1; b <= kPrBins; ++b) all.push_back({PrThreshold(b), false});
   // Sorted by value, '>=' before '>' at equal values: the cuts a score passes

@@ -11,8 +11,10 @@
 // (views-and-layers.md, "Evaluation protocols").
 namespace bev::eval {
 
-// BEVFusion's evaluate_map thresholds, 0.35, 0.40, ..., 0.65, as hundredths
-// (the comparison uses the double nearest k / 100, i.e. the literal 0.35 ...).
+// BEVFusion's evaluate_map thresholds, 0.35, 0.40, ..., 0.65, as hundredths.
+// As in both papers' PyTorch code, the PON and BEVFusion thresholds are
+// float32 (0.35 -> 0.3499999940...) and so are the scores (8-bit values as
+// float32(v) / 255); PR thresholds b / 100 and their 8-bit scores are double.
 inline constexpr std::array<int, 7> kBevFusionThresholdsPercent = {35, 40, 45, 50, 55, 60, 65};
 inline constexpr std::size_t kNumBevFusionThresholds = kBevFusionThresholdsPercent.size();
 // PR curves: predicted positive when score >= b / kPrBins, b = 1 .. kPrBins.
@@ -37,8 +39,8 @@ struct ClassCounts {
 // level is what one cell's score is reduced to: the 8-bit value itself for
 // 8-bit PNG and binary predictions (score = level / 255), or, for float
 // scores, the number of cut points (PON threshold, BEVFusion thresholds, PR
-// thresholds) the score passes. Either way the comparison is made once, in
-// double, on the exact score, so counts are exact integers.
+// thresholds) the score passes. Either way each comparison is made once, on
+// the exact score, so counts are exact integers.
 struct ScoreCuts {
   int num_levels = 0;  // levels are 0 .. num_levels - 1
   int pon_min = 0;     // score > threshold
