@@ -8,6 +8,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "records/json_integer.h"
 #include "imageio/png.h"
 #include "records/label_png.h"
 #include "records/shard_manifest.h"
@@ -29,21 +30,27 @@ LabelSetInfo ReadLabelSetInfo(const std::filesystem::path& path) {
     throw InputError(path, std::string("not valid JSON: ") + e.what());
   }
   LabelSetInfo info;
+  // Integers through JsonInteger: get<int>() of 1e300 is undefined behaviour.
+  const auto integer = [&path](const nlohmann::json& value, const char* field) {
+    const std::optional<int> v = internal::JsonInteger<int>(value);
+    if (!v) throw InputError(path, "labels", field, "expected an integer in range");
+    return *v;
+  };
   try {
     const nlohmann::json& classes = j.at("classes");
     for (std::size_t i = 0; i < classes.size(); ++i) {
-      if (classes[i].at("bit").get<std::size_t>() != i)
+      if (integer(classes[i].at("bit"), "bit") != static_cast<int>(i))
         throw InputError(path, i, "bit", "classes must be listed in bit order");
       info.class_names.push_back(classes[i].at("name").get<std::string>());
     }
-    if (j.at("invalid_bit").get<std::size_t>() != info.class_names.size())
+    if (integer(j.at("invalid_bit"), "invalid_bit") != static_cast<int>(info.class_names.size()))
       throw InputError(path, "labels", "invalid_bit", "expected the bit after the last class");
     const nlohmann::json& grid = j.at("grid");
     info.grid.x_min_m = grid.at("x_min_m").get<double>();
     info.grid.z_min_m = grid.at("z_min_m").get<double>();
     info.grid.resolution_m = grid.at("resolution_m").get<double>();
-    info.grid.rows = grid.at("rows").get<int>();
-    info.grid.cols = grid.at("cols").get<int>();
+    info.grid.rows = integer(grid.at("rows"), "rows");
+    info.grid.cols = integer(grid.at("cols"), "cols");
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, "labels", "classes/grid", e.what());
   }

@@ -7,6 +7,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "records/json_integer.h"
 
 namespace bev::records {
 namespace {
@@ -18,6 +19,11 @@ T Field(const nlohmann::json& j, const char* field, const std::filesystem::path&
         const std::string& record) {
   const auto it = j.find(field);
   if (it == j.end()) throw InputError(path, record, field, "missing");
+  if constexpr (std::is_integral_v<T>) {
+    const std::optional<T> value = internal::JsonInteger<T>(*it);
+    if (!value) throw InputError(path, record, field, "expected an integer in range");
+    return *value;
+  }
   try {
     return it->get<T>();
   } catch (const nlohmann::json::exception& e) {

@@ -354,5 +354,40 @@ TEST(ClassStatsTest, PngDirAndShardsGiveTheSameCounts) {
   EXPECT_EQ(shard_counts.visible_cells, png_counts.visible_cells);
 }
 
+// Found by review while writing the fuzz targets and reproduced through them
+// (fuzz/README.md): nlohmann's get<std::size_t>() / get<int>() of a float
+// such as 1e300 is a plain cast, undefined behaviour (UBSan: "outside the
+// range of representable values"), and -1 wrapped to 2^64 - 1. Count fields
+// of the manifest, the index and labels.json must be JSON integers in range.
+TEST(ShardManifestTest, CountsThatAreNotIntegersInRangeAreInputErrors) {
+  const auto dir = testing::MakeTempDir("counts");
+  const auto replaced = [](std::string text, const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? text : text.replace(at, from.size(), to);
+  };
+  const std::string manifest = ShardManifestJson(PartManifest(0, 1, {{"g", 0}}));
+  for (const std::string bad : {"1e300", "-1", "1.5", "18446744073709551616"}) {
+    WriteFileAtomic(dir / "manifest.json",
+                    replaced(manifest, "\"num_groups_total\": 3", "\"num_groups_total\": " + bad));
+    EXPECT_THROW(ReadShardManifest(dir / "manifest.json"), InputError) << bad;
+  }
+  WriteFileAtomic(dir / "manifest.json",
+                  replaced(manifest, "\"count\": 1", "\"count\": 4294967297"));
+  EXPECT_THROW(ReadShardManifest(dir / "manifest.json"), InputError);
+
+  const ShardEntry shard{"a-000000.tar", 3, 4096, std::string(32, '0')};
+  const std::string index = ShardIndexJson("a", {&shard, 1});
+  WriteFileAtomic(dir / "index.json", replaced(index, "\"nsamples\": 3", "\"nsamples\": 1e300"));
+  EXPECT_THROW(ReadShardIndex(dir / "index.json"), InputError);
+
+  const auto out = testing::MakeTempDir("counts-out");
+  WriteFileAtomic(out / "labels.json", std::string(R"({"classes": [{"name": "a", "bit": 0}],)"
+                                                   R"( "invalid_bit": 1, "grid": {"x_min_m": 0,)"
+                                                   R"( "z_min_m": 0, "resolution_m": 1,)"
+                                                   R"( "rows": 1e300, "cols": 2}})"));
+  EXPECT_THROW(CountOutputDir(out), InputError);
+}
+
 }  // namespace
 }  // namespace bev::records

@@ -16,6 +16,7 @@
 #include "core/check.h"
 #include "core/files.h"
 #include "core/input_error.h"
+#include "records/json_integer.h"
 #include "records/md5.h"
 
 namespace bev::records {
@@ -300,8 +301,13 @@ std::vector<ShardEntry> ReadShardIndex(const std::filesystem::path& path) {
     ShardEntry entry;
     try {
       entry.url = s.at("url").get<std::string>();
-      entry.nsamples = s.at("nsamples").get<std::size_t>();
-      entry.filesize = s.at("filesize").get<std::uint64_t>();
+      const auto nsamples = internal::JsonInteger<std::size_t>(s.at("nsamples"));
+      const auto filesize = internal::JsonInteger<std::uint64_t>(s.at("filesize"));
+      if (!nsamples || !filesize)
+        throw InputError(path, "shardlist[" + std::to_string(i) + "]", "nsamples/filesize",
+                         "expected a non-negative integer");
+      entry.nsamples = *nsamples;
+      entry.filesize = *filesize;
       entry.md5sum = s.at("md5sum").get<std::string>();
     } catch (const nlohmann::json::exception& e) {
       throw InputError(path, "shardlist[" + std::to_string(i) + "]", "url/nsamples/filesize/md5sum",
