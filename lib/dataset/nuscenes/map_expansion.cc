@@ -140,6 +140,16 @@ std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& pat
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
   Cursor at{&path, "", ""};
+  // Validate the whole document first: simdjson 3.0's on-demand
+  // find_field_unordered assumes the part of an object it already passed is
+  // well formed when it wraps around, and malformed JSON there is undefined
+  // behaviour (a fuzz finding, fuzz/README.md). The DOM parse is transient:
+  // about twice the file size, once per map file.
+  {
+    simdjson::dom::parser validator;
+    if (const simdjson::error_code error = validator.parse(json).error(); error)
+      at.Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+  }
   std::vector<scene::MapPolygon> out;
   try {
     od::parser parser;

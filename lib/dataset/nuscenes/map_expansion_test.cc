@@ -151,6 +151,39 @@ TEST(MapExpansionTest, MalformedTopLevelWithoutVersionIsAnInputError) {
   }
 }
 
+// Fuzz finding (fuzz/README.md): malformed JSON ("y": 5{3.0) that the
+// on-demand reader passes over and meets again when find_field_unordered
+// wraps around hit simdjson's SIMDJSON_ASSUME(!error): undefined behaviour
+// (UBSan: unreachable). The fuzzer's input, partly minimized.
+TEST(MapExpansionTest, MalformedRecordSeenAgainOnWrapAroundIsAnInputError) {
+  const fs::path path = testing::MakeTempDir("nusc-map-wrap") / "map.json";
+  std::ofstream(path) << R"({
+ "version": "1.3",
+ "drivablh_area": [
+  {
+   "token": "agon_tokens": [
+    "b8d4d38c452b7c8656efc820d4",
+ ],
+   "holes": []
+  }
+ ],
+ "node": [
+  {
+   "token": "4b0a61dc3de55a8224e7f9e186fb7c8352d8",
+   "x": 314.5,
+   "y": 5{3.0
+  },
+  {
+   "token": "92094906d12c58fd17edb656efc820d69421e1b2b7f38613b33fdc76260",
+   "x": 673.0,
+   "y": 887.0
+  }
+ ]
+}
+)";
+  EXPECT_THROW(LoadMapExpansion(path), InputError);
+}
+
 TEST(MapExpansionTest, PathFollowsTheDatarootLayout) {
   EXPECT_EQ(MapExpansionPath("/data/nuscenes", "boston-seaport"),
             fs::path("/data/nuscenes/maps/expansion/boston-seaport.json"));
