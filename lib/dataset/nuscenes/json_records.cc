@@ -60,14 +60,27 @@ class ElementScanner {
         continue;
       }
       if (depth_ == 1) {
-        if (IsSpace(c) || c == ',') continue;
+        // Exactly one ',' between records, none before the first or after the
+        // last: a chunked read parses records a few at a time, so the
+        // separators are checked here or never (found by the chunked-vs-whole
+        // check of fuzz_nuscenes_records, fuzz/README.md).
+        if (IsSpace(c)) continue;
+        const std::size_t record = record_base + *elements_seen;
+        if (c == ',') {
+          if (!after_element_) throw InputError(file_, record, "", "unexpected ',' between records");
+          after_element_ = false;
+          after_comma_ = true;
+          continue;
+        }
         if (c == ']') {
+          if (after_comma_) throw InputError(file_, record, "", "',' before the closing ']'");
           closed_ = true;
           *array_closed = true;
           continue;
         }
-        if (c != '{')
-          throw InputError(file_, record_base + *elements_seen, "", "record is not a JSON object");
+        if (c != '{') throw InputError(file_, record, "", "record is not a JSON object");
+        if (after_element_) throw InputError(file_, record, "", "missing ',' between records");
+        after_comma_ = false;
         depth_ = 2;
         continue;
       }
@@ -84,6 +97,7 @@ class ElementScanner {
           if (--depth_ == 1) {
             last_end = i + 1;
             ++*elements_seen;
+            after_element_ = true;
           }
           break;
         default:
@@ -104,6 +118,8 @@ class ElementScanner {
   int depth_ = 0;
   bool in_string_ = false;
   bool closed_ = false;
+  bool after_element_ = false;  // at depth 1: a record just closed
+  bool after_comma_ = false;    // at depth 1: a ',' since the last record
 };
 
 }  // namespace

@@ -102,6 +102,31 @@ TEST(ForEachRecordTest, RejectsNonArraysScalarsAndTrailingContent) {
   EXPECT_THROW(run("[{\"a\": \"unterminated}]"), InputError);
 }
 
+// Found by review while writing fuzz_nuscenes_records and reproduced through
+// its chunked-vs-whole check (fuzz/README.md): with small chunks the scanner
+// skipped any run of commas between records, so "[{},,{}]" and "[{}{}]" were
+// accepted in chunks and rejected whole. Separators are now checked at any
+// chunk size.
+TEST(ForEachRecordTest, SeparatorsAreCheckedAtAnyChunkSize) {
+  const fs::path path = testing::MakeTempDir("nusc-json") / "t.json";
+  const auto records = [&](const std::string& text, std::size_t chunk) {
+    std::ofstream(path, std::ios::trunc) << text;
+    std::size_t count = 0;
+    internal::ForEachRecord(
+        path, [&](simdjson::ondemand::object&, const internal::RecordContext&) { ++count; },
+        chunk);
+    return count;
+  };
+  for (const std::size_t chunk : {std::size_t{1}, std::size_t{3}, std::size_t{32} << 20}) {
+    SCOPED_TRACE("chunk " + std::to_string(chunk));
+    EXPECT_EQ(records("[{},{}]", chunk), 2u);
+    EXPECT_EQ(records(" [ {} , {\"a\": [1, {}]} ]\n", chunk), 2u);
+    EXPECT_EQ(records("[ ]", chunk), 0u);
+    for (const char* bad : {"[{},,{}]", "[{}{}]", "[,{}]", "[{},]", "[,]", "[{} {}]"})
+      EXPECT_THROW(records(bad, chunk), InputError) << bad;
+  }
+}
+
 TEST(CategoryTest, DetectionBenchmarkMapping) {
   // Expected indices are the ones the task statement lists for kNuScenesClasses.
   const std::vector<std::pair<std::string, int>> cases = {
