@@ -6,8 +6,10 @@
 // is reported and aborts, so libFuzzer records the input as a crash. Aborts,
 // sanitizer reports, timeouts and OOMs are caught by libFuzzer itself.
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -43,14 +45,23 @@ bool ExpectOnlyInputErrors(F&& parse) {
 
 // A per-process scratch directory on a RAM file system when there is one
 // (/dev/shm), for parsers that take a path. Removed at exit; a crashed run
-// leaves it behind, named by its pid.
+// leaves it behind, named by its pid, and the next run removes those of
+// processes that are gone.
 inline const std::filesystem::path& ScratchDir() {
   static const std::filesystem::path dir = [] {
     std::error_code error;
     const std::filesystem::path base =
         std::filesystem::is_directory("/dev/shm", error) ? std::filesystem::path("/dev/shm")
                                                          : std::filesystem::temp_directory_path();
-    std::filesystem::path made = base / ("bevforge-fuzz-" + std::to_string(::getpid()));
+    constexpr std::string_view kPrefix = "bevforge-fuzz-";
+    for (const auto& entry : std::filesystem::directory_iterator(base, error)) {
+      const std::string name = entry.path().filename().string();
+      if (name.rfind(kPrefix, 0) != 0) continue;
+      const long pid = std::strtol(name.c_str() + kPrefix.size(), nullptr, 10);
+      if (pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)
+        std::filesystem::remove_all(entry.path(), error);
+    }
+    std::filesystem::path made = base / (std::string(kPrefix) + std::to_string(::getpid()));
     std::filesystem::remove_all(made, error);
     std::filesystem::create_directories(made);
     std::atexit([] {
