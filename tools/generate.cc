@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <iostream>
 
 #include "dataset/nuscenes/sample_builder.h"
@@ -108,12 +109,21 @@ void RegisterGenerate(CLI::App& app, Action* action) {
   nuscenes->callback([=] {
     *action = [=] {
       ApplyCommonFlags(*nu_flags, &nu->run);
+      // Before anything is written: a mistyped channel must not label nothing.
+      for (const std::string& camera : nu->run.cameras) {
+        const auto& all = dataset::nuscenes::AllCameraChannels();
+        if (std::find(all.begin(), all.end(), camera) == all.end())
+          throw std::invalid_argument("unknown nuScenes camera '" + camera +
+                                      "' (--cameras takes CAM_FRONT, CAM_FRONT_LEFT, "
+                                      "CAM_FRONT_RIGHT, CAM_BACK_LEFT, CAM_BACK_RIGHT, CAM_BACK)");
+      }
       if (!nu_flags->list_file.empty()) nu->scene_list = pipeline::ReadNameList(nu_flags->list_file);
       if (!nu_flags->split_name.empty())
         nu->scene_list = pipeline::ReadNameList(pipeline::SplitFile("nuscenes", nu_flags->split_name));
       const pipeline::GenerateSummary summary = pipeline::GenerateNuScenes(*nu);
       std::cout << pipeline::FormatSummary(summary) << "labels in " << nu->run.out_dir.string() << "\n";
-      return pipeline::SummaryExitCode(summary);
+      std::cerr << pipeline::FailureReport(summary, nu_flags->keep_going);
+      return pipeline::SummaryExitCode(summary, nu_flags->keep_going);
     };
   });
 
@@ -140,7 +150,8 @@ void RegisterGenerate(CLI::App& app, Action* action) {
         av->log_list = pipeline::ReadNameList(pipeline::SplitFile("argoverse", av_flags->split_name));
       const pipeline::GenerateSummary summary = pipeline::GenerateArgoverse(*av);
       std::cout << pipeline::FormatSummary(summary) << "labels in " << av->run.out_dir.string() << "\n";
-      return pipeline::SummaryExitCode(summary);
+      std::cerr << pipeline::FailureReport(summary, av_flags->keep_going);
+      return pipeline::SummaryExitCode(summary, av_flags->keep_going);
     };
   });
 }

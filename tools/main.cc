@@ -17,7 +17,13 @@ int main(int argc, char** argv) {
   bev::tools::RegisterMerge(app, &action);
   bev::tools::RegisterSplits(app, &action);
   bev::tools::RegisterView(app, &action);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version exit 0; every usage error exits 1 (as the README
+    // says), with CLI11's own message, instead of CLI11's codes 105..114.
+    return app.exit(e) == 0 ? 0 : 1;
+  }
   try {
     return action ? action() : 1;
   } catch (const bev::InputError& e) {

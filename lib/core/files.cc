@@ -1,12 +1,13 @@
 #include "core/files.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
+#include <random>
 #include <stdexcept>
 
 #include "core/input_error.h"
@@ -22,14 +23,55 @@ std::runtime_error IoError(const std::filesystem::path& path, const char* what) 
 
 }  // namespace
 
+void RequireRegularFile(const std::filesystem::path& path) {
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0)
+    throw InputError(path, std::string("cannot open file: ") + std::strerror(errno));
+  if (!S_ISREG(info.st_mode))
+    throw InputError(path, "not a regular file (a directory, FIFO or device)");
+}
+
 void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) throw InputError(path, "cannot open file");
-  const std::streamsize size = in.tellg();
-  buffer->resize(static_cast<std::size_t>(size));
-  in.seekg(0);
-  if (size > 0 && !in.read(reinterpret_cast<char*>(buffer->data()), size))
-    throw InputError(path, "read failed");
+  // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer;
+  // fstat on the open descriptor then refuses anything but a regular file.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) throw InputError(path, std::string("cannot open file: ") + std::strerror(errno));
+  struct stat info {};
+  if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
+    ::close(fd);
+    throw InputError(path, "not a regular file (a directory, FIFO or device)");
+  }
+  buffer->resize(static_cast<std::size_t>(info.st_size));
+  std::size_t done = 0;
+  while (done < buffer->size()) {
+    const ssize_t n = ::read(fd, buffer->data() + done, buffer->size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      ::close(fd);
+      throw InputError(path, n == 0 ? "file shrank while being read" : "read failed");
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+}
+
+bool ResolvesInside(const std::filesystem::path& root, const std::filesystem::path& relative) {
+  if (relative.empty() || relative.is_absolute()) return false;
+  std::error_code error;
+  const std::filesystem::path base = std::filesystem::weakly_canonical(root, error);
+  if (error) return false;
+  const std::filesystem::path target = std::filesystem::weakly_canonical(base / relative, error);
+  if (error) return false;
+  auto b = base.begin();
+  auto t = target.begin();
+  for (; b != base.end(); ++b, ++t)
+    if (t == target.end() || *b != *t) return false;
+  return true;
+}
+
+bool IsPlainFileName(std::string_view name) {
+  return !name.empty() && name != "." && name != ".." &&
+         name.find_first_of(std::string_view("/\0", 2)) == std::string_view::npos;
 }
 
 std::vector<std::uint8_t> ReadFileBytes(const std::filesystem::path& path) {
@@ -43,15 +85,30 @@ std::string ReadFileText(const std::filesystem::path& path) {
   return std::string(bytes.begin(), bytes.end());
 }
 
+int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* temp) {
+  static std::atomic<std::uint64_t> counter{0};
+  // Unpredictable per process, so nobody can plant a file at the next name;
+  // O_EXCL | O_NOFOLLOW refuses one that is there anyway (we then try another).
+  static const std::uint64_t salt = [] {
+    std::random_device device;
+    return (std::uint64_t{device()} << 32) ^ device();
+  }();
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    *temp = path.string() + std::string(kTempMarker) + std::to_string(::getpid()) + "." +
+            std::to_string(salt ^ (counter.fetch_add(1) * 0x9E3779B97F4A7C15ull));
+    const int fd =
+        ::open(temp->c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (fd >= 0) return fd;
+    if (errno != EEXIST && errno != ELOOP) throw IoError(*temp, "cannot create");
+  }
+  throw IoError(*temp, "cannot create (every temp name taken)");
+}
+
 void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                      Durability durability) {
-  static std::atomic<std::uint64_t> counter{0};
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
-  const std::filesystem::path temp =
-      path.string() + std::string(kTempMarker) + std::to_string(::getpid()) + "." +
-      std::to_string(counter.fetch_add(1));
-  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw IoError(temp, "cannot create");
+  std::filesystem::path temp;
+  const int fd = CreateTempFileFor(path, &temp);
   std::size_t written = 0;
   while (written < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);

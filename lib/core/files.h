@@ -9,13 +9,28 @@
 
 namespace bev {
 
-// Reads a whole file; throws InputError naming the file when it cannot.
+// Reads a whole file; throws InputError naming the file when it cannot, or
+// when it is not a regular file (a directory, a FIFO, a device: refused
+// before reading, so a FIFO cannot block the run).
 std::vector<std::uint8_t> ReadFileBytes(const std::filesystem::path& path);
 std::string ReadFileText(const std::filesystem::path& path);
 // Reads a whole file into `buffer`, reusing its capacity: for hot loops that
 // read one file per item, where a fresh buffer costs a zero-fill and page
 // faults per call.
 void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer);
+
+// Throws InputError unless `path` is a regular file (symlinks followed).
+void RequireRegularFile(const std::filesystem::path& path);
+
+// Whether `relative` (a path read from a dataset file), joined to `root`,
+// still names something inside `root` once '..' and symlinks are resolved
+// (weakly_canonical of both, then a component-wise prefix test). An absolute
+// `relative` is never inside.
+bool ResolvesInside(const std::filesystem::path& root, const std::filesystem::path& relative);
+
+// A name fit to be one path component inside a known directory: non-empty,
+// not "." or "..", and without '/' or NUL.
+bool IsPlainFileName(std::string_view name);
 
 // Whether WriteFileAtomic waits for the data to reach the disk before the rename.
 enum class Durability {
@@ -29,7 +44,9 @@ enum class Durability {
 
 // Writes `bytes` to `path` so that `path` is either absent, its old content, or
 // the complete new content, even after kill -9: the bytes go to a unique temp
-// name in the same directory, then are renamed over `path`.
+// name in the same directory, then are renamed over `path`. The temp file is
+// created with O_EXCL | O_NOFOLLOW under an unpredictable name, so a file or
+// symlink planted there is never written through.
 // Parent directories are created. Throws std::runtime_error on I/O failure.
 void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                      Durability durability = Durability::kSynced);
@@ -38,5 +55,9 @@ void WriteFileAtomic(const std::filesystem::path& path, std::string_view text,
 
 // The temp name WriteFileAtomic uses; stale ones are recognisable and safe to delete.
 bool IsAtomicTempName(const std::filesystem::path& path);
+// A fresh temp name for `path` (same directory, IsAtomicTempName), and a
+// descriptor opened O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW on it; for
+// writers that stream a file before renaming it. Throws std::runtime_error.
+int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* temp);
 
 }  // namespace bev

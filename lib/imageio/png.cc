@@ -79,7 +79,7 @@ std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int w
   return Encode(rgb.data(), width, height, PNG_COLOR_TYPE_RGB, 8, width * 3);
 }
 
-Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source) {
+Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source, PngExpect expect) {
   if (bytes.size() < 8 || png_sig_cmp(bytes.data(), 0, 8) != 0)
     throw InputError(source, "not a PNG file");
   png_structp png =
@@ -90,6 +90,25 @@ Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source) 
     ReadCursor cursor{bytes, 0};
     png_set_read_fn(png, &cursor, ReadBytes);
     png_read_info(png, info);
+    const png_uint_32 declared_width = png_get_image_width(png, info);
+    const png_uint_32 declared_height = png_get_image_height(png, info);
+    if ((expect.width > 0 && declared_width != static_cast<png_uint_32>(expect.width)) ||
+        (expect.height > 0 && declared_height != static_cast<png_uint_32>(expect.height)))
+      throw InputError(source, "header", "IHDR",
+                       "image is " + std::to_string(declared_width) + "x" +
+                           std::to_string(declared_height) + ", expected " +
+                           std::to_string(expect.width) + "x" + std::to_string(expect.height));
+    // The fewest raw bytes the header implies (1 bit a pixel, a filter byte a
+    // row) against what deflate can expand the file to: 1032:1 at the most,
+    // plus a margin for tiny files.
+    constexpr std::uint64_t kDeflateMaxRatio = 1032;
+    const std::uint64_t raw_min =
+        (std::uint64_t{declared_width} * declared_height + 7) / 8 + declared_height;
+    if (raw_min > kDeflateMaxRatio * bytes.size() + (std::uint64_t{1} << 16))
+      throw InputError(source, "header", "IHDR",
+                       "declares " + std::to_string(declared_width) + "x" +
+                           std::to_string(declared_height) + " pixels, more than " +
+                           std::to_string(bytes.size()) + " bytes of PNG can hold");
     const int color_type = png_get_color_type(png, info);
     const int depth = png_get_bit_depth(png, info);
     if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
@@ -127,8 +146,8 @@ Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source) 
   return image;
 }
 
-Image ReadPng(const std::filesystem::path& path) {
-  return DecodePng(ReadFileBytes(path), path.string());
+Image ReadPng(const std::filesystem::path& path, PngExpect expect) {
+  return DecodePng(ReadFileBytes(path), path.string(), expect);
 }
 
 }  // namespace bev::imageio

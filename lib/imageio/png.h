@@ -24,9 +24,20 @@ std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int
 // Encodes an 8-bit RGB PNG (figures).
 std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int width, int height);
 
+// The size a caller expects (0: any). Checked against the header before any
+// pixel memory is allocated.
+struct PngExpect {
+  int width = 0;
+  int height = 0;
+};
+
 // Decodes any PNG into Image without changing its depth or channels (palette
-// and grey+alpha are expanded to RGB/grey). Throws InputError naming `source`.
-Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source);
-Image ReadPng(const std::filesystem::path& path);
+// and grey+alpha are expanded to RGB/grey). Throws InputError naming `source`,
+// also when the header declares another size than `expect`, or more pixel
+// bytes than the compressed data could hold (deflate expands at most ~1032:1),
+// so a 120-byte file cannot claim 40000 x 40000.
+Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source,
+                PngExpect expect = {});
+Image ReadPng(const std::filesystem::path& path, PngExpect expect = {});
 
 }  // namespace bev::imageio

@@ -101,6 +101,7 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
       "drivable_area=" + std::string(run.semantics == labels::Semantics::kDefault
                                          ? "bilinear, threshold 0.5, cell centres"
                                          : "cubic B-spline at cell corners (reference)")};
+  DescribeOutputShape(run, log_names, "logs", &description);
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();

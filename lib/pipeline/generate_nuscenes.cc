@@ -33,10 +33,12 @@ std::vector<std::string> SceneNames(const std::filesystem::path& dataroot,
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, std::string("not valid JSON: ") + e.what());
   }
+  if (!scenes.is_array()) throw InputError(path, "not a JSON array of scene records");
   std::vector<std::string> names;
   for (std::size_t i = 0; i < scenes.size(); ++i) {
     const auto it = scenes[i].find("name");
-    if (it == scenes[i].end() || !it->is_string()) throw InputError(path, i, "name", "missing");
+    if (!scenes[i].is_object() || it == scenes[i].end() || !it->is_string())
+      throw InputError(path, i, "name", "missing");
     names.push_back(*it);
   }
   return names;
@@ -116,6 +118,7 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
       "lidar_sweeps=" + std::to_string(sample_options.lidar_sweeps),
       "boxes=sample annotations at the LiDAR keyframe time",
       std::string("map=") + (options.without_map ? "none (map layers empty)" : "expansion")};
+  DescribeOutputShape(run, scene_names, "scenes", &description);
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();

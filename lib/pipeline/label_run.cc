@@ -1,5 +1,6 @@
 #include "pipeline/label_run.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -7,8 +8,11 @@
 #include <sstream>
 
 #include "core/files.h"
+#include "core/input_error.h"
 #include "pipeline/progress.h"
 #include "records/label_png.h"
+#include "records/md5.h"
+#include "records/shard_manifest.h"
 
 namespace bev::pipeline {
 void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, GenerateSummary* summary) {
@@ -84,7 +88,7 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
   summary->items_failed = report.failed;
   summary->interrupted = report.interrupted;
   for (const ItemFailure& failure : report.failures)
-    summary->failures.push_back({jobs.name(failure.index), failure.message});
+    summary->failures.push_back({jobs.name(failure.index), failure.message, failure.bad_input});
   WriteFailures(options.out_dir, summary->failures);
   const bool stopped_by_signal = summary->interrupted && summary->items_failed == 0;
   if (shards && !stopped_by_signal) summary->shards = shards->Finish();
@@ -118,9 +122,22 @@ std::string FormatSummary(const GenerateSummary& s) {
   return out.str();
 }
 
-int SummaryExitCode(const GenerateSummary& summary) {
-  if (summary.items_failed > 0) return 3;
+int SummaryExitCode(const GenerateSummary& summary, bool keep_going) {
+  if (summary.items_failed > 0) {
+    if (keep_going) return 3;
+    // The run stopped at its first failure: the failure's own code.
+    return summary.failures.empty() || summary.failures.front().bad_input ? 2 : 1;
+  }
   return summary.interrupted ? 130 : 0;
+}
+
+std::string FailureReport(const GenerateSummary& summary, bool keep_going) {
+  if (summary.failures.empty()) return "";
+  const FailedItem& first = summary.failures.front();
+  if (!keep_going) return "bevforge: " + first.item + ": " + first.error + "\n";
+  return "bevforge: " + std::to_string(summary.failures.size()) +
+         " item(s) failed (listed in failures.json), first " + first.item + ": " + first.error +
+         "\n";
 }
 
 labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes) {
@@ -131,6 +148,39 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const Clas
   context.unmapped = options.unmapped;
   context.min_lidar_points = options.min_lidar_points;
   return context;
+}
+
+void DescribeOutputShape(const LabelRunOptions& run, const std::vector<std::string>& group_names,
+                         const std::string& group_kind, records::LabelSetDescription* description) {
+  std::vector<std::string> sorted = group_names;
+  std::sort(sorted.begin(), sorted.end());
+  std::string joined;
+  for (const std::string& name : sorted) joined += name + "\n";
+  std::vector<std::string>& options = description->options;
+  options.push_back(group_kind + "=" + std::to_string(sorted.size()) + " (md5 of the sorted names " +
+                    records::Md5Hex({reinterpret_cast<const std::uint8_t*>(joined.data()), joined.size()}) +
+                    ")");
+  options.push_back(std::string("format=") + (run.format.png ? "png" : "") +
+                    (run.format.png && run.format.shards ? "," : "") +
+                    (run.format.shards ? "shards" : ""));
+  if (!run.format.shards) return;
+  options.push_back("shard_samples=" + std::to_string(run.shards.limits.max_samples));
+  options.push_back("shard_bytes=" + std::to_string(run.shards.limits.max_bytes));
+  options.push_back(std::string("embed_images=") + (run.shards.embed_images ? "yes" : "no"));
+  options.push_back("split=" + run.shards.split);
+  options.push_back("partitions=" + std::to_string(run.shards.partition.count));
+  const std::filesystem::path manifest_path = run.out_dir / "shards" / "manifest.json";
+  if (!std::filesystem::exists(manifest_path)) return;
+  const records::ShardManifest manifest = records::ReadShardManifest(manifest_path);
+  if (manifest.partition_index != run.shards.partition.index ||
+      manifest.partition_count != run.shards.partition.count)
+    throw InputError(manifest_path, "partition", "index",
+                     "this output directory holds partition " +
+                         std::to_string(manifest.partition_index) + "/" +
+                         std::to_string(manifest.partition_count) + ", not " +
+                         std::to_string(run.shards.partition.index) + "/" +
+                         std::to_string(run.shards.partition.count) +
+                         "; use a new --out for each partition");
 }
 
 std::string SemanticsName(labels::Semantics semantics) {

@@ -86,11 +86,26 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
 // The human-readable closing report.
 std::string FormatSummary(const GenerateSummary& summary);
 
-// The exit code a tool returns: 0 ok, 3 items failed, 130 interrupted.
-int SummaryExitCode(const GenerateSummary& summary);
+// The exit code a tool returns: 0 ok, 130 interrupted; when items failed, 3
+// with --keep-going, else the first failure's: 2 bad input, 1 internal/I/O.
+int SummaryExitCode(const GenerateSummary& summary, bool keep_going);
+// What goes to stderr about failed items (empty when none): the first
+// failure's message (file, record, field), and with --keep-going the count.
+std::string FailureReport(const GenerateSummary& summary, bool keep_going);
 
 // Label context fields that come straight from the shared options.
 labels::LabelContext BaseLabelContext(const LabelRunOptions& options, const ClassList& classes);
+
+// Adds to description->options every option that shapes what lands in OUT
+// besides the labels' meaning: the selection (`group_kind`=count and the md5
+// of the sorted group names, before partitioning), the format and, with
+// shards, their limits, embedded images, split name and partition count. With
+// them in labels.json, PrepareOutputDir refuses a rerun with other ones
+// before anything is deleted. Throws InputError when OUT's shard manifest
+// belongs to another partition index (the index is not in labels.json:
+// merge needs the partitions' labels.json to be equal).
+void DescribeOutputShape(const LabelRunOptions& run, const std::vector<std::string>& group_names,
+                         const std::string& group_kind, records::LabelSetDescription* description);
 
 // "bevforge" | "roddick", as written in labels.json.
 std::string SemanticsName(labels::Semantics semantics);

@@ -41,6 +41,9 @@ NameList ReadNameList(const std::filesystem::path& file) {
                            std::to_string(it->second) + ")");
     list.entries.push_back({std::move(name), number});
   }
+  // An empty selection is a mistake, never "everything".
+  if (list.entries.empty())
+    throw InputError(file, "lists no names (every line is blank or a comment)");
   return list;
 }
 

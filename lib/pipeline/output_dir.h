@@ -11,6 +11,7 @@ namespace bev::pipeline {
 struct FailedItem {
   std::string item;   // sample token / log + timestamp
   std::string error;
+  bool bad_input = true;  // an InputError; false: an internal or I/O failure
 };
 
 // Makes `out_dir` ready for a (possibly resumed) run: writes labels.json, or,

@@ -6,6 +6,8 @@
 #include <mutex>
 #include <thread>
 
+#include "core/input_error.h"
+
 namespace bev::pipeline {
 namespace {
 
@@ -52,8 +54,13 @@ ParallelReport RunParallel(std::size_t count, const std::function<ItemOutcome(st
       if (index >= count) return;
       ItemOutcome outcome;
       std::string message;
+      bool bad_input = false;
       try {
         outcome = work(index);
+      } catch (const InputError& e) {
+        outcome = ItemOutcome::kFailed;
+        message = e.what();
+        bad_input = true;
       } catch (const std::exception& e) {
         outcome = ItemOutcome::kFailed;
         message = e.what();
@@ -65,7 +72,7 @@ ParallelReport RunParallel(std::size_t count, const std::function<ItemOutcome(st
           case ItemOutcome::kSkipped: ++report.skipped; break;
           case ItemOutcome::kFailed:
             ++report.failed;
-            report.failures.push_back({index, message});
+            report.failures.push_back({index, message, bad_input});
             if (!options.keep_going) abort.store(true);
             break;
         }

@@ -14,6 +14,7 @@ enum class ItemOutcome { kDone, kSkipped, kFailed };
 struct ItemFailure {
   std::size_t index = 0;
   std::string message;
+  bool bad_input = false;  // an InputError (exit 2), not our own or an I/O failure
 };
 
 struct ParallelReport {

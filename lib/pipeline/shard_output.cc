@@ -251,6 +251,9 @@ bool ShardStream::ItemPacked(std::size_t i) const {
 std::vector<std::uint8_t> ShardStream::ImageBytes(const std::string& image_path) const {
   if (!options_.embed_images) return {};
   const std::filesystem::path path = dataset_root_ / image_path;
+  // The readers check their paths; this guards the bytes that leave in a shard.
+  if (!ResolvesInside(dataset_root_, image_path))
+    throw InputError(path, "camera image path resolves outside the dataset root");
   std::vector<std::uint8_t> bytes = ReadFileBytes(path);
   if (bytes.empty()) throw InputError(path, "camera image is empty");
   return bytes;

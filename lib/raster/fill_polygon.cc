@@ -132,6 +132,17 @@ void FillConvexPolyRoddick(const geom::Ring& ring, std::uint8_t value, Mask* mas
     points.emplace_back(static_cast<int>(std::clamp(gx, -kLimit, kLimit)),
                         static_cast<int>(std::clamp(gy, -kLimit, kLimit)));
   }
+  // A polygon whose vertex box misses the grid sets no cell (the fill stays
+  // inside its vertices' box); skipping it saves OpenCV walking edges of
+  // 2^24 cells for a far or huge box.
+  int min_x = points[0].x, max_x = points[0].x, min_y = points[0].y, max_y = points[0].y;
+  for (const cv::Point& p : points) {
+    min_x = std::min(min_x, p.x);
+    max_x = std::max(max_x, p.x);
+    min_y = std::min(min_y, p.y);
+    max_y = std::max(max_y, p.y);
+  }
+  if (max_x < 0 || max_y < 0 || min_x >= spec.cols || min_y >= spec.rows) return;
   cv::Mat image(spec.rows, spec.cols, CV_8UC1, mask->data());
   cv::fillConvexPoly(image, points, cv::Scalar(value));
 }

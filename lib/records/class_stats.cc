@@ -103,7 +103,8 @@ ClassCounts CountOutputDir(const std::filesystem::path& dir, bool* from_shards) 
         for (const ShardMember& member : sample.members) {
           if (member.suffix != "labels.png") continue;
           const std::string source = path.string() + ":" + sample.key + ".labels.png";
-          const imageio::Image image = imageio::DecodePng(member.bytes, source);
+          const imageio::Image image =
+              imageio::DecodePng(member.bytes, source, {info.grid.cols, info.grid.rows});
           if (image.channels != 1 || image.bit_depth != 16 || image.width != info.grid.cols ||
               image.height != info.grid.rows)
             throw InputError(path, sample.key, "labels.png", "not a label of the grid in labels.json");

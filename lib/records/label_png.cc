@@ -21,7 +21,8 @@ void WriteEncodedLabelPng(const std::filesystem::path& path, std::span<const std
 }
 
 LabelBits ReadLabelPng(const std::filesystem::path& path, const GridSpec& grid) {
-  const imageio::Image image = imageio::ReadPng(path);
+  // The grid's size is checked against the header before decoding.
+  const imageio::Image image = imageio::ReadPng(path, {grid.cols, grid.rows});
   if (image.channels != 1 || image.bit_depth != 16)
     throw InputError(path, "not a bevforge label: expected a 16-bit single-channel PNG, found " +
                                std::to_string(image.bit_depth) + "-bit with " +

@@ -83,6 +83,13 @@ ShardManifest ReadShardManifest(const std::filesystem::path& path) {
   m.partition_index = Field<int>(partition, "index", path, "partition");
   m.partition_count = Field<int>(partition, "count", path, "partition");
   m.partition_rule = Field<std::string>(partition, "rule", path, "partition");
+  if (m.partition_count < 1)
+    throw InputError(path, "partition", "count",
+                     std::to_string(m.partition_count) + ": must be at least 1");
+  if (m.partition_index < 0 || m.partition_index >= m.partition_count)
+    throw InputError(path, "partition", "index",
+                     std::to_string(m.partition_index) + ": must be in 0.." +
+                         std::to_string(m.partition_count - 1));
   m.num_groups_total = Field<std::size_t>(j, "num_groups_total", path, "manifest");
   const nlohmann::json& groups = ArrayField(j, "groups", path);
   for (std::size_t i = 0; i < groups.size(); ++i) {
@@ -100,7 +107,12 @@ ShardManifest ReadShardManifest(const std::filesystem::path& path) {
                  Field<std::size_t>(shards[i], "nsamples", path, record),
                  Field<std::uint64_t>(shards[i], "filesize", path, record),
                  Field<std::string>(shards[i], "md5sum", path, record)};
-    shard_by_url[s.url] = i;
+    // A shard is a file beside the manifest: a url of "../../evil.tar" or
+    // "/etc/x" must not make merge link, or stats read, a file elsewhere.
+    if (!IsPlainFileName(s.url))
+      throw InputError(path, record, "url", "'" + s.url + "' is not a plain file name");
+    if (!shard_by_url.emplace(s.url, i).second)
+      throw InputError(path, record, "url", "'" + s.url + "' listed twice");
     m.shards.push_back(std::move(s));
   }
   const nlohmann::json& samples = ArrayField(j, "samples", path);
@@ -215,6 +227,8 @@ MergeReport MergeShardSets(const std::filesystem::path& out_dir,
       if (size_error || size != s.filesize || FileMd5(source) != s.md5sum)
         throw InputError(source, s.url, "md5sum", "shard differs from its manifest entry");
       const std::filesystem::path target = shard_dir / s.url;
+      if (std::filesystem::is_symlink(target))
+        throw InputError(target, s.url, "url", "a symlink is in the way; refusing to write through it");
       if (std::filesystem::exists(target)) {
         if (FileMd5(target) != s.md5sum)
           throw InputError(target, s.url, "md5sum", "a different shard of this name is already in the output");

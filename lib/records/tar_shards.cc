@@ -105,15 +105,14 @@ struct TarShardWriter::State {
 
 TarShardWriter::TarShardWriter(std::filesystem::path path)
     : path_(std::move(path)),
-      // Same temp-name convention as WriteFileAtomic, so PrepareOutputDir
-      // sweeps what a killed run left behind.
-      temp_(path_.string() + ".bevtmp." + std::to_string(::getpid()) + ".tar"),
       state_(std::make_unique<State>()) {
   std::filesystem::create_directories(path_.parent_path());
   Sink& sink = state_->sink;
   sink.buffer.reserve(kSinkBuffer + 2 * kBlock);
-  sink.fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (sink.fd < 0) throw std::runtime_error(temp_.string() + ": cannot create");
+  // WriteFileAtomic's temp names (O_EXCL | O_NOFOLLOW, unpredictable), so a
+  // planted symlink is never followed and PrepareOutputDir sweeps what a
+  // killed run left behind.
+  sink.fd = CreateTempFileFor(path_, &temp_);
   try {
     state_->archive.reset(archive_write_new());
     struct archive* a = state_->archive.get();
@@ -197,6 +196,10 @@ ShardEntry WriteTarShard(const std::filesystem::path& path, std::size_t count,
 }
 
 std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
+  RequireRegularFile(path);  // a FIFO would block the open
+  // A member cannot hold more bytes than the archive: a forged size in a
+  // header must not become an allocation.
+  const std::uintmax_t archive_bytes = std::filesystem::file_size(path);
   std::unique_ptr<struct archive, ArchiveReadDeleter> a(archive_read_new());
   archive_read_support_format_tar(a.get());
   archive_read_support_filter_none(a.get());
@@ -208,8 +211,15 @@ std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
   while ((status = archive_read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
     if (archive_entry_filetype(entry) != AE_IFREG) continue;
     TarMember member;
-    member.name = archive_entry_pathname(entry);
-    member.bytes.resize(static_cast<std::size_t>(archive_entry_size(entry)));
+    const char* name = archive_entry_pathname(entry);
+    member.name = name != nullptr ? name : "";
+    const la_int64_t declared = archive_entry_size(entry);
+    if (declared < 0 || static_cast<std::uintmax_t>(declared) > archive_bytes)
+      throw InputError(path, member.name, "size",
+                       "member declares " + std::to_string(declared) +
+                           " bytes, more than the whole archive (" + std::to_string(archive_bytes) +
+                           ")");
+    member.bytes.resize(static_cast<std::size_t>(declared));
     // archive_read_data may return less than asked for: loop to the end.
     std::size_t filled = 0;
     while (filled < member.bytes.size()) {
@@ -295,6 +305,9 @@ std::vector<ShardEntry> ReadShardIndex(const std::filesystem::path& path) {
       throw InputError(path, "shardlist[" + std::to_string(i) + "]", "url/nsamples/filesize/md5sum",
                        e.what());
     }
+    if (!IsPlainFileName(entry.url))
+      throw InputError(path, "shardlist[" + std::to_string(i) + "]", "url",
+                       "'" + entry.url + "' is not a plain file name");
     shards.push_back(std::move(entry));
   }
   return shards;

@@ -1,11 +1,15 @@
 #include "synth/json_out.h"
 
+#include <unistd.h>
+
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <stdexcept>
 #include <system_error>
 
 #include "core/check.h"
+#include "core/files.h"
 
 namespace bev::synth {
 
@@ -59,10 +63,14 @@ void AppendPythonFloat(double value, std::string* out) {
 
 JsonStreamWriter::JsonStreamWriter(std::filesystem::path path) : path_(std::move(path)) {
   std::filesystem::create_directories(path_.parent_path());
-  temp_path_ = path_;
-  temp_path_ += ".synth-tmp";
-  file_ = std::fopen(temp_path_.c_str(), "wb");
-  if (file_ == nullptr) throw std::runtime_error("cannot write " + temp_path_.string());
+  // O_EXCL | O_NOFOLLOW under an unpredictable name (core/files.h): a symlink
+  // planted at a temp name is never written through.
+  const int fd = CreateTempFileFor(path_, &temp_path_);
+  file_ = ::fdopen(fd, "wb");
+  if (file_ == nullptr) {
+    ::close(fd);
+    throw std::runtime_error("cannot write " + temp_path_.string());
+  }
   buffer_.reserve(1 << 20);
 }
 

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "core/check.h"
+#include "core/files.h"
 #include "imageio/jpeg.h"
 #include "imageio/png.h"
 #include "synth/json_out.h"
@@ -260,9 +261,10 @@ std::vector<std::uint8_t> RenderCamera(const MapRaster& raster, const geom::Rigi
 // Blob writes: plain writes, no fsync; a fixture interrupted midway is regenerated.
 std::int64_t WriteBlob(const std::filesystem::path& path, const void* data, std::size_t size) {
   std::filesystem::create_directories(path.parent_path());
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
-  if (!out) throw std::runtime_error("cannot write " + path.string());
+  // Through a fresh temp file and a rename: never writes through a symlink
+  // planted at `path`.
+  WriteFileAtomic(path, std::span<const std::uint8_t>(static_cast<const std::uint8_t*>(data), size),
+                  Durability::kProcessCrashSafe);
   return static_cast<std::int64_t>(size);
 }
 

@@ -3,6 +3,7 @@
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/json_fields.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::argoverse {
 namespace {
@@ -17,9 +18,11 @@ geom::Rigid3 ParseSe3(const json& value, const Where& where) {
   const json& rotation = internal::Require(value, "rotation", where);
   const std::vector<double> q = internal::RequireNumbers(rotation, "coefficients", 4, where);
   const std::vector<double> t = internal::RequireNumbers(value, "translation", 3, where);
-  if (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] < 1e-12)
-    throw InputError(where.file, where.record, "coefficients", "zero quaternion");
-  return geom::MakeRigid3({q[0], q[1], q[2], q[3]}, Eigen::Vector3d(t[0], t[1], t[2]));
+  const scene::ValueSource source{where.file, where.record};
+  const std::array<double, 4> wxyz =
+      scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, source, "coefficients");
+  scene::ValidateTranslation(t.data(), 3, source, "translation");
+  return geom::MakeRigid3(wxyz, Eigen::Vector3d(t[0], t[1], t[2]));
 }
 
 }  // namespace
@@ -57,10 +60,10 @@ VehicleCalibration ParseVehicleCalibration(std::string_view json_text,
     camera.focal_center_x_px = internal::RequireNumber(value, "focal_center_x_px_", where);
     camera.focal_center_y_px = internal::RequireNumber(value, "focal_center_y_px_", where);
     camera.skew = internal::RequireNumber(value, "skew_", where);
-    if (!(camera.focal_length_x_px > 0))
-      throw InputError(source, key, "focal_length_x_px_", "must be positive");
-    if (!(camera.focal_length_y_px > 0))
-      throw InputError(source, key, "focal_length_y_px_", "must be positive");
+    if (!IsPlainFileName(camera.name))
+      throw InputError(source, key, "key", "the camera name must be a plain folder name");
+    scene::ValidateFocalLength(camera.focal_length_x_px, {source, key}, "focal_length_x_px_");
+    scene::ValidateFocalLength(camera.focal_length_y_px, {source, key}, "focal_length_y_px_");
     if (const auto it = value.find("distortion_coefficients_"); it != value.end()) {
       if (!it->is_array()) throw InputError(source, key, "distortion_coefficients_", "expected a list");
       for (const json& d : *it) {

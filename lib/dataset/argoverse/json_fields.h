@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -22,7 +23,8 @@ struct Where {
 inline nlohmann::json ParseJson(std::string_view text, const std::filesystem::path& source) {
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for a number beyond double (1e400).
     throw InputError(source, std::string("invalid JSON: ") + e.what());
   }
 }
@@ -38,7 +40,9 @@ inline const nlohmann::json& Require(const nlohmann::json& object, const char* f
 inline double RequireNumber(const nlohmann::json& object, const char* field, const Where& where) {
   const nlohmann::json& value = Require(object, field, where);
   if (!value.is_number()) throw InputError(where.file, where.record, field, "expected a number");
-  return value.get<double>();
+  const double number = value.get<double>();
+  if (!std::isfinite(number)) throw InputError(where.file, where.record, field, "not a finite number");
+  return number;
 }
 
 inline std::string RequireString(const nlohmann::json& object, const char* field,
@@ -53,7 +57,7 @@ inline std::vector<double> RequireNumbers(const nlohmann::json& object, const ch
   const nlohmann::json& value = Require(object, field, where);
   bool ok = value.is_array() && value.size() == count;
   if (ok)
-    for (const nlohmann::json& v : value) ok = ok && v.is_number();
+    for (const nlohmann::json& v : value) ok = ok && v.is_number() && std::isfinite(v.get<double>());
   if (!ok)
     throw InputError(where.file, where.record, field,
                      "expected " + std::to_string(count) + " numbers");

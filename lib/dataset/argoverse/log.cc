@@ -8,6 +8,7 @@
 #include "dataset/argoverse/log_files.h"
 #include "dataset/argoverse/npy.h"
 #include "dataset/argoverse/ply.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::argoverse {
 namespace {
@@ -131,6 +132,14 @@ scene::RasterMap MakeDrivableRaster(const NpyArray& raster, const Eigen::Matrix3
   if (!((raster.dtype().kind == 'u' || raster.dtype().kind == 'b') && raster.dtype().item_size == 1))
     throw InputError(raster.source(), "header", "descr",
                      "expected uint8 or bool, got '" + raster.dtype().descr + "'");
+  // Each side fits an int and the grid the resampler indexes (the real city
+  // rasters are a few thousand pixels a side); 0 has no pixel to sample.
+  constexpr std::int64_t kMaxRasterSide = 1 << 20;
+  for (std::size_t axis = 0; axis < 2; ++axis)
+    if (raster.shape()[axis] < 1 || raster.shape()[axis] > kMaxRasterSide)
+      throw InputError(raster.source(), "header", "shape",
+                       "raster side " + std::to_string(raster.shape()[axis]) +
+                           " is outside 1.." + std::to_string(kMaxRasterSide));
   scene::RasterMap map;
   map.class_index = kArgoverseClasses.IndexOf("drivable_area");
   map.rows = static_cast<int>(raster.shape()[0]);
@@ -205,7 +214,9 @@ scene::Sample BuildSample(const Log& log, std::int64_t lidar_timestamp_ns,
     sample.boxes.push_back(std::move(box));
   }
 
-  LidarSweep lidar = ReadPly(dir / "lidar" / ("PC_" + ts + ".ply"));
+  const fs::path ply_path = dir / "lidar" / ("PC_" + ts + ".ply");
+  LidarSweep lidar = ReadPly(ply_path);
+  scene::RequireSweepPoints(lidar.points.size(), ply_path);
   sample.sweep.points = std::move(lidar.points);
   sample.sweep.world_from_points = city_from_ego;
   sample.sweep.origin_in_points = log.calibration.ego_from_up_lidar.translation();

@@ -6,6 +6,7 @@
 #include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/argoverse/json_fields.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::argoverse {
 namespace {
@@ -20,9 +21,11 @@ geom::Rigid3 ParseCityFromEgo(std::string_view json_text, const std::filesystem:
   const Where where{source, ""};
   const std::vector<double> q = internal::RequireNumbers(root, "rotation", 4, where);
   const std::vector<double> t = internal::RequireNumbers(root, "translation", 3, where);
-  if (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] < 1e-12)
-    throw InputError(source, "", "rotation", "zero quaternion");
-  return geom::MakeRigid3({q[0], q[1], q[2], q[3]}, Eigen::Vector3d(t[0], t[1], t[2]));
+  const scene::ValueSource from{source, ""};
+  const std::array<double, 4> wxyz =
+      scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, from, "rotation");
+  scene::ValidateTranslation(t.data(), 3, from, "translation");
+  return geom::MakeRigid3(wxyz, Eigen::Vector3d(t[0], t[1], t[2]));
 }
 
 geom::Rigid3 ReadCityFromEgo(const std::filesystem::path& path) {
@@ -32,7 +35,7 @@ geom::Rigid3 ReadCityFromEgo(const std::filesystem::path& path) {
 std::string ReadCityName(const std::filesystem::path& path) {
   const json root = internal::ParseJson(ReadFileText(path), path);
   std::string city = internal::RequireString(root, "city_name", Where{path, ""});
-  if (city.empty()) throw InputError(path, "", "city_name", "empty");
+  if (!IsPlainFileName(city)) throw InputError(path, "", "city_name", "empty or not a plain name");
   return city;
 }
 
@@ -52,19 +55,20 @@ std::vector<TrackedObject> ParseTrackedObjects(std::string_view json_text,
                          internal::RequireNumber(center, "z", where)};
     const json& rotation = internal::Require(record, "rotation", where);
     // Stored {x, y, z, w}; Eigen's constructor takes (w, x, y, z).
-    const Eigen::Quaterniond q(internal::RequireNumber(rotation, "w", where),
-                               internal::RequireNumber(rotation, "x", where),
-                               internal::RequireNumber(rotation, "y", where),
-                               internal::RequireNumber(rotation, "z", where));
-    if (q.squaredNorm() < 1e-12) throw InputError(source, i, "rotation", "zero quaternion");
-    object.ego_from_object = q.normalized();
+    const scene::ValueSource from{source, std::to_string(i)};
+    scene::ValidateTranslation(object.center_ego.data(), 3, from, "center");
+    const std::array<double, 4> q = scene::ValidatedQuaternion(
+        {internal::RequireNumber(rotation, "w", where), internal::RequireNumber(rotation, "x", where),
+         internal::RequireNumber(rotation, "y", where), internal::RequireNumber(rotation, "z", where)},
+        from, "rotation");
+    object.ego_from_object = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
     object.length_m = internal::RequireNumber(record, "length", where);
     object.width_m = internal::RequireNumber(record, "width", where);
     object.height_m = internal::RequireNumber(record, "height", where);
     for (const auto& [field, value] : {std::pair{"length", object.length_m},
                                        std::pair{"width", object.width_m},
                                        std::pair{"height", object.height_m}})
-      if (!(value >= 0)) throw InputError(source, i, field, "must be >= 0");
+      scene::ValidateBoxSize(value, from, field);
     object.label_class = internal::RequireString(record, "label_class", where);
     if (const auto it = record.find("track_label_uuid"); it != record.end()) {
       if (!it->is_string()) throw InputError(source, i, "track_label_uuid", "expected a string");

@@ -15,6 +15,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::argoverse {
 namespace {
@@ -25,12 +26,13 @@ constexpr std::string_view kMagic = "\x93NUMPY";
 class Mapping {
  public:
   explicit Mapping(const std::filesystem::path& path) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: a FIFO here would block the open; fstat then refuses it.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) throw InputError(path, std::string("cannot open file: ") + std::strerror(errno));
     struct stat info {};
-    if (::fstat(fd, &info) != 0) {
+    if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
       ::close(fd);
-      throw InputError(path, "cannot stat file");
+      throw InputError(path, "not a regular file (a directory, FIFO or device)");
     }
     size_ = static_cast<std::size_t>(info.st_size);
     if (size_ > 0) {
@@ -277,8 +279,13 @@ Eigen::Matrix3d Se2MatrixFromNpy(const NpyArray& array) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c)
       m(r, c) = array.ValueAsDouble(array.fortran_order() ? c * 3 + r : r * 3 + c);
+  if (!m.allFinite()) throw InputError(array.source(), "data", "values", "not all finite");
   if (std::abs(m(2, 0)) > 1e-9 || std::abs(m(2, 1)) > 1e-9 || std::abs(m(2, 2) - 1) > 1e-9)
     throw InputError(array.source(), "data", "row 2", "an SE(2) matrix ends in [0, 0, 1]");
+  // A rotation (and, if anything, a scale): a singular block maps the city to a line.
+  if (!(std::abs(m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0)) > 1e-9))
+    throw InputError(array.source(), "data", "rotation", "singular 2x2 block (determinant 0)");
+  scene::ValidateTranslation(m.col(2).data(), 2, {array.source(), "data"}, "translation");
   return m;
 }
 

@@ -8,6 +8,7 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include "core/files.h"
 #include "core/input_error.h"
 
 namespace bev::dataset::nuscenes::internal {
@@ -112,6 +113,8 @@ void ForEachRecord(
     const std::filesystem::path& file,
     const std::function<void(simdjson::ondemand::object&, const RecordContext&)>& on_record,
     std::size_t chunk_bytes) {
+  if (!std::filesystem::exists(file)) throw InputError(file, "cannot open table file");
+  RequireRegularFile(file);  // a FIFO would block fopen, a directory fails late
   std::unique_ptr<std::FILE, FileCloser> stream(std::fopen(file.c_str(), "rb"));
   if (!stream) throw InputError(file, "cannot open table file");
 

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <unordered_map>
 
+#include "core/files.h"
 #include "core/input_error.h"
 
 namespace bev::dataset::nuscenes {
@@ -132,11 +133,16 @@ class ValidityChecker {
 
 std::filesystem::path MapExpansionPath(const std::filesystem::path& dataroot,
                                        const std::string& location) {
-  return dataroot / "maps" / "expansion" / (location + ".json");
+  const std::filesystem::path relative = std::filesystem::path("maps") / "expansion" / (location + ".json");
+  if (!IsPlainFileName(location) || !ResolvesInside(dataroot, relative))
+    throw InputError(dataroot / relative, "log location '" + location +
+                                              "' names a map file outside the dataroot");
+  return dataroot / relative;
 }
 
 std::vector<scene::MapPolygon> LoadMapExpansion(const std::filesystem::path& path) {
   simdjson::padded_string json;
+  if (std::filesystem::exists(path)) RequireRegularFile(path);
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
   Cursor at{&path, "", ""};

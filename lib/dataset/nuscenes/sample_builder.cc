@@ -4,10 +4,12 @@
 #include <stdexcept>
 
 #include "core/check.h"
+#include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/nuscenes/lidar.h"
 #include "dataset/nuscenes/map_expansion.h"
 #include "geom/pose.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::nuscenes {
 namespace {
@@ -30,12 +32,26 @@ std::filesystem::path TablePath(const Tables& tables, const char* table) {
   return tables.dataroot / tables.version / (std::string(table) + ".json");
 }
 
+// The file a sample_data record names, refused unless it resolves inside the
+// dataroot (after '..' and symlinks): a table must not make us read, or embed
+// in a shard, /etc/passwd.
+std::filesystem::path DataFile(const Tables& tables, const SampleData& data) {
+  const std::string_view name = tables.Filename(data);
+  if (!ResolvesInside(tables.dataroot, name))
+    throw InputError(TablePath(tables, "sample_data"), "(token " + data.token.Hex() + ")",
+                     "filename", "\"" + std::string(name) + "\" resolves outside the dataroot");
+  return tables.dataroot / name;
+}
+
 scene::Sweep MakeSweep(const Tables& tables, const SampleData& data, bool load_points) {
   scene::Sweep sweep;
   sweep.world_from_points = GlobalFromEgo(tables, data) * EgoFromSensor(tables, data);
   sweep.timestamp = data.timestamp_us;
-  if (load_points)
-    sweep.points = ReadPcdBin(tables.dataroot / tables.Filename(data)).points;
+  if (load_points) {
+    const std::filesystem::path file = DataFile(tables, data);
+    sweep.points = ReadPcdBin(file).points;
+    scene::RequireSweepPoints(sweep.points.size(), file);
+  }
   return sweep;
 }
 
@@ -76,6 +92,7 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
     scene::Camera camera;
     camera.channel = channel;
     camera.key = data.token.Hex();
+    DataFile(tables, data);  // checks the image path before anything reads it
     camera.image_path = std::string(tables.Filename(data));
     camera.timestamp = data.timestamp_us;
     camera.width_px = data.width_px;
@@ -115,7 +132,7 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
   for (int i = 0; i < options.lidar_sweeps && previous != kNone; ++i) {
     const SampleData& data = tables.sample_data[previous];
     if (options.load_points &&
-        !std::filesystem::exists(tables.dataroot / tables.Filename(data)))
+        !std::filesystem::exists(DataFile(tables, data)))
       break;
     sample.previous_sweeps.push_back(MakeSweep(tables, data, options.load_points));
     previous = data.prev;

@@ -7,9 +7,11 @@
 #include <unordered_set>
 
 #include "core/check.h"
+#include "core/files.h"
 #include "core/input_error.h"
 #include "dataset/nuscenes/categories.h"
 #include "dataset/nuscenes/json_records.h"
+#include "scene/validate.h"
 
 namespace bev::dataset::nuscenes {
 namespace {
@@ -25,6 +27,15 @@ using internal::GetNumbers;
 using internal::GetString;
 using internal::GetToken;
 using internal::RecordContext;
+
+// The shared rule for poses (scene/validate.h): finite, unit quaternion
+// (normalised here), translation within bounds.
+void ValidatePose(std::array<double, 4>* rotation_wxyz, const std::array<double, 3>& translation,
+                  const fs::path& file, std::size_t record) {
+  const scene::ValueSource source{file, std::to_string(record)};
+  *rotation_wxyz = scene::ValidatedQuaternion(*rotation_wxyz, source, "rotation");
+  scene::ValidateTranslation(translation.data(), 3, source, "translation");
+}
 
 // "12 (token 0123...)": errors name a record by index and token.
 std::string RecordName(std::size_t index, const Token& token) {
@@ -140,6 +151,13 @@ void LoadCalibratedSensors(const fs::path& file, Tables* t, SmallIndices* ix) {
     }
     CheckRequired(seen, {"token", "sensor_token", "translation", "rotation", "camera_intrinsic"},
                   where);
+    ValidatePose(&cs.rotation_wxyz, cs.translation, file, where.record);
+    if (cs.has_intrinsics) {
+      const scene::ValueSource source{file, std::to_string(where.record)};
+      for (double v : cs.intrinsics_rowmajor) scene::ValidateFinite(v, source, "camera_intrinsic");
+      scene::ValidateFocalLength(cs.intrinsics_rowmajor[0], source, "camera_intrinsic");
+      scene::ValidateFocalLength(cs.intrinsics_rowmajor[4], source, "camera_intrinsic");
+    }
     cs.sensor = Resolve(ix->sensor, sensor_token, file, where.record, cs.token, "sensor_token",
                         "sensor.json");
     AddToken(&ix->calibrated_sensor, cs.token, where.record, file);
@@ -166,6 +184,10 @@ void LoadLogs(const fs::path& file, Tables* t, SmallIndices* ix) {
       }
     }
     CheckRequired(seen, {"token", "logfile", "location"}, where);
+    if (!IsPlainFileName(log.location))
+      throw InputError(file, where.record, "location",
+                       "\"" + log.location +
+                           "\" is not a plain name (it names maps/expansion/<location>.json)");
     AddToken(&ix->log, log.token, where.record, file);
     t->logs.push_back(std::move(log));
   });
@@ -424,6 +446,7 @@ void LoadEgoPoses(const fs::path& file, EgoPoseResult* out) {
       }
     }
     CheckRequired(seen, {"token", "timestamp", "rotation", "translation"}, where);
+    ValidatePose(&pose.rotation_wxyz, pose.translation, file, where.record);
     out->tokens.push_back(token);
     out->poses.push_back(pose);
   });
@@ -617,6 +640,11 @@ void LoadAnnotations(const fs::path& file, const Tables& t, const SmallIndices& 
                    "attribute_tokens", "translation", "size", "rotation", "prev", "next",
                    "num_lidar_pts", "num_radar_pts"},
                   where);
+    ValidatePose(&ann.rotation_wxyz, ann.translation, file, where.record);
+    {
+      const scene::ValueSource source{file, std::to_string(where.record)};
+      for (double extent : ann.size_wlh) scene::ValidateBoxSize(extent, source, "size");
+    }
     ann.sample = Resolve(ix.sample, sample_token, file, where.record, ann.token, "sample_token",
                          "sample.json");
     ann.instance = Resolve(ix.instance, instance_token, file, where.record, ann.token,
