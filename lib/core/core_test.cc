@@ -1,6 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <filesystem>
+#include <string>
+#include <vector>
 
 #include "core/class_list.h"
 #include "core/files.h"
@@ -73,6 +78,65 @@ TEST(FilesTest, MissingFileIsAnInputErrorNamingIt) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/x.bin"), std::string::npos);
   }
+}
+
+TEST(InputErrorTest, ControlBytesAreEscapedNotCut) {
+  // A NUL from a hostile file used to end what() mid-message.
+  const InputError error("/d/t.json", "1", "token", std::string("got \"a\0b\x1b[2J\"", 13));
+  EXPECT_STREQ(error.what(), "/d/t.json: record 1: field 'token': got \"a\\x00b\\x1b[2J\"");
+}
+
+TEST(FilesTest, AtomicWriteNeverFollowsASymlinkAtATempName) {
+  const std::filesystem::path dir = testing::MakeTempDir("files-symlink");
+  const std::filesystem::path victim = dir / "victim.txt";
+  WriteFileAtomic(victim, std::string_view("secret"));
+  const std::filesystem::path file = dir / "out" / "label.png";
+  std::filesystem::create_directories(file.parent_path());
+  // The names the old writer used (<path>.bevtmp.<pid>.<counter>), planted.
+  for (int i = 0; i < 200; ++i)
+    std::filesystem::create_symlink(
+        victim, file.string() + ".bevtmp." + std::to_string(::getpid()) + "." + std::to_string(i));
+  WriteFileAtomic(file, std::string_view("label"));
+  EXPECT_EQ(ReadFileText(victim), "secret");
+  EXPECT_EQ(ReadFileText(file), "label");
+  EXPECT_FALSE(std::filesystem::is_symlink(file));
+}
+
+TEST(FilesTest, NonRegularFilesAreRefusedWithoutBlocking) {
+  const std::filesystem::path dir = testing::MakeTempDir("files-fifo");
+  ASSERT_EQ(::mkfifo((dir / "fifo").c_str(), 0644), 0);
+  for (const auto& path : {dir / "fifo", dir}) {
+    try {
+      ReadFileBytes(path);  // a FIFO used to block here for ever
+      FAIL() << path;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(FilesTest, ResolvesInsideFollowsDotDotAndSymlinks) {
+  const std::filesystem::path root = testing::MakeTempDir("files-root");
+  std::filesystem::create_directories(root / "samples");
+  std::filesystem::create_symlink("/etc", root / "samples" / "out");
+  EXPECT_TRUE(ResolvesInside(root, "samples/a.jpg"));
+  EXPECT_TRUE(ResolvesInside(root, "samples/../b.jpg"));
+  EXPECT_TRUE(ResolvesInside(root, "not/yet/there.bin"));
+  EXPECT_FALSE(ResolvesInside(root, "../x"));
+  EXPECT_FALSE(ResolvesInside(root, "samples/../../x"));
+  EXPECT_FALSE(ResolvesInside(root, "/etc/passwd"));
+  EXPECT_FALSE(ResolvesInside(root, "samples/out/passwd"));
+  EXPECT_FALSE(ResolvesInside(root, ""));
+  // A sibling whose name starts with the root's is not inside it.
+  EXPECT_FALSE(ResolvesInside(root, "../" + root.filename().string() + "x/a"));
+}
+
+TEST(FilesTest, PlainFileNames) {
+  EXPECT_TRUE(IsPlainFileName("all-000000.tar"));
+  EXPECT_TRUE(IsPlainFileName("boston-seaport"));
+  for (const std::string& name :
+       std::vector<std::string>{"", ".", "..", "../evil.tar", "a/b", "/etc", std::string("a\0b", 3)})
+    EXPECT_FALSE(IsPlainFileName(name)) << name;
 }
 
 }  // namespace

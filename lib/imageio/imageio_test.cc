@@ -39,6 +39,45 @@ TEST(PngTest, GarbageIsAnInputErrorNamingTheSource) {
   }
 }
 
+// A ~100-byte PNG whose header claims `width` x `height` 16-bit grey pixels.
+std::vector<std::uint8_t> PngClaiming(int width, int height) {
+  // Encode a 1x1 image, then patch IHDR's size (and its CRC is not checked
+  // before png_read_info returns... it is: so recompute it).
+  std::vector<std::uint8_t> png = EncodePng16(std::vector<std::uint16_t>(1, 0), 1, 1);
+  auto put32 = [&](std::size_t at, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) png[at + i] = static_cast<std::uint8_t>(v >> (24 - 8 * i));
+  };
+  put32(16, static_cast<std::uint32_t>(width));
+  put32(20, static_cast<std::uint32_t>(height));
+  // CRC-32 over the chunk type and data (bytes 12..28), bitwise.
+  std::uint32_t crc = 0xffffffffu;
+  for (std::size_t i = 12; i < 29; ++i) {
+    crc ^= png[i];
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  put32(29, ~crc);
+  return png;
+}
+
+TEST(PngTest, DeclaredSizeIsBoundedBeforeAllocating) {
+  // 40000 x 40000 x 16 bit would be 3.2 GB of rows: refused from the header.
+  const std::vector<std::uint8_t> bomb = PngClaiming(40000, 40000);
+  ASSERT_LT(bomb.size(), 200u);
+  try {
+    DecodePng(bomb, "bomb.png");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("40000x40000"), std::string::npos) << e.what();
+  }
+  // An expected size is checked from the header too.
+  try {
+    DecodePng(PngClaiming(300, 100), "wide.png", {200, 196});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("expected 200x196"), std::string::npos) << e.what();
+  }
+}
+
 TEST(JpegTest, HeaderReportsDeclaredSize) {
   const int width = 160, height = 90;
   std::vector<std::uint8_t> rgb(width * height * 3);

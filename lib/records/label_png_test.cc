@@ -37,9 +37,10 @@ TEST(LabelPngTest, TruncatedOrForeignFilesAreNotComplete) {
   }
   EXPECT_FALSE(IsCompleteLabelPng(dir / "half.png", grid));
   EXPECT_FALSE(IsCompleteLabelPng(dir / "missing.png", grid));
-  const std::vector<std::uint8_t> rgb(4 * 4 * 3, 9);
+  // The grid's size, so the format is what is wrong (the size is checked first).
+  const std::vector<std::uint8_t> rgb(static_cast<std::size_t>(grid.cols) * grid.rows * 3, 9);
   {
-    const auto png = imageio::EncodePngRgb8(rgb, 4, 4);
+    const auto png = imageio::EncodePngRgb8(rgb, grid.cols, grid.rows);
     std::ofstream out(dir / "rgb.png", std::ios::binary);
     out.write(reinterpret_cast<const char*>(png.data()), png.size());
   }
