@@ -30,7 +30,7 @@ VERSION = "v1.0-mini"
 CAMS = ["CAM_FRONT", "CAM_FRONT_LEFT", "CAM_FRONT_RIGHT", "CAM_BACK_LEFT", "CAM_BACK_RIGHT",
         "CAM_BACK"]
 BOMB_SECONDS = 20          # a size bomb must be refused well within this
-BOMB_ADDRESS_SPACE = 3 << 30  # and without reserving more than this (the bombs asked for 3-8 GB)
+BOMB_ADDRESS_SPACE = 1 << 30  # and within this address space (the bombs took 3.1 and 8.4 GB)
 
 
 def is_asan(binary):
@@ -583,10 +583,11 @@ CASES = [
          lambda c: ["merge", c.tmp / "merged", c.out], 2, ("symlink",), finished="nu",
          check=lambda c, p: assert_nothing_at(c.tmp / "dangling")),
     # ---- splits ----
-    Case("splits check: --train an empty file", "nu",
-         lambda c: (write(c.tmp / "train.txt", ""), write(c.tmp / "val.txt", first_scene(c) + "\n")),
+    Case("splits check: --train a directory", "nu",
+         lambda c: ((c.tmp / "train.txt").mkdir(), write(c.tmp / "val.txt", first_scene(c) + "\n")),
          lambda c: ["splits", "check", "--dataroot", c.data, "--version", VERSION,
-                    "--train", c.tmp / "train.txt", "--val", c.tmp / "val.txt"], 2, ("train.txt", "no names")),
+                    "--train", c.tmp / "train.txt", "--val", c.tmp / "val.txt"], 2,
+         ("train.txt", "not a regular file")),
     Case("splits check: unknown scene in --val", "nu",
          lambda c: (write(c.tmp / "train.txt", first_scene(c) + "\n"), write(c.tmp / "val.txt", "scene-x\n")),
          lambda c: ["splits", "check", "--dataroot", c.data, "--version", VERSION,

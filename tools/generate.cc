@@ -117,9 +117,9 @@ void RegisterGenerate(CLI::App& app, Action* action) {
                                       "' (--cameras takes CAM_FRONT, CAM_FRONT_LEFT, "
                                       "CAM_FRONT_RIGHT, CAM_BACK_LEFT, CAM_BACK_RIGHT, CAM_BACK)");
       }
-      if (!nu_flags->list_file.empty()) nu->scene_list = pipeline::ReadNameList(nu_flags->list_file);
+      if (!nu_flags->list_file.empty()) nu->scene_list = pipeline::ReadSelectionList(nu_flags->list_file);
       if (!nu_flags->split_name.empty())
-        nu->scene_list = pipeline::ReadNameList(pipeline::SplitFile("nuscenes", nu_flags->split_name));
+        nu->scene_list = pipeline::ReadSelectionList(pipeline::SplitFile("nuscenes", nu_flags->split_name));
       const pipeline::GenerateSummary summary = pipeline::GenerateNuScenes(*nu);
       std::cout << pipeline::FormatSummary(summary) << "labels in " << nu->run.out_dir.string() << "\n";
       std::cerr << pipeline::FailureReport(summary, nu_flags->keep_going);
@@ -145,9 +145,9 @@ void RegisterGenerate(CLI::App& app, Action* action) {
   argoverse->callback([=] {
     *action = [=] {
       ApplyCommonFlags(*av_flags, &av->run);
-      if (!av_flags->list_file.empty()) av->log_list = pipeline::ReadNameList(av_flags->list_file);
+      if (!av_flags->list_file.empty()) av->log_list = pipeline::ReadSelectionList(av_flags->list_file);
       if (!av_flags->split_name.empty())
-        av->log_list = pipeline::ReadNameList(pipeline::SplitFile("argoverse", av_flags->split_name));
+        av->log_list = pipeline::ReadSelectionList(pipeline::SplitFile("argoverse", av_flags->split_name));
       const pipeline::GenerateSummary summary = pipeline::GenerateArgoverse(*av);
       std::cout << pipeline::FormatSummary(summary) << "labels in " << av->run.out_dir.string() << "\n";
       std::cerr << pipeline::FailureReport(summary, av_flags->keep_going);

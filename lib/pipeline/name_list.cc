@@ -41,6 +41,11 @@ NameList ReadNameList(const std::filesystem::path& file) {
                            std::to_string(it->second) + ")");
     list.entries.push_back({std::move(name), number});
   }
+  return list;
+}
+
+NameList ReadSelectionList(const std::filesystem::path& file) {
+  NameList list = ReadNameList(file);
   // An empty selection is a mistake, never "everything".
   if (list.entries.empty())
     throw InputError(file, "lists no names (every line is blank or a comment)");

@@ -20,6 +20,9 @@ struct NameList {
 // Throws InputError naming the file when it cannot be read, and the line of a
 // name listed twice.
 NameList ReadNameList(const std::filesystem::path& file);
+// ReadNameList for a --scenes / --logs selection: a list of no names is an
+// InputError naming the file (it would otherwise select everything).
+NameList ReadSelectionList(const std::filesystem::path& file);
 
 // Throws InputError naming file and line of the first entry not in `known`.
 void RequireKnownNames(const NameList& list, const std::vector<std::string>& known,
