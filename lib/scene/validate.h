@@ -28,7 +28,8 @@ inline constexpr double kQuaternionSilentDeviation = 1e-6;
 inline constexpr double kQuaternionMaxDeviation = 1e-2;
 
 // A rotation stored [w, x, y, z]: finite, |q| within kQuaternionMaxDeviation
-// of 1. Returns it normalised.
+// of 1. Returns it normalised (the readers keep their own normalisation at
+// use, MakeRigid3 / Eigen, so their labels keep the bytes they had).
 std::array<double, 4> ValidatedQuaternion(const std::array<double, 4>& wxyz,
                                           const ValueSource& source, const char* field);
 // A translation or position: finite, every coordinate within ±kMaxTranslationM.

@@ -19,10 +19,10 @@ geom::Rigid3 ParseSe3(const json& value, const Where& where) {
   const std::vector<double> q = internal::RequireNumbers(rotation, "coefficients", 4, where);
   const std::vector<double> t = internal::RequireNumbers(value, "translation", 3, where);
   const scene::ValueSource source{where.file, where.record};
-  const std::array<double, 4> wxyz =
-      scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, source, "coefficients");
+  scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, source, "coefficients");
   scene::ValidateTranslation(t.data(), 3, source, "translation");
-  return geom::MakeRigid3(wxyz, Eigen::Vector3d(t[0], t[1], t[2]));
+  // MakeRigid3 normalises, as before the check: the labels keep their bytes.
+  return geom::MakeRigid3({q[0], q[1], q[2], q[3]}, Eigen::Vector3d(t[0], t[1], t[2]));
 }
 
 }  // namespace

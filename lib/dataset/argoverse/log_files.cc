@@ -22,10 +22,9 @@ geom::Rigid3 ParseCityFromEgo(std::string_view json_text, const std::filesystem:
   const std::vector<double> q = internal::RequireNumbers(root, "rotation", 4, where);
   const std::vector<double> t = internal::RequireNumbers(root, "translation", 3, where);
   const scene::ValueSource from{source, ""};
-  const std::array<double, 4> wxyz =
-      scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, from, "rotation");
+  scene::ValidatedQuaternion({q[0], q[1], q[2], q[3]}, from, "rotation");
   scene::ValidateTranslation(t.data(), 3, from, "translation");
-  return geom::MakeRigid3(wxyz, Eigen::Vector3d(t[0], t[1], t[2]));
+  return geom::MakeRigid3({q[0], q[1], q[2], q[3]}, Eigen::Vector3d(t[0], t[1], t[2]));
 }
 
 geom::Rigid3 ReadCityFromEgo(const std::filesystem::path& path) {
@@ -57,11 +56,12 @@ std::vector<TrackedObject> ParseTrackedObjects(std::string_view json_text,
     // Stored {x, y, z, w}; Eigen's constructor takes (w, x, y, z).
     const scene::ValueSource from{source, std::to_string(i)};
     scene::ValidateTranslation(object.center_ego.data(), 3, from, "center");
-    const std::array<double, 4> q = scene::ValidatedQuaternion(
-        {internal::RequireNumber(rotation, "w", where), internal::RequireNumber(rotation, "x", where),
-         internal::RequireNumber(rotation, "y", where), internal::RequireNumber(rotation, "z", where)},
-        from, "rotation");
-    object.ego_from_object = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+    const Eigen::Quaterniond q(internal::RequireNumber(rotation, "w", where),
+                               internal::RequireNumber(rotation, "x", where),
+                               internal::RequireNumber(rotation, "y", where),
+                               internal::RequireNumber(rotation, "z", where));
+    scene::ValidatedQuaternion({q.w(), q.x(), q.y(), q.z()}, from, "rotation");
+    object.ego_from_object = q.normalized();  // as before the check: same bytes
     object.length_m = internal::RequireNumber(record, "length", where);
     object.width_m = internal::RequireNumber(record, "width", where);
     object.height_m = internal::RequireNumber(record, "height", where);

@@ -28,12 +28,13 @@ using internal::GetString;
 using internal::GetToken;
 using internal::RecordContext;
 
-// The shared rule for poses (scene/validate.h): finite, unit quaternion
-// (normalised here), translation within bounds.
+// The shared rule for poses (scene/validate.h): finite, unit quaternion,
+// translation within bounds. The quaternion is kept as read: MakeRigid3
+// normalises it where it is used, so labels keep their bytes.
 void ValidatePose(std::array<double, 4>* rotation_wxyz, const std::array<double, 3>& translation,
                   const fs::path& file, std::size_t record) {
   const scene::ValueSource source{file, std::to_string(record)};
-  *rotation_wxyz = scene::ValidatedQuaternion(*rotation_wxyz, source, "rotation");
+  scene::ValidatedQuaternion(*rotation_wxyz, source, "rotation");
   scene::ValidateTranslation(translation.data(), 3, source, "translation");
 }
 
