@@ -93,7 +93,12 @@ class CameraFinder {
     camera.ego_from_camera = geom::MakeRigid3(
         sensor.rotation_wxyz,
         Eigen::Vector3d(sensor.translation[0], sensor.translation[1], sensor.translation[2]));
-    const fs::path jpeg = dataroot_ / std::string(tables_->Filename(data));
+    const std::string filename(tables_->Filename(data));
+    if (!ResolvesInside(dataroot_, filename))
+      throw InputError(dataroot_ / info_.dataset_version / "sample_data.json",
+                       "(token " + data.token.Hex() + ")", "filename",
+                       "\"" + filename + "\" resolves outside the dataroot");
+    const fs::path jpeg = dataroot_ / filename;
     camera.jpeg_bytes = ReadFileBytes(jpeg);
     camera.jpeg_source = jpeg.string();
     return camera;
