@@ -325,7 +325,13 @@ CASES = [
     Case("sample_data.filename a symlink out of the dataroot", "nu",
          lambda c: (plant_victim(c), symlink(c.data / c.keyframe("CAM_FRONT")[1]["filename"], victim(c))),
          lambda c: nu_generate(c, "--format", "shards", "--embed-images"), 2,
-         nu_rec("sample_data", "filename") + ("outside the dataroot",)),
+         # Found where the image is read (the symlink check costs system calls):
+         # the message names the image file.
+         (name_of(lambda c: c.data / c.keyframe("CAM_FRONT")[1]["filename"]), "resolves outside"),
+         check=lambda c, p: assert_no_passwd_in_shards(c)),
+    Case(".pcd.bin a symlink out of the dataroot", "nu",
+         lambda c: (write(c.tmp / "outside.pcd.bin", b"\0" * 20 * 10), symlink(c.first_pcd(), c.tmp / "outside.pcd.bin")),
+         nu_generate, 2, nu_rec("sample_data", "filename") + ("outside the dataroot",)),
     Case(".pcd.bin path ../outside.pcd.bin", "nu",
          lambda c: (write(c.tmp / "outside.pcd.bin", b"\0" * 20 * 10),
                     c.edit_table("sample_data", lambda r: r.update(filename="../outside.pcd.bin"),

@@ -131,6 +131,13 @@ TEST(FilesTest, ResolvesInsideFollowsDotDotAndSymlinks) {
   EXPECT_FALSE(ResolvesInside(root, "../" + root.filename().string() + "x/a"));
 }
 
+TEST(FilesTest, LexicallyInside) {
+  EXPECT_TRUE(LexicallyInside("samples/CAM_FRONT/a.jpg"));
+  EXPECT_TRUE(LexicallyInside("a..b/c"));
+  for (const char* bad : {"", "/etc/passwd", "..", "../x", "samples/../../x", "a/.."})
+    EXPECT_FALSE(LexicallyInside(bad)) << bad;
+}
+
 TEST(FilesTest, PlainFileNames) {
   EXPECT_TRUE(IsPlainFileName("all-000000.tar"));
   EXPECT_TRUE(IsPlainFileName("boston-seaport"));

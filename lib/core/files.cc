@@ -55,17 +55,56 @@ void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* 
   ::close(fd);
 }
 
-bool ResolvesInside(const std::filesystem::path& root, const std::filesystem::path& relative) {
-  if (relative.empty() || relative.is_absolute()) return false;
+namespace {
+
+// The exact rule: both sides through weakly_canonical, then a component-wise
+// prefix test. About 40 µs a call, so only for paths with '..' or a symlink.
+bool CanonicallyInside(const std::filesystem::path& root, const std::filesystem::path& relative) {
   std::error_code error;
-  const std::filesystem::path base = std::filesystem::weakly_canonical(root, error);
-  if (error) return false;
+  // The root is the same for every path of a run: resolve it once per thread.
+  thread_local std::filesystem::path cached_root, cached_base;
+  if (root != cached_root || cached_base.empty()) {
+    cached_base = std::filesystem::weakly_canonical(root, error);
+    if (error) return false;
+    cached_root = root;
+  }
+  const std::filesystem::path& base = cached_base;
   const std::filesystem::path target = std::filesystem::weakly_canonical(base / relative, error);
   if (error) return false;
   auto b = base.begin();
   auto t = target.begin();
   for (; b != base.end(); ++b, ++t)
     if (t == target.end() || *b != *t) return false;
+  return true;
+}
+
+}  // namespace
+
+bool ResolvesInside(const std::filesystem::path& root, const std::filesystem::path& relative) {
+  if (relative.empty() || relative.is_absolute()) return false;
+  // Fast path, a few lstat calls: no '.' or '..' and no symlink among the
+  // components that exist means the path lies physically under root.
+  for (const std::filesystem::path& part : relative)
+    if (part == ".." || part == ".") return CanonicallyInside(root, relative);
+  std::filesystem::path current = root;
+  for (const std::filesystem::path& part : relative) {
+    current /= part;
+    struct stat info {};
+    if (::lstat(current.c_str(), &info) != 0) return true;  // the rest does not exist yet
+    if (S_ISLNK(info.st_mode)) return CanonicallyInside(root, relative);
+  }
+  return true;
+}
+
+bool LexicallyInside(std::string_view relative) {
+  if (relative.empty() || relative.front() == '/' || relative.find('\0') != std::string_view::npos)
+    return false;
+  for (std::size_t begin = 0; begin <= relative.size();) {
+    std::size_t end = relative.find('/', begin);
+    if (end == std::string_view::npos) end = relative.size();
+    if (relative.substr(begin, end - begin) == "..") return false;
+    begin = end + 1;
+  }
   return true;
 }
 

@@ -28,6 +28,10 @@ void RequireRegularFile(const std::filesystem::path& path);
 // `relative` is never inside.
 bool ResolvesInside(const std::filesystem::path& root, const std::filesystem::path& relative);
 
+// The cheap, lexical half of ResolvesInside (no system call): relative, no
+// '..' component, no NUL. For paths checked again where they are read.
+bool LexicallyInside(std::string_view relative);
+
 // A name fit to be one path component inside a known directory: non-empty,
 // not "." or "..", and without '/' or NUL.
 bool IsPlainFileName(std::string_view name);

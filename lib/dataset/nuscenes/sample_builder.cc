@@ -34,10 +34,12 @@ std::filesystem::path TablePath(const Tables& tables, const char* table) {
 
 // The file a sample_data record names, refused unless it resolves inside the
 // dataroot (after '..' and symlinks): a table must not make us read, or embed
-// in a shard, /etc/passwd.
-std::filesystem::path DataFile(const Tables& tables, const SampleData& data) {
+// in a shard, /etc/passwd. `lexical_only` for camera images, which only
+// --embed-images and view read, and check again (with the symlinks) there.
+std::filesystem::path DataFile(const Tables& tables, const SampleData& data,
+                               bool lexical_only = false) {
   const std::string_view name = tables.Filename(data);
-  if (!ResolvesInside(tables.dataroot, name))
+  if (lexical_only ? !LexicallyInside(name) : !ResolvesInside(tables.dataroot, name))
     throw InputError(TablePath(tables, "sample_data"), "(token " + data.token.Hex() + ")",
                      "filename", "\"" + std::string(name) + "\" resolves outside the dataroot");
   return tables.dataroot / name;
@@ -92,7 +94,7 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
     scene::Camera camera;
     camera.channel = channel;
     camera.key = data.token.Hex();
-    DataFile(tables, data);  // checks the image path before anything reads it
+    DataFile(tables, data, /*lexical_only=*/true);  // before anything reads it
     camera.image_path = std::string(tables.Filename(data));
     camera.timestamp = data.timestamp_us;
     camera.width_px = data.width_px;
