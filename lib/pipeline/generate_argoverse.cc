@@ -101,6 +101,7 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
                                          : "cubic B-spline at cell corners (reference)")});
   if (run.semantics == labels::Semantics::kDefault)
     description.options.push_back(VisibilityOption(run.visibility));
+  DescribeOutputShape(run, log_names, "logs", &description);
   PrepareOutputDir(run.out_dir, description);
   summary.load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - load_start).count();

@@ -44,6 +44,14 @@ NameList ReadNameList(const std::filesystem::path& file) {
   return list;
 }
 
+NameList ReadSelectionList(const std::filesystem::path& file) {
+  NameList list = ReadNameList(file);
+  // An empty selection is a mistake, never "everything".
+  if (list.entries.empty())
+    throw InputError(file, "lists no names (every line is blank or a comment)");
+  return list;
+}
+
 void RequireKnownNames(const NameList& list, const std::vector<std::string>& known,
                        const std::string& what) {
   const std::unordered_set<std::string> known_set(known.begin(), known.end());

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <unordered_map>
 
+#include "core/files.h"
 #include "core/input_error.h"
 
 namespace bev::dataset::nuscenes {
@@ -145,11 +146,16 @@ class ValidityChecker {
 
 std::filesystem::path MapExpansionPath(const std::filesystem::path& dataroot,
                                        const std::string& location) {
-  return dataroot / "maps" / "expansion" / (location + ".json");
+  const std::filesystem::path relative = std::filesystem::path("maps") / "expansion" / (location + ".json");
+  if (!IsPlainFileName(location) || !ResolvesInside(dataroot, relative))
+    throw InputError(dataroot / relative, "log location '" + location +
+                                              "' names a map file outside the dataroot");
+  return dataroot / relative;
 }
 
 MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest& request) {
   simdjson::padded_string json;
+  if (std::filesystem::exists(path)) RequireRegularFile(path);
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
   Cursor at{&path, "", ""};
