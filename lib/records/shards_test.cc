@@ -170,7 +170,7 @@ TEST(TarShardsTest, MemberSizeBeyondTheFileIsAnInputError) {
   } catch (const InputError& e) {
     const std::string message = e.what();
     EXPECT_NE(message.find("forged.tar"), std::string::npos) << message;
-    EXPECT_NE(message.find("declares 2147484086 bytes, more than the 512-byte file holds"),
+    EXPECT_NE(message.find("declares 2147484086 bytes, more than the whole archive (512)"),
               std::string::npos)
         << message;
   }
