@@ -10,7 +10,8 @@ DEMO ?= demo-output
 FUZZ_BUILD ?= build-fuzz
 FUZZ_RUNS ?= 100000
 FUZZ_SECONDS ?= 10
-# The clang build is separate from the two g++ ones; ccache makes a rebuild cheap.
+# ccache, where installed, makes rebuilds of all three builds cheap; without it
+# nothing changes.
 CCACHE := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 # Left out of the sanitizer run only, as they take minutes there and add no
 # code of ours that other tests skip: the full synthetic-dataset round trips
@@ -18,22 +19,24 @@ CCACHE := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 # work is in torch, Slurm and Chromium. The plain build runs all of them.
 ASAN_SKIP = ^(SmallDatasetTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test)
 
-.PHONY: all deps build test test-fast test-asan fuzz-build fuzz fuzz-short demo bench clean
+.PHONY: all deps configure build test test-fast test-asan fuzz-build fuzz fuzz-short demo bench clean
 
 all: build
 
 deps:
 	@bash scripts/install-deps.sh
 
-build: deps
-	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+configure: deps
+	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release $(CCACHE) >/dev/null
+
+build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
 
 test-fast: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 test-asan: deps
-	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DBEV_SANITIZE=ON -DBEV_BENCHMARKS=OFF >/dev/null
+	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DBEV_SANITIZE=ON -DBEV_BENCHMARKS=OFF $(CCACHE) >/dev/null
 	@cmake --build $(ASAN_BUILD) -j $(JOBS)
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) -E '$(ASAN_SKIP)'
@@ -54,7 +57,9 @@ fuzz-short: fuzz-build
 
 test: test-fast test-asan fuzz-short
 
-demo: build
+# The demo builds only the CLI it runs, not the tests and benchmarks.
+demo: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target bevforge
 	@bash scripts/demo.sh $(BUILD)/tools/bevforge $(DEMO)
 
 bench: build
