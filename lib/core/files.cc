@@ -31,7 +31,7 @@ void RequireRegularFile(const std::filesystem::path& path) {
     throw InputError(path, "not a regular file (a directory, FIFO or device)");
 }
 
-void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
+int OpenRegularFile(const std::filesystem::path& path, std::size_t* size_bytes) {
   // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer;
   // fstat on the open descriptor then refuses anything but a regular file.
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
@@ -41,7 +41,14 @@ void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* 
     ::close(fd);
     throw InputError(path, "not a regular file (a directory, FIFO or device)");
   }
-  buffer->resize(static_cast<std::size_t>(info.st_size));
+  *size_bytes = static_cast<std::size_t>(info.st_size);
+  return fd;
+}
+
+void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
+  std::size_t size = 0;
+  const int fd = OpenRegularFile(path, &size);
+  buffer->resize(size);
   std::size_t done = 0;
   while (done < buffer->size()) {
     const ssize_t n = ::read(fd, buffer->data() + done, buffer->size() - done);

@@ -22,6 +22,11 @@ void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* 
 // Throws InputError unless `path` is a regular file (symlinks followed).
 void RequireRegularFile(const std::filesystem::path& path);
 
+// Opens `path` read-only without blocking on a FIFO, and refuses anything but
+// a regular file (InputError naming it). Returns the descriptor, which the
+// caller closes, and sets *size_bytes.
+int OpenRegularFile(const std::filesystem::path& path, std::size_t* size_bytes);
+
 // Whether `relative` (a path read from a dataset file), joined to `root`,
 // still names something inside `root` once '..' and symlinks are resolved
 // (weakly_canonical of both, then a component-wise prefix test). An absolute

@@ -26,15 +26,7 @@ constexpr std::string_view kMagic = "\x93NUMPY";
 class Mapping {
  public:
   explicit Mapping(const std::filesystem::path& path) {
-    // O_NONBLOCK: a FIFO here would block the open; fstat then refuses it.
-    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-    if (fd < 0) throw InputError(path, std::string("cannot open file: ") + std::strerror(errno));
-    struct stat info {};
-    if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
-      ::close(fd);
-      throw InputError(path, "not a regular file (a directory, FIFO or device)");
-    }
-    size_ = static_cast<std::size_t>(info.st_size);
+    const int fd = OpenRegularFile(path, &size_);
     if (size_ > 0) {
       address_ = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
       if (address_ == MAP_FAILED) {
