@@ -141,7 +141,8 @@ geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
 // boxes, raster, visibility) applies the rule of context.semantics.
 class SampleLabeler {
  public:
-  // `views` must outlive the labeler; counts are ADDED to *stats.
+  // `sample` and `views` must outlive the labeler (the context is copied);
+  // counts are ADDED to *stats.
   SampleLabeler(const scene::Sample& sample, const LabelContext& context,
                 std::span<const geom::View> views, LabelStats* stats);
   // The label in views[v]; `camera_index` is the camera a camera view belongs
@@ -158,7 +159,7 @@ class SampleLabeler {
   };
 
   const scene::Sample& sample_;
-  const LabelContext& context_;
+  const LabelContext context_;  // a copy: callers pass temporaries
   std::span<const geom::View> views_;
   LabelStats* stats_;
   std::vector<BoxLayers> box_bits_;  // per sample.boxes
