@@ -50,7 +50,10 @@ Grid<std::uint64_t> DecodeLabelNpy(std::span<const std::uint8_t> bytes, const Gr
                                    int max_bit, const std::filesystem::path& source) {
   if (bytes.size() < 10 || std::memcmp(bytes.data(), kMagic, kMagicSize) != 0)
     throw InputError(source, "header", "magic", "not a .npy file");
-  if (bytes[6] != 1) throw InputError(source, "header", "version", "expected .npy format 1.0");
+  // Exactly 1.0, what EncodeLabelNpy writes (a fuzz finding: any minor
+  // version was taken).
+  if (bytes[6] != 1 || bytes[7] != 0)
+    throw InputError(source, "header", "version", "expected .npy format 1.0");
   const std::size_t header_size = bytes[8] | (std::size_t{bytes[9]} << 8);
   if (10 + header_size > bytes.size()) throw InputError(source, "header", "", "truncated header");
   const std::string header(reinterpret_cast<const char*>(bytes.data()) + 10, header_size);
