@@ -168,13 +168,7 @@ GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
                      ? LabelPath(run.out_dir, log, camera->channel, camera->timestamp, extension)
                      : sweep_path(i);
         },
-        [&](const scene::Camera* camera) {
-          return camera != nullptr ? SampleMetadataJson(sample, *camera, record_context)
-                                   : GroundSampleMetadataJson(
-                                         sample, sweep_key(i),
-                                         labels::GroundViewOf(sample, spec.frame, spec.ground),
-                                         record_context);
-        });
+        record_context);
   };
   jobs.keys = [&](std::size_t i) {
     std::vector<std::string> keys;

@@ -158,13 +158,7 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     return LabelSampleOutputs(
         sample, sample.token, run, context, stats,
         [&](const std::string& key, const scene::Camera*) { return run.out_dir / (key + extension); },
-        [&](const scene::Camera* camera) {
-          return camera != nullptr ? SampleMetadataJson(sample, *camera, record_context)
-                                   : GroundSampleMetadataJson(
-                                         sample, sample.token,
-                                         labels::GroundViewOf(sample, spec.frame, spec.ground),
-                                         record_context);
-        });
+        record_context);
   };
   jobs.name = [&](std::size_t i) { return "sample " + tables.samples[work[i]].token.Hex(); };
   jobs.group = [&](std::size_t i) { return work_group[i]; };

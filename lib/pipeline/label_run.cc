@@ -227,7 +227,7 @@ std::vector<LabelOutput> LabelSampleOutputs(
     const scene::Sample& sample, const std::string& sample_key, const LabelRunOptions& options,
     const labels::LabelContext& context, labels::LabelStats* stats,
     const std::function<std::filesystem::path(const std::string&, const scene::Camera*)>& path_of,
-    const std::function<std::string(const scene::Camera*)>& metadata) {
+    const SampleRecordContext& records) {
   const LabelSpec& spec = options.spec;
   const int num_cameras = static_cast<int>(sample.cameras.size());
   std::vector<geom::View> views;
@@ -248,12 +248,15 @@ std::vector<LabelOutput> LabelSampleOutputs(
     for (int c = 0; c < num_cameras; ++c) {
       const scene::Camera& camera = sample.cameras[c];
       outputs.push_back({path_of(camera.key, &camera), encode(c, c), camera.key,
-                         options.format.shards ? metadata(&camera) : "",
+                         options.format.shards ? SampleMetadataJson(sample, camera, records) : "",
                          {{"jpg", camera.image_path}}});
     }
   } else {
     LabelOutput output{path_of(sample_key, nullptr), encode(0, -1), sample_key,
-                       options.format.shards ? metadata(nullptr) : "", {}};
+                       options.format.shards
+                           ? GroundSampleMetadataJson(sample, sample_key, views[0], records)
+                           : "",
+                       {}};
     // One member per camera, named by its channel: webdataset decodes by the
     // last extension, so <key>.CAM_FRONT.jpg is a JPEG.
     for (const scene::Camera& camera : sample.cameras)

@@ -128,12 +128,13 @@ SampleRecordContext RecordContext(const records::LabelSetDescription& descriptio
 // The labels of one sample in the run's view: one per camera for camera
 // views (key = the camera's key), one for ego/lidar views (key = sample_key);
 // encoded as the run's encoding, paths from `path_of(key, camera or nullptr)`,
-// metadata from `metadata(sample, camera or nullptr)` when shards are written.
+// and, when shards are written, the <key>.json of each (v1 per camera, v2 for
+// the ground view, from `records`).
 std::vector<LabelOutput> LabelSampleOutputs(
     const scene::Sample& sample, const std::string& sample_key, const LabelRunOptions& options,
     const labels::LabelContext& context, labels::LabelStats* stats,
     const std::function<std::filesystem::path(const std::string&, const scene::Camera*)>& path_of,
-    const std::function<std::string(const scene::Camera*)>& metadata);
+    const SampleRecordContext& records);
 
 // "visibility=shadow" | "visibility=ground-trace" for labels.json's options
 // (default semantics only: compat output records nothing new).
