@@ -49,6 +49,9 @@ target_link_libraries(bev_testing PUBLIC GTest::gtest)
 
 bev_module(core)
 bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
+# The devkit's patch arithmetic is reproduced product by product: no fused
+# multiply-adds (numpy and CPython round each operation).
+set_source_files_properties(geom/devkit_patch.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::JPEG)
 bev_module(scene      DEPS bev_core bev_geom)
 bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)

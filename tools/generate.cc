@@ -46,8 +46,9 @@ void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) 
   sub->add_option("--cameras", flags->cameras, "Cameras to label (default all)")->delimiter(',');
   sub->add_option("--jobs", flags->jobs, "Worker threads (0 = every core)")->check(CLI::NonNegativeNumber);
   sub->add_option("--compat", flags->compat,
-                  "'roddick': reproduce the reference scripts pixel for pixel")
-      ->check(CLI::IsMember({"roddick"}));
+                  "'roddick': reproduce the reference scripts pixel for pixel; 'bevfusion' (with "
+                  "--preset bevfusion-map): BEVFusion's map targets bit for bit")
+      ->check(CLI::IsMember({"roddick", "bevfusion"}));
   sub->add_option("--unmapped", flags->unmapped,
                   "Unmapped categories: 'invalid' (ignore cells, as the reference) or 'drop'")
       ->check(CLI::IsMember({"invalid", "drop"}));
@@ -106,8 +107,9 @@ void ApplyCommonFlags(const CommonFlags& flags, const std::string& dataset,
   run->cameras = flags.cameras;
   run->parallel = {.jobs = flags.jobs, .keep_going = flags.keep_going};
   run->show_progress = !flags.quiet;
-  run->semantics =
-      flags.compat == "roddick" ? labels::Semantics::kRoddick : labels::Semantics::kDefault;
+  run->semantics = flags.compat == "roddick"     ? labels::Semantics::kRoddick
+                   : flags.compat == "bevfusion" ? labels::Semantics::kBevfusion
+                                                 : labels::Semantics::kDefault;
   run->visibility = flags.visibility == "ground-trace" ? visibility::VisibilityRule::kGroundTrace
                                                       : visibility::VisibilityRule::kShadow;
   run->unmapped =

@@ -6,6 +6,7 @@
 
 #include "core/check.h"
 #include "geom/bev_frame.h"
+#include "raster/devkit_draw.h"
 #include "raster/fill_line.h"
 #include "raster/fill_polygon.h"
 #include "visibility/field_of_view.h"
@@ -115,6 +116,18 @@ class Canvas {
     }
   }
 
+  // ORs a devkit canvas mask (rows = the view's y, columns = its x: the
+  // transpose of the label's [i, j]) into `layers`.
+  void OrTransposedMask(const Mask& canvas, std::uint64_t layers) {
+    BEV_CHECK(canvas.spec().rows == bits_.spec().cols && canvas.spec().cols == bits_.spec().rows);
+    const Bits value = static_cast<Bits>(layers);
+    for (int i = 0; i < bits_.spec().rows; ++i) {
+      Bits* row = bits_.row_data(i);
+      for (int j = 0; j < bits_.spec().cols; ++j)
+        if (canvas.data()[static_cast<std::size_t>(j) * canvas.spec().cols + i]) row[j] |= value;
+    }
+  }
+
   // ORs a 0/1 mask into `layers`.
   void OrMask(const Mask& mask, std::uint64_t layers) {
     if (semantics_ == Semantics::kDefault) {
@@ -183,9 +196,54 @@ double HalfExtentCovering(std::span<const geom::View> views, const Eigen::Vector
   return extent;
 }
 
+// kBevfusion's map sources: each map layer drawn into its own canvas mask by
+// the devkit's rules (a hole clears only its own map layer), ORed into the
+// layers that take it.
+template <typename Bits>
+void DrawDevkitMapLayers(const MapIndex& map, const LayerSet& layers, const geom::DevkitPatch& patch,
+                         Canvas<Bits>* canvas, LabelStats* stats) {
+  GridSpec canvas_spec;
+  canvas_spec.rows = canvas->spec().cols;
+  canvas_spec.cols = canvas->spec().rows;
+  for (int k = 0; k < layers.num_layers(); ++k) {
+    const LayerSources& sources = layers.layers[k].sources;
+    const std::uint64_t bit = std::uint64_t{1} << k;
+    for (const std::string& source : sources.map_polygons) {
+      const geom::DevkitMapLayer* layer = map.DevkitLayer(source);
+      if (layer == nullptr) continue;
+      Mask mask(canvas_spec, 0);
+      stats->map_geometries_unclipped +=
+          layer->ForEachPolygon(patch, [&](const geom::DevkitMapLayer::CanvasPolygons& polygons) {
+            raster::FillPolygonsDevkit(polygons.exteriors, polygons.holes, &mask);
+          });
+      canvas->OrTransposedMask(mask, bit);
+    }
+    for (const std::string& source : sources.map_lines) {
+      const geom::DevkitMapLayer* layer = map.DevkitLayer(source);
+      if (layer == nullptr) continue;
+      Mask mask(canvas_spec, 0);
+      stats->map_geometries_unclipped += layer->ForEachLinePart(
+          patch, [&](const std::vector<geom::Point2>& part) { raster::DrawPolylineDevkit(part, &mask); });
+      canvas->OrTransposedMask(mask, bit);
+    }
+  }
+}
+
 }  // namespace
 
-MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<scene::MapLine> lines) {
+MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<scene::MapLine> lines,
+                   bool devkit_layers) {
+  if (devkit_layers) {
+    // Map order within each layer, as the devkit walks the records.
+    std::map<std::string, std::vector<geom::Polygon2>> polygon_layers;
+    for (const scene::MapPolygon& p : polygons) polygon_layers[p.layer].push_back(p.world);
+    for (auto& [name, layer] : polygon_layers)
+      // The devkit takes every drivable_area polygon, and only GEOS-valid ones of other layers.
+      devkit_layers_.emplace(name, geom::DevkitMapLayer::Polygons(layer, name == "drivable_area"));
+    std::map<std::string, std::vector<std::vector<geom::Point2>>> line_layers;
+    for (const scene::MapLine& l : lines) line_layers[l.layer].push_back(l.world);
+    for (auto& [name, layer] : line_layers) devkit_layers_.emplace(name, geom::DevkitMapLayer::Lines(layer));
+  }
   for (scene::MapLine& line : lines) {
     IndexedLine indexed{std::move(line), 0, 0, 0, 0};
     const auto& pts = indexed.line.world;
@@ -231,6 +289,11 @@ std::vector<const scene::MapLine*> MapIndex::LinesNear(std::string_view name,
   return out;
 }
 
+const geom::DevkitMapLayer* MapIndex::DevkitLayer(std::string_view name) const {
+  const auto it = devkit_layers_.find(name);
+  return it == devkit_layers_.end() ? nullptr : &it->second;
+}
+
 int MapIndex::LayerGroup(std::string_view name) const {
   for (std::size_t g = 0; g < layer_names_.size(); ++g)
     if (layer_names_[g] == name) return static_cast<int>(g);
@@ -250,6 +313,7 @@ LabelStats& LabelStats::operator+=(const LabelStats& o) {
   boxes_unmapped += o.boxes_unmapped;
   boxes_dropped_few_points += o.boxes_dropped_few_points;
   points_traced += o.points_traced;
+  map_geometries_unclipped += o.map_geometries_unclipped;
   return *this;
 }
 
@@ -327,17 +391,28 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   BEV_CHECK(layers.invalid_bit() < static_cast<int>(8 * sizeof(Bits)));
   const geom::View& view = views_[view_index];
   const scene::Camera* camera = camera_index >= 0 ? &sample_.cameras[camera_index] : nullptr;
-  // The reference's protocol is defined for camera views only.
-  BEV_CHECK(context_.semantics == Semantics::kDefault || camera != nullptr);
+  // The paper's reference protocol is defined for camera views only,
+  // BEVFusion's for lidar views.
+  BEV_CHECK(context_.semantics != Semantics::kRoddick || camera != nullptr);
+  BEV_CHECK(context_.semantics != Semantics::kBevfusion ||
+            (camera == nullptr && view.frame == geom::ViewFrame::kLidar));
+  const bool devkit = context_.semantics == Semantics::kBevfusion;
   const GridSpec& spec = view.grid;
   const geom::Affine2& world_from_plane = view.world_from_plane;
   const geom::Affine2 plane_from_world = world_from_plane.Inverse();
   const bool exact = context_.semantics == Semantics::kDefault;
   Canvas<Bits> canvas(spec, context_.semantics, layers.num_layers());
 
+  if (devkit && context_.map != nullptr) {
+    const double size_m = spec.rows * spec.resolution_m;
+    DrawDevkitMapLayers(*context_.map, layers,
+                        geom::BevfusionPatch(sample_.world_from_ego, sample_.ego_from_lidar, size_m, spec.rows),
+                        &canvas, stats_);
+  }
+
   // Map polygons, layer by layer and source by source (a union's sources in
   // the order the layer set lists them).
-  if (context_.map != nullptr) {
+  if (!devkit && context_.map != nullptr) {
     const geom::PolygonIndex& index = context_.map->polygons();
     const geom::Quad window = WorldWindow(spec, world_from_plane);
     for (int k = 0; k < layers.num_layers(); ++k)
@@ -359,7 +434,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   }
 
   // Map lines, widened by half the layer's width for the window test.
-  if (context_.map != nullptr) {
+  if (!devkit && context_.map != nullptr) {
     for (int k = 0; k < layers.num_layers(); ++k) {
       const LayerSources& sources = layers.layers[k].sources;
       if (sources.map_lines.empty()) continue;
@@ -380,7 +455,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     }
   }
 
-  if (sample_.raster_map != nullptr) {
+  if (!devkit && sample_.raster_map != nullptr) {
     const scene::RasterMap& map = *sample_.raster_map;
     const std::uint64_t bits = layers.RasterLayers(map.layer);
     if (bits != 0) {
@@ -399,7 +474,9 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     }
   }
 
-  for (std::size_t b = 0; b < sample_.boxes.size(); ++b) {
+  // BEVFusion's map targets have no boxes, and no INVALID cells to draw
+  // unmapped ones into.
+  for (std::size_t b = 0; !devkit && b < sample_.boxes.size(); ++b) {
     const BoxLayers& box = box_bits_[b];
     ++(box.kind == BoxClass::kDrawn      ? stats_->boxes_drawn
        : box.kind == BoxClass::kUnmapped ? stats_->boxes_unmapped
@@ -429,7 +506,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   }
   if (exact) {
     and_into(visibility::ObservedMask(*observed_, spec, world_from_plane, point));
-  } else {
+  } else if (!devkit) {
     Mask visible = visibility::RoddickOcclusionMask(
         spec, sample_.sweep.points, camera->world_from_camera.inverse() * sample_.sweep.world_from_points);
     for (std::uint8_t& cell : std::span(visible.data(), visible.size())) cell = !cell;

@@ -12,6 +12,7 @@
 
 #include "core/grid.h"
 #include "core/grid_spec.h"
+#include "geom/devkit_patch.h"
 #include "geom/polygon_index.h"
 #include "geom/view.h"
 #include "core/layer_set.h"
@@ -25,6 +26,10 @@ namespace bev::labels {
 enum class Semantics {
   kDefault,  // bevforge: exact fills at cell centres, ray-traced LiDAR visibility
   kRoddick,  // the reference scripts pixel for pixel (camera views only)
+  // BEVFusion's map targets bit for bit (LoadBEVSegmentation over the
+  // nuscenes-devkit's get_map_mask): map polygons and lines only, square
+  // lidar views centred on the sensor, no INVALID cells.
+  kBevfusion,
 };
 
 // What an annotation whose category no layer takes becomes.
@@ -60,14 +65,19 @@ class PreparedRasters {
 // one spatial index group per map layer name.
 class MapIndex {
  public:
+  // devkit_layers: also build every layer as the nuscenes-devkit does
+  // (kBevfusion needs them; GEOS geometries cost memory nobody else needs).
   explicit MapIndex(const std::vector<scene::MapPolygon>& polygons,
-                    std::vector<scene::MapLine> lines = {});
+                    std::vector<scene::MapLine> lines = {}, bool devkit_layers = false);
   const geom::PolygonIndex& polygons() const { return *index_; }
   // The index group of map layer `name`, or -1 when this map has none.
   int LayerGroup(std::string_view name) const;
   int num_invalid() const { return index_->num_invalid(); }
   // Lines of map layer `name` whose bounding box meets the window's, in map order.
   std::vector<const scene::MapLine*> LinesNear(std::string_view name, const geom::Quad& window) const;
+  // Map layer `name` as the devkit builds it (polygon or line layer), or
+  // nullptr when the map has no such layer or was built without them.
+  const geom::DevkitMapLayer* DevkitLayer(std::string_view name) const;
 
  private:
   struct IndexedLine {
@@ -79,6 +89,7 @@ class MapIndex {
   // Lines by layer name. A box test per line per label: a location's few
   // thousand dividers cost microseconds, no tree needed.
   std::map<std::string, std::vector<IndexedLine>, std::less<>> lines_;
+  std::map<std::string, geom::DevkitMapLayer, std::less<>> devkit_layers_;
 };
 
 // Run options and per-location resources of the labelling. The per-location
@@ -116,6 +127,7 @@ struct LabelStats {
   int boxes_unmapped = 0;  // drawn as INVALID or dropped, per `unmapped`
   int boxes_dropped_few_points = 0;
   int points_traced = 0;  // kDefault: returns the trace used (TraceStats::num_traced)
+  int map_geometries_unclipped = 0;  // kBevfusion: GEOS could not clip them (invalid polygons)
 
   LabelStats& operator+=(const LabelStats& o);
 };

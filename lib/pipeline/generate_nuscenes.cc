@@ -63,6 +63,8 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
   if (!run.cameras.empty()) sample_options.cameras = run.cameras;
   sample_options.lidar_sweeps =
       run.semantics == labels::Semantics::kDefault ? options.lidar_sweeps : 0;
+  // BEVFusion's map targets need the LiDAR's pose, not its points.
+  sample_options.load_points = run.semantics != labels::Semantics::kBevfusion;
   // The requested channels in the canonical order (BuildSample's order too).
   std::vector<std::string> cameras;
   for (const std::string& channel : nu::AllCameraChannels())
@@ -80,7 +82,8 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
         nu::MapExpansionPath(tables.dataroot, location),
         {.polygon_layers = run.spec.layers.MapPolygonSources(),
          .line_layers = run.spec.layers.MapLineSources()});
-    auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines));
+    auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines),
+                                                    run.semantics == labels::Semantics::kBevfusion);
     summary.map_polygons_invalid += index->num_invalid();
     map_indices.emplace(location, std::move(index));
   }

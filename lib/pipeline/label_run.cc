@@ -172,6 +172,29 @@ std::string VisibilityOption(visibility::VisibilityRule rule) {
                                                      : "visibility=ground-trace";
 }
 
+namespace {
+
+// BEVFusion's protocol (views-and-layers.md) is defined for a square patch
+// centred on the LiDAR and for map layers; anything else has no reference.
+void CheckBevfusionOptions(const LabelRunOptions& options) {
+  const LabelSpec& spec = options.spec;
+  if (spec.is_camera() || spec.frame != geom::ViewFrame::kLidar)
+    throw std::invalid_argument("--compat bevfusion reproduces BEVFusion's map targets: it needs --view lidar "
+                                "(the bevfusion-map preset)");
+  const geom::GroundGrid& g = spec.ground;
+  if (g.x_min_m != -g.x_max_m || g.y_min_m != -g.y_max_m || g.x_max_m != g.y_max_m)
+    throw std::invalid_argument("--compat bevfusion needs a square extent centred on the LiDAR "
+                                "(-a,a,-a,a), as BEVFusion's xbound = ybound");
+  for (const Layer& layer : spec.layers.layers)
+    if (!layer.sources.boxes.empty() || !layer.sources.rasters.empty())
+      throw std::invalid_argument("--compat bevfusion draws map polygons and lines only; layer '" + layer.name +
+                                  "' takes boxes or rasters");
+  if (options.fov_of_cameras)
+    throw std::invalid_argument("--compat bevfusion has no INVALID cells: --fov cameras does not apply");
+}
+
+}  // namespace
+
 void CheckRunOptions(const LabelRunOptions& options) {
   if (options.semantics == labels::Semantics::kRoddick && !options.spec.is_camera())
     throw std::invalid_argument(
@@ -179,6 +202,7 @@ void CheckRunOptions(const LabelRunOptions& options) {
   if (options.semantics == labels::Semantics::kRoddick && !options.spec.layers.MapLineSources().empty())
     throw std::invalid_argument(
         "--compat roddick has no map lines: the reference scripts draw polygons and boxes only");
+  if (options.semantics == labels::Semantics::kBevfusion) CheckBevfusionOptions(options);
   if (options.fov_of_cameras && options.spec.is_camera())
     throw std::invalid_argument("--fov cameras is for ego/lidar views (a camera view has its own)");
 }
@@ -300,7 +324,15 @@ void DescribeOutputShape(const LabelRunOptions& run, const std::vector<std::stri
 }
 
 std::string SemanticsName(labels::Semantics semantics) {
-  return semantics == labels::Semantics::kDefault ? "bevforge" : "roddick";
+  switch (semantics) {
+    case labels::Semantics::kDefault:
+      return "bevforge";
+    case labels::Semantics::kRoddick:
+      return "roddick";
+    case labels::Semantics::kBevfusion:
+      return "bevfusion";
+  }
+  return "bevforge";
 }
 
 }  // namespace bev::pipeline

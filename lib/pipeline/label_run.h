@@ -151,7 +151,7 @@ std::string VisibilityOption(visibility::VisibilityRule rule);
 void DescribeOutputShape(const LabelRunOptions& run, const std::vector<std::string>& group_names,
                          const std::string& group_kind, records::LabelSetDescription* description);
 
-// "bevforge" | "roddick", as written in labels.json.
+// "bevforge" | "roddick" | "bevfusion", as written in labels.json.
 std::string SemanticsName(labels::Semantics semantics);
 
 }  // namespace bev::pipeline

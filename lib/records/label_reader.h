@@ -25,7 +25,7 @@ struct LabelSetSpec {
   int format_version = 1;      // 1 or 2
   std::string dataset;         // "nuscenes" | "argoverse" | ""
   std::string dataset_version;  // "v1.0-mini", ... | ""
-  std::string semantics;       // "bevforge" | "roddick" | ""
+  std::string semantics;       // "bevforge" | "roddick" | "bevfusion" | ""
   std::string frame;           // "camera" | "ego" | "lidar"
   int rows = 0;
   int cols = 0;

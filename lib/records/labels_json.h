@@ -34,7 +34,7 @@ const char* EncodingExtension(LabelEncoding encoding);  // "png" | "npy"
 struct LabelSetDescription {
   std::string dataset;          // "nuscenes" | "argoverse"
   std::string dataset_version;  // "v1.0-trainval", "argoverse-1.1"
-  std::string semantics;        // "bevforge" | "roddick"
+  std::string semantics;        // "bevforge" | "roddick" | "bevfusion"
   std::string tool_version;
   std::string layout;           // how label paths are formed
   GridSpec grid;                // v1: the camera grid
