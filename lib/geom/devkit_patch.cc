@@ -3,6 +3,7 @@
 #include <geos_c.h>
 
 #include <cmath>
+#include <cstdio>
 #include <utility>
 
 #include "core/check.h"
@@ -153,19 +154,44 @@ void Envelope(GEOSContextHandle_t ctx, const GEOSGeometry* g, double* x0, double
 
 float F32(double v) { return static_cast<float>(v); }
 
+// pyquaternion's Quaternion(q).rotation_matrix: _normalise() (only when not
+// unit within 1e-14), then the lower-right 3x3 of
+// _q_matrix() @ _q_bar_matrix().T, each entry summed over k in order.
+Eigen::Matrix3d PyquaternionMatrix(std::array<double, 4> q) {
+  const double sum_of_squares = ((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]) + q[3] * q[3];
+  if (!(std::abs(1.0 - sum_of_squares) < 1e-14)) {
+    const double n = std::sqrt(sum_of_squares);
+    if (n > 0)
+      for (double& v : q) v /= n;
+  }
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  const double qm[4][4] = {{w, -x, -y, -z}, {x, w, -z, y}, {y, z, w, -x}, {z, -y, x, w}};
+  const double qb[4][4] = {{w, -x, -y, -z}, {x, w, z, -y}, {y, -z, w, x}, {z, y, -x, w}};
+  Eigen::Matrix3d r;
+  for (int i = 1; i < 4; ++i)
+    for (int j = 1; j < 4; ++j) {
+      double sum = 0.0;
+      for (int k = 0; k < 4; ++k) sum += qm[i][k] * qb[j][k];
+      r(i - 1, j - 1) = sum;
+    }
+  return r;
+}
+
 }  // namespace
 
-DevkitPatch BevfusionPatch(const Rigid3& world_from_ego, const Rigid3& ego_from_lidar, double size_m,
-                           int canvas_px) {
+DevkitPatch BevfusionPatch(const RecordedPose& world_from_ego, const RecordedPose& ego_from_lidar,
+                           double size_m, int canvas_px) {
   // Rows 0..2 of the 4x4 float32 matrices; row 3 is (0, 0, 0, 1).
+  const Eigen::Matrix3d re = PyquaternionMatrix(world_from_ego.wxyz);
+  const Eigen::Matrix3d rl = PyquaternionMatrix(ego_from_lidar.wxyz);
   float e[3][4], l[4][4];
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
-      e[i][j] = F32(world_from_ego.linear()(i, j));
-      l[i][j] = F32(ego_from_lidar.linear()(i, j));
+      e[i][j] = F32(re(i, j));
+      l[i][j] = F32(rl(i, j));
     }
-    e[i][3] = F32(world_from_ego.translation()(i));
-    l[i][3] = F32(ego_from_lidar.translation()(i));
+    e[i][3] = F32(world_from_ego.translation(i));
+    l[i][3] = F32(ego_from_lidar.translation(i));
   }
   for (int j = 0; j < 4; ++j) l[3][j] = j == 3 ? 1.0f : 0.0f;
   // lidar2global = ego2global @ lidar2ego, each entry summed over k in order.

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <array>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -24,11 +25,20 @@ struct DevkitPatch {
   int canvas_px = 200;   // canvas height = width
 };
 
-// BEVFusion's patch for a LiDAR pose (step 1): lidar2global = ego2global *
-// lidar2ego in float32 arithmetic, each matrix entry rounded to float32 from
-// the double pose; the heading in double from those float32 entries.
-DevkitPatch BevfusionPatch(const Rigid3& world_from_ego, const Rigid3& ego_from_lidar, double size_m,
-                           int canvas_px);
+// A pose as a dataset records it: rotation [w, x, y, z] (not renormalised),
+// translation.
+struct RecordedPose {
+  std::array<double, 4> wxyz{1, 0, 0, 0};
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+};
+
+// BEVFusion's patch for a LiDAR pose (step 1): each rotation matrix as
+// pyquaternion computes it in double (normalised only when |q|^2 is more than
+// 1e-14 from 1; Q * conj(Q)^T summed in order), rounded to float32 with the
+// translation; lidar2global = ego2global * lidar2ego in float32 arithmetic;
+// the heading in double from those float32 entries.
+DevkitPatch BevfusionPatch(const RecordedPose& world_from_ego, const RecordedPose& ego_from_lidar,
+                           double size_m, int canvas_px);
 
 // One map layer's geometries as the devkit builds them (shapely over GEOS),
 // made once per location and shared by threads.

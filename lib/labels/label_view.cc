@@ -406,7 +406,9 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   if (devkit && context_.map != nullptr) {
     const double size_m = spec.rows * spec.resolution_m;
     DrawDevkitMapLayers(*context_.map, layers,
-                        geom::BevfusionPatch(sample_.world_from_ego, sample_.ego_from_lidar, size_m, spec.rows),
+                        geom::BevfusionPatch({sample_.world_from_ego_wxyz, sample_.world_from_ego.translation()},
+                                             {sample_.ego_from_lidar_wxyz, sample_.ego_from_lidar.translation()},
+                                             size_m, spec.rows),
                         &canvas, stats_);
   }
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -93,6 +94,11 @@ struct Sample {
   // calibrated_sensor; Argoverse: the sweep's city pose and the up LiDAR).
   geom::Rigid3 world_from_ego = geom::Rigid3::Identity();
   geom::Rigid3 ego_from_lidar = geom::Rigid3::Identity();
+  // Their rotations as the dataset records them, [w, x, y, z], not
+  // renormalised: BEVFusion's protocol builds its float32 matrices from these
+  // (pyquaternion's arithmetic), and their last bits decide rounding ties.
+  std::array<double, 4> world_from_ego_wxyz{1, 0, 0, 0};
+  std::array<double, 4> ego_from_lidar_wxyz{1, 0, 0, 0};
   std::vector<Camera> cameras;
   std::vector<Box> boxes;
   Sweep sweep;

@@ -223,6 +223,8 @@ scene::Sample BuildSample(const Log& log, std::int64_t lidar_timestamp_ns,
   sample.timestamp = lidar_timestamp_ns;
   sample.world_from_ego = city_from_ego;
   sample.ego_from_lidar = log.calibration.ego_from_up_lidar;
+  sample.world_from_ego_wxyz = geom::QuaternionWxyz(city_from_ego.linear());
+  sample.ego_from_lidar_wxyz = geom::QuaternionWxyz(sample.ego_from_lidar.linear());
 
   if (maps != nullptr) sample.raster_map = maps->DrivableArea(log.city);
   return sample;

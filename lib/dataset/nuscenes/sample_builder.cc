@@ -132,6 +132,8 @@ scene::Sample BuildSample(const Tables& tables, Index sample_index, const Sample
   sample.timestamp = lidar.timestamp_us;
   sample.world_from_ego = GlobalFromEgo(tables, lidar);
   sample.ego_from_lidar = EgoFromSensor(tables, lidar);
+  sample.world_from_ego_wxyz = tables.ego_poses[lidar.ego_pose].rotation_wxyz;
+  sample.ego_from_lidar_wxyz = tables.calibrated_sensors[lidar.calibrated_sensor].rotation_wxyz;
 
   Index previous = lidar.prev;
   for (int i = 0; i < options.lidar_sweeps && previous != kNone; ++i) {
