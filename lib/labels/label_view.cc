@@ -116,15 +116,15 @@ class Canvas {
     }
   }
 
-  // ORs a devkit canvas mask (rows = the view's y, columns = its x: the
-  // transpose of the label's [i, j]) into `layers`.
-  void OrTransposedMask(const Mask& canvas, std::uint64_t layers) {
+  // ORs devkit canvas bits (rows = the view's y, columns = its x: the
+  // transpose of the label's [i, j]) into the label.
+  void OrTransposed(const Grid<Bits>& canvas) {
     BEV_CHECK(canvas.spec().rows == bits_.spec().cols && canvas.spec().cols == bits_.spec().rows);
-    const Bits value = static_cast<Bits>(layers);
     for (int i = 0; i < bits_.spec().rows; ++i) {
       Bits* row = bits_.row_data(i);
-      for (int j = 0; j < bits_.spec().cols; ++j)
-        if (canvas.data()[static_cast<std::size_t>(j) * canvas.spec().cols + i]) row[j] |= value;
+      const Bits* column = canvas.data() + i;
+      const std::size_t stride = static_cast<std::size_t>(canvas.spec().cols);
+      for (int j = 0; j < bits_.spec().cols; ++j) row[j] |= column[j * stride];
     }
   }
 
@@ -205,28 +205,42 @@ void DrawDevkitMapLayers(const MapIndex& map, const LayerSet& layers, const geom
   GridSpec canvas_spec;
   canvas_spec.rows = canvas->spec().cols;
   canvas_spec.cols = canvas->spec().rows;
+  // Layers are ORed in canvas order (sequential), transposed once at the end.
+  Grid<Bits> canvas_bits(canvas_spec, 0);
+  Mask mask(canvas_spec, 0);
+  const auto or_mask = [&](int k) {
+    const Bits bit = static_cast<Bits>(Bits{1} << k);
+    Bits* out = canvas_bits.data();
+    const std::uint8_t* in = mask.data();
+    for (std::size_t i = 0; i < mask.size(); ++i) out[i] |= in[i] ? bit : Bits{0};
+  };
   for (int k = 0; k < layers.num_layers(); ++k) {
     const LayerSources& sources = layers.layers[k].sources;
-    const std::uint64_t bit = std::uint64_t{1} << k;
     for (const std::string& source : sources.map_polygons) {
       const geom::DevkitMapLayer* layer = map.DevkitLayer(source);
       if (layer == nullptr) continue;
-      Mask mask(canvas_spec, 0);
+      bool drawn = false;
+      std::fill(mask.data(), mask.data() + mask.size(), std::uint8_t{0});
       stats->map_geometries_unclipped +=
           layer->ForEachPolygon(patch, [&](const geom::DevkitMapLayer::CanvasPolygons& polygons) {
             raster::FillPolygonsDevkit(polygons.exteriors, polygons.holes, &mask);
+            drawn = true;
           });
-      canvas->OrTransposedMask(mask, bit);
+      if (drawn) or_mask(k);
     }
     for (const std::string& source : sources.map_lines) {
       const geom::DevkitMapLayer* layer = map.DevkitLayer(source);
       if (layer == nullptr) continue;
-      Mask mask(canvas_spec, 0);
-      stats->map_geometries_unclipped += layer->ForEachLinePart(
-          patch, [&](const std::vector<geom::Point2>& part) { raster::DrawPolylineDevkit(part, &mask); });
-      canvas->OrTransposedMask(mask, bit);
+      bool drawn = false;
+      std::fill(mask.data(), mask.data() + mask.size(), std::uint8_t{0});
+      stats->map_geometries_unclipped += layer->ForEachLinePart(patch, [&](const std::vector<geom::Point2>& part) {
+        raster::DrawPolylineDevkit(part, &mask);
+        drawn = true;
+      });
+      if (drawn) or_mask(k);
     }
   }
+  canvas->OrTransposed(canvas_bits);
 }
 
 }  // namespace
