@@ -32,6 +32,15 @@ for mode in default roddick; do
   done
 done
 
+echo "ego/lidar views, nuScenes, end to end (labels/s):"
+for preset in lss bevfusion-map "bevfusion-map --compat bevfusion"; do
+  rm -rf "$work/out"
+  # shellcheck disable=SC2086  # the preset string carries its own flags
+  rate=$("$bin" generate nuscenes --dataroot "$work/nuscenes" --version v1.0-mini --out "$work/out" \
+         --quiet --jobs 1 --preset $preset | labels_per_second)
+  printf '  %-34s --jobs 1  %s\n' "$preset" "$rate"
+done
+
 echo "bevforge eval (scripts/bench_eval.py):"
 /usr/bin/python3 "$(dirname "$0")/bench_eval.py" --bevforge "$bin" --work "$work"
 

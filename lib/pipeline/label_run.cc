@@ -120,8 +120,13 @@ std::string FormatSummary(const GenerateSummary& s) {
   if (s.images_missing > 0)
     out << "camera images missing (none within the time limit, skipped): " << s.images_missing
         << "\n";
-  out << "map polygons invalid (skipped, as the reference does): " << s.map_polygons_invalid
-      << "\n"
+  out << "map polygons invalid (skipped, as the reference does; --compat bevfusion keeps drivable_area's, "
+         "as the devkit does): "
+      << s.map_polygons_invalid << "\n";
+  if (s.stats.map_geometries_unclipped > 0)
+    out << "map geometries GEOS could not clip (drawn nowhere; the devkit raises on them): "
+        << s.stats.map_geometries_unclipped << "\n";
+  out
       << "boxes drawn:        " << s.stats.boxes_drawn << " (unmapped " << s.stats.boxes_unmapped
       << ", dropped for few LiDAR points " << s.stats.boxes_dropped_few_points << ")\n"
       << "load time:          " << s.load_seconds << " s\n"

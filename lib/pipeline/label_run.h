@@ -42,7 +42,7 @@ struct GenerateSummary {
   std::size_t images_missing = 0;        // Argoverse: no camera image within the time limit
   bool interrupted = false;
   labels::LabelStats stats;              // over the labels written now
-  int map_polygons_invalid = 0;          // in the loaded maps (skipped, as the reference does)
+  int map_polygons_invalid = 0;          // in the loaded maps (skipped, as the references do)
   double load_seconds = 0;
   double label_seconds = 0;
   PackReport shards;                     // when shards were written
