@@ -16,11 +16,12 @@ if(BEV_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
-# The libFuzzer build (fuzz/README.md): clang only, a separate build directory.
-# The libraries get coverage instrumentation and ASan + UBSan (UB aborts, so the
-# fuzzer sees it as a crash); fuzz/ links the targets with -fsanitize=fuzzer.
-# Tests, benchmarks and the CLI are not built there.
-option(BEV_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+# The sanitizer + libFuzzer build (fuzz/README.md): clang only. Everything gets
+# coverage instrumentation and ASan + UBSan (UB aborts, so the fuzzer sees it
+# as a crash); fuzz/ links the targets with -fsanitize=fuzzer, and the tests
+# and the CLI run under the same sanitizers (the coverage hooks are no-ops
+# outside a fuzzer): `make test` compiles the tree twice, not three times.
+option(BEV_FUZZ "Sanitizer build with the libFuzzer targets in fuzz/ (clang)" OFF)
 if(BEV_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "BEV_FUZZ=ON needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14)")
@@ -58,9 +59,8 @@ set(BEV_FIXTURES_DIR "${CMAKE_SOURCE_DIR}/../shared/fixtures" CACHE PATH "Real-d
 set(BEV_VERSION "${PROJECT_VERSION}")
 
 add_subdirectory(lib)
+add_subdirectory(tools)
+add_subdirectory(tests)
 if(BEV_FUZZ)
   add_subdirectory(fuzz)
-else()
-  add_subdirectory(tools)
-  add_subdirectory(tests)
 endif()

@@ -1,13 +1,12 @@
 # The two commands of the README:
 #   make demo   generate the demo dataset and run every tool on it
-#   make test   build and pass all tests (plain build, then ASan + UBSan, then a
-#               short fuzzing pass)
+#   make test   build and pass all tests (plain build, then a clang ASan + UBSan
+#               build: the tests again, then a short fuzzing pass)
 #   make fuzz   the libFuzzer targets, FUZZ_RUNS executions each (fuzz/README.md)
 JOBS ?= $(shell nproc)
 BUILD ?= build
 ASAN_BUILD ?= build-asan
 DEMO ?= demo-output
-FUZZ_BUILD ?= build-fuzz
 FUZZ_RUNS ?= 100000
 FUZZ_SECONDS ?= 10
 # ccache, where installed, makes rebuilds of all three builds cheap; without it
@@ -19,7 +18,7 @@ CCACHE := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 # work is in torch, Slurm and Chromium. The plain build runs all of them.
 ASAN_SKIP = ^(SmallDatasetTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test)
 
-.PHONY: all deps configure build test test-fast test-asan fuzz-build fuzz fuzz-short demo bench clean
+.PHONY: all deps configure build test test-fast asan-configure test-asan fuzz-build fuzz fuzz-short demo bench clean
 
 all: build
 
@@ -35,25 +34,27 @@ build: configure
 test-fast: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-test-asan: deps
-	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DBEV_SANITIZE=ON -DBEV_BENCHMARKS=OFF $(CCACHE) >/dev/null
+# One clang build for the sanitizer tests and the fuzzers: libraries, tests and
+# CLI with ASan + UBSan (UB aborts) and libFuzzer's coverage hooks (no-ops
+# outside a fuzzer); the fuzz targets linked with -fsanitize=fuzzer. A fuzzing
+# finding fails the run and leaves its input in $(ASAN_BUILD)/findings/.
+asan-configure: deps
+	@cmake -S . -B $(ASAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
+	  -DCMAKE_CXX_COMPILER=clang++-14 -DBEV_FUZZ=ON -DBEV_BENCHMARKS=OFF $(CCACHE) >/dev/null
+
+test-asan: asan-configure
 	@cmake --build $(ASAN_BUILD) -j $(JOBS)
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) -E '$(ASAN_SKIP)'
 
-# A separate clang build: libraries with coverage + ASan + UBSan, only the
-# fuzz targets linked. A finding fails the run and leaves its input in
-# $(FUZZ_BUILD)/findings/.
-fuzz-build: deps
-	@cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \
-	  -DBEV_FUZZ=ON -DBEV_BENCHMARKS=OFF $(CCACHE) >/dev/null
-	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target bev_fuzzers
+fuzz-build: asan-configure
+	@cmake --build $(ASAN_BUILD) -j $(JOBS) --target bev_fuzzers
 
 fuzz: fuzz-build
-	bash fuzz/run.sh $(FUZZ_BUILD) -runs=$(FUZZ_RUNS)
+	bash fuzz/run.sh $(ASAN_BUILD) -runs=$(FUZZ_RUNS)
 
 fuzz-short: fuzz-build
-	bash fuzz/run.sh $(FUZZ_BUILD) -max_total_time=$(FUZZ_SECONDS)
+	bash fuzz/run.sh $(ASAN_BUILD) -max_total_time=$(FUZZ_SECONDS)
 
 test: test-fast test-asan fuzz-short
 
@@ -66,4 +67,4 @@ bench: build
 	@bash scripts/bench.sh $(BUILD)
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(DEMO)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(DEMO)

@@ -30,7 +30,7 @@ function(bev_module name)
     target_include_directories(bev_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(bev_${name} INTERFACE ${ARG_DEPS})
   endif()
-  if(test_sources AND NOT BEV_FUZZ)
+  if(test_sources)
     add_executable(bev_${name}_test ${test_sources})
     target_link_libraries(bev_${name}_test PRIVATE bev_${name} ${ARG_PRIVATE_DEPS} bev_testing GTest::gtest_main)
     gtest_discover_tests(bev_${name}_test DISCOVERY_TIMEOUT 60

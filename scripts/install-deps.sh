@@ -18,6 +18,7 @@ packages=(
   clang-14 libclang-rt-14-dev  # make fuzz / the fuzz pass of make test: libFuzzer needs clang's runtime
   python3-numpy python3-pil python3-jsonschema python3-pytest
   python3-scipy        # tests: compat drivable area against scipy.ndimage.map_coordinates itself
+  python3-shapely python3-opencv  # tests: the BEVFusion protocol, independently, with the devkit's libraries
   chromium             # headless check of the `view --html` gallery page
   python3-torch        # python/bevforge_data reader and its training test
   munge slurmctld slurmd slurm-client  # tests/slurm_test.py: a one-node Slurm on localhost
