@@ -29,6 +29,9 @@ import shutil
 import sys
 import tempfile
 
+import io
+
+import jsonschema
 import numpy as np
 from PIL import Image
 
@@ -42,7 +45,7 @@ except ImportError:
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
-from e2e_common import run  # noqa: E402
+from e2e_common import members_by_key, run  # noqa: E402
 
 FIXTURES = pathlib.Path(os.environ.get("BEV_FIXTURES_DIR", ROOT.parent / "shared" / "fixtures"))
 REFERENCE = FIXTURES / "bevfusion-reference"
@@ -389,11 +392,21 @@ def test_edge_cases(tmp):
     for k in range(6):
         assert ((first >> k) & 1).any(), f"class {k} empty in the first edge-case sample"
     compare("edge cases", expected, out)
-    # Deterministic at any thread count.
+    # Deterministic at any thread count; shards hold the same labels, and
+    # their sample JSON (semantics "bevfusion") satisfies the schema.
     out1 = tmp / "edge-j1"
-    generate(data, version, out1, "--jobs", 1)
+    generate(data, version, out1, "--jobs", 1, "--format", "png,shards")
     for token in expected:
         assert (out / f"{token}.png").read_bytes() == (out1 / f"{token}.png").read_bytes()
+    members, keys, manifest = members_by_key(out1)
+    assert sorted(keys) == sorted(expected), keys
+    schema = json.loads((ROOT / "schemas/sample-metadata-v2.schema.json").read_text())
+    for key in keys:
+        label = np.array(Image.open(io.BytesIO(members[key]["labels.png"]))).astype(np.uint16)
+        assert np.array_equal(label, expected[key]), key
+        meta = json.loads(members[key]["json"])
+        jsonschema.validate(meta, schema)
+        assert meta["semantics"] == "bevfusion", meta["semantics"]
 
 
 def test_refusals(tmp):
