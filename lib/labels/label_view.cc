@@ -314,6 +314,12 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
                            box.center_world.z() + 0.5 * box.height_m});
     trace.keyframe_boxes = obstacles;
   }
+  // Only the trace cells the views read are classified (Label() samples cell
+  // centres through each view's world_from_plane).
+  std::vector<visibility::SampledGrid> sampled;
+  for (const geom::View& view : views)
+    sampled.push_back({view.grid, view.world_from_plane, visibility::CellPoint::kCenter});
+  trace.sampled_grids = sampled;
   visibility::TraceStats trace_stats;
   observed_ = visibility::TraceObservations(sweeps, trace, &trace_stats);
   stats_->points_traced += trace_stats.num_traced;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <bit>
 #include <cstring>
 #include <limits>
 
@@ -176,6 +177,7 @@ class SweepShadows {
     bin_of_.resize(count);
     returns_.resize(count);
     count_.assign(num_bins + 1, 0);
+    has_obstacle_.assign(num_bins, 0);
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count; ++i) {
       const Eigen::Vector3f& w = world[first + i];
@@ -202,6 +204,7 @@ class SweepShadows {
       }
       const int b = bins.Of(dx, dy);
       bin_of_[i] = b;
+      has_obstacle_[b] |= r.shadow_end >= 0;
       returns_[i] = r;
       ++count_[b + 1];
     }
@@ -221,6 +224,11 @@ class SweepShadows {
       if (end > start) intervals_.push_back({start * start, end * end});
     };
     for (int b = 0; b < num_bins; ++b) {
+      // Ground returns alone cast no shadow.
+      if (!has_obstacle_[b]) {
+        first_interval_[b + 1] = static_cast<int>(intervals_.size());
+        continue;
+      }
       BinnedReturn* begin = sorted_.data() + count_[b];
       BinnedReturn* end = sorted_.data() + count_[b + 1];
       for (BinnedReturn* p = begin + 1; p < end; ++p)  // insertion sort: a few dozen at most
@@ -343,6 +351,7 @@ class SweepShadows {
   std::vector<BinnedReturn> returns_;
   std::vector<BinnedReturn> sorted_;
   std::vector<int> count_, fill_;
+  std::vector<std::uint8_t> has_obstacle_;
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
   std::vector<int> source_, distance_;
@@ -468,6 +477,86 @@ class BoxShadows {
   std::vector<ShadowInterval> intervals_;
 };
 
+// The keyframe's bin of cell (row, col) of a size-wide row whose cells at and
+// after `split` have dx >= 0: the formula of the full pass's vectorised loop
+// (AzimuthBins::Of but for the zero-length guard), so both passes agree.
+inline int KeyframeBin(float dx, float dy, bool right, int per_quadrant, float per_quadrant_f) {
+  const float ax = std::abs(dx), ay = std::abs(dy);
+  const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
+  const bool odd = right != (dy >= 0);
+  const float sum = std::max(ax + ay, 1e-30f);
+  const float t = (odd ? ax : ay) / sum;
+  return quadrant * per_quadrant + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+}
+
+// Column where dx = col + 0.5 - fox turns >= 0 (the float test of the cell loops).
+int FirstColumnRightOf(float fox, int size) {
+  int split = 0;
+  while (split < size && static_cast<float>(split) + 0.5f - fox < 0) ++split;
+  return split;
+}
+
+// The shadow rule on the listed cells only (row-major indices, sampled_grids):
+// the same per-cell arithmetic as the full pass below, cell by cell.
+void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& options,
+                    const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                    const std::vector<std::uint32_t>& cells, ObservationGrid* grid,
+                    TraceStats* stats) {
+  const double inv_res = 1.0 / grid->resolution_m;
+  const int size = grid->size;
+  thread_local std::vector<std::uint8_t> state;
+  state.assign(cells.size(), kUndecided);
+  thread_local SweepShadows shadows;
+  thread_local BoxShadows boxes;
+  const AzimuthBins bins(options.azimuth_bin_rad);
+  const int per_quadrant = bins.per_quadrant();
+  const float per_quadrant_f = static_cast<float>(per_quadrant);
+  std::size_t first = 0;
+  for (std::size_t s = 0; s < sweeps.size(); ++s) {
+    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
+    const double ox = (origin.x() - grid->x_min_m) * inv_res;
+    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    const std::size_t count = sweeps[s].points.size();
+    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
+                  grid->resolution_m, stats);
+    first += count;
+    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
+    if (s == 0) {
+      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
+      const int split = FirstColumnRightOf(fox, size);
+      const SweepShadows::BinProfile* profiles = shadows.profiles();
+      const ShadowInterval* intervals = shadows.intervals();
+      const int* box_first = boxes.first();
+      const ShadowInterval* box_intervals = boxes.intervals();
+      for (std::size_t k = 0; k < cells.size(); ++k) {
+        const int row = static_cast<int>(cells[k] / static_cast<std::uint32_t>(size));
+        const int col = static_cast<int>(cells[k] - static_cast<std::uint32_t>(row) * size);
+        const float dy = static_cast<float>(row) + 0.5f - foy;
+        const float dx = static_cast<float>(col) + 0.5f - fox;
+        const int b = KeyframeBin(dx, dy, col >= split, per_quadrant, per_quadrant_f);
+        const float range2 = dx * dx + dy * dy;
+        const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
+        bool boxed = false;
+        for (int i = box_first[b]; i < box_first[b + 1]; ++i)
+          boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
+        state[k] = boxed ? kHidden : state_here;
+      }
+      continue;
+    }
+    // Earlier sweeps: only the cells the keyframe left undecided.
+    for (std::size_t k = 0; k < cells.size(); ++k) {
+      if (state[k] != kUndecided) continue;
+      const int row = static_cast<int>(cells[k] / static_cast<std::uint32_t>(size));
+      const int col = static_cast<int>(cells[k] - static_cast<std::uint32_t>(row) * size);
+      const float dy = static_cast<float>(row) + 0.5f - foy;
+      const float dx = static_cast<float>(col) + 0.5f - fox;
+      if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) state[k] = kSeen;
+    }
+  }
+  std::uint8_t* observed = grid->observed.data();
+  for (std::size_t k = 0; k < cells.size(); ++k) observed[cells[k]] = state[k] == kSeen;
+}
+
 void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
                   const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
                   ObservationGrid* grid, TraceStats* stats) {
@@ -491,9 +580,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     const bool keyframe = s == 0;
     if (keyframe) boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
-    // Column where dx = col + 0.5 - ox turns >= 0 (the same float test as below).
-    int split = 0;
-    while (split < size && static_cast<float>(split) + 0.5f - fox < 0) ++split;
+    const int split = FirstColumnRightOf(fox, size);
     const int per_quadrant = bins.per_quadrant();
     const float per_quadrant_f = static_cast<float>(per_quadrant);
     bin_row.resize(size);
@@ -555,6 +642,60 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
   for (std::size_t i = 0; i < cells; ++i) observed[i] = final_state[i] == kSeen;
 }
 
+// Whether classifying only the cells of `sampled` beats the full pass over
+// `num_cells`: a listed cell costs about twice a cell of the full pass (its
+// bin is not vectorised, its index is gathered), so when the grids hold at
+// most a quarter of the cells (an ego grid at 0.5 m holds 12 % of its 0.25 m
+// trace; six camera grids hold about all of theirs).
+bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells) {
+  if (sampled.empty()) return false;
+  std::size_t upper_bound = 0;  // distinct cells read, at most
+  for (const SampledGrid& g : sampled)
+    upper_bound += static_cast<std::size_t>(g.spec.rows) * static_cast<std::size_t>(g.spec.cols);
+  return 4 * upper_bound <= num_cells;
+}
+
+// The indices of the nonzero marks[0, n), ascending, into *cells.
+void GatherMarks(const std::uint8_t* marks, std::size_t n, std::vector<std::uint32_t>* cells) {
+  static_assert(std::endian::native == std::endian::little, "mark k of a word is its byte k");
+  // Gathered eight marks at a time: most words of a sparse grid are empty.
+  cells->clear();
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, marks + i, 8);
+    while (word != 0) {
+      const int bit = __builtin_ctzll(word);
+      cells->push_back(static_cast<std::uint32_t>(i + bit / 8));
+      word &= ~(std::uint64_t{0xff} << (bit & ~7));
+    }
+  }
+  for (; i < n; ++i)
+    if (marks[i] != 0) cells->push_back(static_cast<std::uint32_t>(i));
+}
+
+// The cells of `grid` that `sampled` reads, each once, in row-major order.
+const std::vector<std::uint32_t>& SampledCells(const ObservationGrid& grid,
+                                               std::span<const SampledGrid> sampled) {
+  thread_local std::vector<std::uint8_t> wanted;
+  thread_local std::vector<std::uint32_t> cells;
+  // All zero between calls (the marks are cleared after gathering), so only a
+  // new size costs a full clear.
+  if (wanted.size() != grid.observed.size()) wanted.assign(grid.observed.size(), 0);
+  std::uint8_t* marks = wanted.data();
+  for (const SampledGrid& g : sampled)
+    ForEachSampledCell(grid, g.spec, g.world_from_bev, g.point,
+                       [marks](std::size_t, std::size_t cell) { marks[cell] = 1; });
+  try {
+    GatherMarks(marks, wanted.size(), &cells);
+  } catch (...) {  // out of memory: leave no marks behind for the next call
+    wanted.assign(wanted.size(), 0);
+    throw;
+  }
+  for (const std::uint32_t cell : cells) marks[cell] = 0;
+  return cells;
+}
+
 }  // namespace
 
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
@@ -595,8 +736,11 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   TraceStats local;
   if (options.rule == VisibilityRule::kGroundTrace)
     TraceGroundBand(sweeps, options, world, ground, &grid, &local);
-  else
+  else if (!SparseIsCheaper(options.sampled_grids, grid.observed.size()))
     TraceShadows(sweeps, options, world, ground, &grid, &local);
+  else
+    TraceShadowsAt(sweeps, options, world, ground, SampledCells(grid, options.sampled_grids), &grid,
+                   &local);
   if (stats != nullptr) {
     *stats = local;
     stats->num_points = static_cast<int>(total);
@@ -607,25 +751,10 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point) {
   Mask mask(spec, 0);
-  const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
-  const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
-  const double inv_res = 1.0 / grid.resolution_m;
-  for (int row = 0; row < spec.rows; ++row) {
-    const double z = spec.z_min_m + (row + offset) * spec.resolution_m;
-    const double x0 = spec.x_min_m + offset * spec.resolution_m;
-    // Walk the row incrementally in world coordinates (grid cells).
-    Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
-    double gx = (w.x() - grid.x_min_m) * inv_res;
-    double gy = (w.y() - grid.y_min_m) * inv_res;
-    const double dgx = step_col.x() * inv_res;
-    const double dgy = step_col.y() * inv_res;
-    std::uint8_t* out = mask.row_data(row);
-    for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy) {
-      if (!(gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size)) continue;
-      out[col] =
-          grid.observed[static_cast<std::size_t>(gy) * grid.size + static_cast<std::size_t>(gx)];
-    }
-  }
+  const std::uint8_t* observed = grid.observed.data();
+  std::uint8_t* out = mask.data();
+  ForEachSampledCell(grid, spec, world_from_bev, point,
+                     [out, observed](std::size_t index, std::size_t cell) { out[index] = observed[cell]; });
   return mask;
 }
 

@@ -59,6 +59,13 @@ struct ObstacleBox {
   double top_z_m = 0;
 };
 
+// A grid that will read the trace through ObservedMask with these arguments.
+struct SampledGrid {
+  GridSpec spec;
+  geom::Affine2 world_from_bev;
+  CellPoint point = CellPoint::kCenter;
+};
+
 struct TraceOptions {
   VisibilityRule rule = VisibilityRule::kShadow;
   // The grid is centred on the first sweep's origin; 60 m covers the default
@@ -98,6 +105,12 @@ struct TraceOptions {
   // kShadow: annotated obstacles of the keyframe (sweeps[0]); not owned. The
   // caller sets them per sample.
   std::span<const ObstacleBox> keyframe_boxes;
+  // kShadow: the grids that will read the trace. When they hold at most a
+  // quarter of its cells, only the cells they read are classified (a 200 x 200
+  // ego grid at 0.5 m reads 40 k of the 330 k cells of its 143 m trace grid)
+  // and every other cell is left unobserved; else every cell is. Either way
+  // ObservedMask returns for these grids what the full trace gives. Not owned.
+  std::span<const SampledGrid> sampled_grids;
 };
 
 struct TraceStats {
@@ -159,8 +172,8 @@ struct TraceStats {
 // wider than the neighbourhood takes its lowest object return as ground.
 // kShadow assumes obstacles stand on the ground: an overhang (a sign, a
 // canopy) hides the ground behind it up to the first ground return beyond it.
-// Cost: O(points + cells) per sweep (kShadow classifies every cell once per
-// sweep it is still undecided for), O(points + bins x cells per ray) for
+// Cost: O(points + cells) per sweep (kShadow classifies every cell, or every
+// cell of sampled_grids, once per sweep it is still undecided for), O(points + bins x cells per ray) for
 // kGroundTrace.
 ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const TraceOptions& options,
                                   TraceStats* stats = nullptr);
@@ -177,6 +190,33 @@ void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, 
 // world through world_from_bev, is observed in `grid`.
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point);
+
+// Calls visit(index, cell) for every cell of `spec` (row-major index) whose
+// point (centre or lower corner), mapped to the world through world_from_bev,
+// lies in `grid`: cell = the index in grid.observed it falls in. ObservedMask's walk, shared
+// with the trace (sampled_grids) so both pick the same cells.
+template <typename Visit>
+void ForEachSampledCell(const ObservationGrid& grid, const GridSpec& spec,
+                        const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
+  const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
+  const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
+  const double inv_res = 1.0 / grid.resolution_m;
+  for (int row = 0; row < spec.rows; ++row) {
+    const double z = spec.z_min_m + (row + offset) * spec.resolution_m;
+    const double x0 = spec.x_min_m + offset * spec.resolution_m;
+    // Walk the row incrementally in world coordinates (grid cells).
+    Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
+    double gx = (w.x() - grid.x_min_m) * inv_res;
+    double gy = (w.y() - grid.y_min_m) * inv_res;
+    const double dgx = step_col.x() * inv_res;
+    const double dgy = step_col.y() * inv_res;
+    const std::size_t row_start = static_cast<std::size_t>(row) * spec.cols;
+    for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy) {
+      if (!(gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size)) continue;
+      visit(row_start + col, static_cast<std::size_t>(gy) * grid.size + static_cast<std::size_t>(gx));
+    }
+  }
+}
 
 template <typename Visit>
 void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, Visit&& visit) {

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -433,6 +434,62 @@ TEST(ShadowRuleTest, KeyframeBoxShadowStaysHiddenWhateverEarlierSweepsSaw) {
   // Without the box the ground trace of the keyframe alone sees it all.
   const ObservationGrid open = TraceObservations({sweeps.data(), 1}, TraceOptions{}, nullptr);
   EXPECT_TRUE(open.ObservedAt(20, 0.1));
+}
+
+TEST(ShadowRuleTest, SampledGridsReadWhatTheFullTraceGives) {
+  // The box scene of the test above, keyframe and the earlier sweep. Two
+  // 0.5 m grids read the trace: one axis-aligned along the box's row (bev x =
+  // world x, bev z = world y: x in [8, 30), y in [-3, 3)) and one yawed 30
+  // degrees; together under a quarter of the 480 x 480 trace cells, so only
+  // their cells are classified.
+  const Eigen::Vector3d origin(0, 0, 1.8), earlier_origin(-5, 0, 1.8);
+  const std::vector<Eigen::Vector3f> keyframe_points = GroundFan(origin, false);
+  const std::vector<Eigen::Vector3f> earlier_points = GroundFan(earlier_origin, true);
+  const std::vector<SweepView> sweeps = {
+      {keyframe_points, geom::Rigid3::Identity(), origin},
+      {earlier_points, geom::Rigid3::Identity(), earlier_origin}};
+  const ObstacleBox box{{Eigen::Vector2d(10, -1), Eigen::Vector2d(12, -1), Eigen::Vector2d(12, 1),
+                         Eigen::Vector2d(10, 1)},
+                        0.0, 1.0};
+  GridSpec row_spec;
+  row_spec.x_min_m = 8, row_spec.z_min_m = -3, row_spec.resolution_m = 0.5;
+  row_spec.cols = 44, row_spec.rows = 12;
+  const geom::Affine2 plane_is_world;  // identity
+  GridSpec yawed_spec;
+  yawed_spec.x_min_m = -15, yawed_spec.z_min_m = -15, yawed_spec.resolution_m = 0.5;
+  yawed_spec.cols = 60, yawed_spec.rows = 60;
+  geom::Affine2 yawed;
+  const double a = std::numbers::pi / 6;
+  yawed.linear << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+  yawed.translation = Eigen::Vector2d(15, 5);
+  const std::vector<SampledGrid> sampled = {{row_spec, plane_is_world, CellPoint::kCenter},
+                                            {yawed_spec, yawed, CellPoint::kCenter}};
+  TraceOptions full_options;
+  full_options.keyframe_boxes = {&box, 1};
+  TraceOptions sampled_options = full_options;
+  sampled_options.sampled_grids = sampled;
+  for (const int n : {1, 2}) {
+    const std::span<const SweepView> used(sweeps.data(), std::size_t(n));
+    const ObservationGrid full = TraceObservations(used, full_options, nullptr);
+    const ObservationGrid sparse = TraceObservations(used, sampled_options, nullptr);
+    for (const SampledGrid& g : sampled) {
+      const Mask want = ObservedMask(full, g.spec, g.world_from_bev, g.point);
+      const Mask got = ObservedMask(sparse, g.spec, g.world_from_bev, g.point);
+      ASSERT_TRUE(std::equal(want.data(), want.data() + want.size(), got.data())) << n;
+    }
+    // The hand-derived cells of the box's shadow (centre y = 0.25, row 6):
+    // x = 9.75 (col 3) seen, 11.25 (col 6) under the box, 26.75 (col 37)
+    // inside the shadow that ends at 27 m, 27.25 (col 38) seen.
+    const Mask row = ObservedMask(sparse, row_spec, plane_is_world, CellPoint::kCenter);
+    EXPECT_EQ(row.at(6, 3), 1) << n;
+    EXPECT_EQ(row.at(6, 6), 0) << n;
+    EXPECT_EQ(row.at(6, 37), 0) << n;
+    EXPECT_EQ(row.at(6, 38), 1) << n;
+    // Behind the keyframe LiDAR only the earlier sweep sees the ground, and
+    // no sampled grid reads it: the full trace has it, the sampled one not.
+    EXPECT_EQ(full.ObservedAt(-20, 0.1), n == 2) << n;
+    EXPECT_FALSE(sparse.ObservedAt(-20, 0.1)) << n;
+  }
 }
 
 TEST(ShadowRuleTest, AccumulationOnlyAddsCellsTheKeyframeDoesNotHide) {
