@@ -1,7 +1,6 @@
 #include <algorithm>
 #include <iostream>
 
-#include "dataset/nuscenes/sample_builder.h"
 #include "pipeline/generate_argoverse.h"
 #include "pipeline/generate_nuscenes.h"
 #include "tools/subcommands.h"
@@ -152,13 +151,7 @@ void RegisterGenerate(CLI::App& app, Action* action) {
     *action = [=] {
       ApplyCommonFlags(*nu_flags, "nuscenes", &nu->run);
       // Before anything is written: a mistyped channel must not label nothing.
-      for (const std::string& camera : nu->run.cameras) {
-        const auto& all = dataset::nuscenes::AllCameraChannels();
-        if (std::find(all.begin(), all.end(), camera) == all.end())
-          throw std::invalid_argument("unknown nuScenes camera '" + camera +
-                                      "' (--cameras takes CAM_FRONT, CAM_FRONT_LEFT, "
-                                      "CAM_FRONT_RIGHT, CAM_BACK_LEFT, CAM_BACK_RIGHT, CAM_BACK)");
-      }
+      pipeline::CheckNuScenesCameras(nu->run.cameras);
       if (!nu_flags->list_file.empty()) nu->scene_list = pipeline::ReadSelectionList(nu_flags->list_file);
       if (!nu_flags->split_name.empty())
         nu->scene_list = pipeline::ReadSelectionList(pipeline::SplitFile("nuscenes", nu_flags->split_name));

@@ -2,10 +2,12 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "pipeline/dataset_source.h"
 #include "pipeline/label_run.h"
 #include "pipeline/name_list.h"
 
@@ -22,9 +24,15 @@ struct ArgoverseGenerateOptions {
   LabelRunOptions run;
 };
 
+// The Argoverse dataset source (DatasetSource): `options.run` is not used
+// (GenerateLabels passes the run). For the whole-copy methods (splits) and the
+// lookups (view) `splits` is ignored: every folder of the root holding logs.
+std::unique_ptr<DatasetSource> MakeArgoverseSource(const ArgoverseGenerateOptions& options);
+
 // Labels every LiDAR sweep x ring camera with an image in time:
 // <out>/<split>/<log>/<camera>/<camera>_<image timestamp>.png (the reference's
 // layout) and <out>/labels.json. Same guarantees as GenerateNuScenes.
+// GenerateLabels over MakeArgoverseSource.
 GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options);
 
 }  // namespace bev::pipeline

@@ -1,9 +1,12 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
+#include "pipeline/dataset_source.h"
 #include "pipeline/label_run.h"
 #include "pipeline/name_list.h"
 
@@ -22,6 +25,16 @@ struct NuScenesGenerateOptions {
   LabelRunOptions run;
 };
 
+// The nuScenes dataset source (DatasetSource): `options.run` is not used
+// (GenerateLabels passes the run). `labels_json` names where the version came
+// from, for the error when it is empty.
+std::unique_ptr<DatasetSource> MakeNuScenesSource(const NuScenesGenerateOptions& options,
+                                                  const std::filesystem::path& labels_json = {});
+
+// Throws std::invalid_argument for a --cameras name that is no nuScenes
+// camera channel (before anything is read or written).
+void CheckNuScenesCameras(const std::vector<std::string>& cameras);
+
 // Labels every camera keyframe image of the selected scenes:
 // <out>/<camera sample_data token>.png (records/label_png.h) and
 // <out>/labels.json. Resumable: labels already complete are verified and
@@ -29,6 +42,7 @@ struct NuScenesGenerateOptions {
 // (bad inputs) are listed in <out>/failures.json; without keep_going the run
 // stops at the first one. Throws InputError for problems that stop the whole
 // run (bad tables, unreadable map, an out dir made with other options).
+// GenerateLabels over MakeNuScenesSource.
 GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options);
 
 }  // namespace bev::pipeline
