@@ -1,12 +1,19 @@
 """Checks that every #include "module/..." in lib/ follows the dependency table of
 lib/CMakeLists.txt (the architecture diagram): a module includes only itself and
-what it depends on, directly or transitively. Tests may also include testing/."""
+what it depends on, directly or transitively. Tests may also include testing/.
+
+tools/ (the CLI) may include the modules its target links (tools/CMakeLists.txt)
+and what they depend on, but never dataset/: dataset layouts are known only
+behind pipeline/dataset_source.h, so a subcommand cannot re-derive them."""
 import pathlib
 import re
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 LIB = ROOT / "lib"
+TOOLS = ROOT / "tools"
+# Modules the CLI must reach only through another module's interface.
+TOOLS_FORBIDDEN = {"dataset", "testing"}
 
 
 def module_table():
@@ -27,6 +34,32 @@ def closure(table, name, seen=None):
     return seen
 
 
+def tool_modules(table):
+    """The modules tools/ may include: those its target links, with their closure."""
+    text = (TOOLS / "CMakeLists.txt").read_text()
+    m = re.search(r"target_link_libraries\(bevforge([^)]*)\)", text)
+    assert m, "tools/CMakeLists.txt: no target_link_libraries(bevforge ...)"
+    linked = {d for d in re.findall(r"\bbev_(\w+)", m.group(1)) if d in table}
+    allowed = set(linked)
+    for name in linked:
+        allowed |= closure(table, name)
+    return allowed - TOOLS_FORBIDDEN
+
+
+def check_file(path, allowed, table, module, violations):
+    checked = 0
+    for line_no, line in enumerate(path.read_text().splitlines(), 1):
+        m = re.match(r'\s*#\s*include\s+"([\w]+)/', line)
+        if not m:
+            continue
+        checked += 1
+        target = m.group(1)
+        if target in table or target == "testing":
+            if target not in allowed:
+                violations.append(f"{path.relative_to(ROOT)}:{line_no}: {module} includes {target}/")
+    return checked
+
+
 def main():
     table = module_table()
     assert {"core", "geom", "raster", "visibility", "dataset", "labels"} <= set(table), table
@@ -45,15 +78,14 @@ def main():
         allowed = {module} | closure(table, module)
         if path.name.endswith(("_test.cc", "_benchmark.cc")):
             allowed |= {"testing"}
-        for line_no, line in enumerate(path.read_text().splitlines(), 1):
-            m = re.match(r'\s*#\s*include\s+"([\w]+)/', line)
-            if not m:
-                continue
-            checked += 1
-            target = m.group(1)
-            if target in table or target == "testing":
-                if target not in allowed:
-                    violations.append(f"{path.relative_to(ROOT)}:{line_no}: {module} includes {target}/")
+        checked += check_file(path, allowed, table, module, violations)
+    # The CLI: thin files over the modules, none of which reads a dataset itself.
+    tools_allowed = tool_modules(table)
+    assert "dataset" not in tools_allowed and "pipeline" in tools_allowed, tools_allowed
+    tool_files = sorted(p for p in TOOLS.rglob("*") if p.suffix in (".h", ".cc"))
+    assert tool_files, "no tools/ sources found"
+    for path in tool_files:
+        checked += check_file(path, tools_allowed | {"tools"}, table, "tools", violations)
     for v in violations:
         print(v)
     print(f"{checked} includes checked, {len(violations)} violations")

@@ -4,10 +4,10 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
-#include "dataset/nuscenes/tables.h"
 #include "eval/evaluate.h"
 #include "eval/plots.h"
 #include "eval/report.h"
+#include "pipeline/dataset_source.h"
 #include "pipeline/name_list.h"
 #include "splits/scene_info.h"
 #include "tools/subcommands.h"
@@ -16,7 +16,6 @@ namespace bev::tools {
 namespace {
 
 namespace fs = std::filesystem;
-namespace nu = dataset::nuscenes;
 
 struct EvalFlags {
   std::string labels_dir;
@@ -34,29 +33,23 @@ struct EvalFlags {
   double distance_bin_m = 5.0;
 };
 
-// Scene, location and conditions of every keyframe camera image and sample
-// of a nuScenes dataroot, by token: the keys of v1 (sample_data) and v2
-// (sample) labels.
-std::map<std::string, eval::SampleTags> NuScenesTags(const fs::path& dataroot, const std::string& version) {
-  const nu::Tables t = nu::LoadTables(dataroot, version);
-  std::vector<eval::SampleTags> by_scene(t.scenes.size());
-  for (std::size_t s = 0; s < t.scenes.size(); ++s) {
-    const nu::Scene& scene = t.scenes[s];
-    eval::SampleTags& tags = by_scene[s];
-    tags.scene = scene.name;
-    if (scene.log != nu::kNone) tags.location = t.logs[scene.log].location;
+// Scene, location and conditions of every label key a dataset copy can have
+// (nuScenes: keyframe camera images and samples, the keys of v1 and v2 labels).
+std::map<std::string, eval::SampleTags> SceneTags(pipeline::DatasetSource& source) {
+  std::vector<eval::SampleTags> by_scene;
+  for (const pipeline::GroupInfo& group : source.Groups()) {
+    eval::SampleTags tags;
+    tags.scene = group.name;
+    tags.location = group.location;
     const std::vector<std::string> words =
-        splits::ConditionWordsIn(scene.description, splits::DefaultConditionWords());
+        splits::ConditionWordsIn(group.description, splits::DefaultConditionWords());
     tags.night = std::find(words.begin(), words.end(), "night") != words.end();
     tags.rain = std::find(words.begin(), words.end(), "rain") != words.end();
     tags.has_conditions = true;
+    by_scene.push_back(std::move(tags));
   }
   std::map<std::string, eval::SampleTags> tags;
-  for (const nu::SampleRecord& sample : t.samples)
-    if (sample.scene != nu::kNone) tags[sample.token.Hex()] = by_scene[sample.scene];
-  for (const nu::SampleData& data : t.sample_data)
-    if (data.sample != nu::kNone && t.samples[data.sample].scene != nu::kNone)
-      tags[data.token.Hex()] = by_scene[t.samples[data.sample].scene];
+  for (const auto& [key, scene] : source.KeyGroups()) tags[key] = by_scene[scene];
   return tags;
 }
 
@@ -76,7 +69,10 @@ int RunEval(const EvalFlags& flags) {
       throw std::invalid_argument("--dataroot reads nuScenes scene tables; these labels are " +
                                   spec.dataset);
     const std::string version = flags.version.empty() ? spec.dataset_version : flags.version;
-    options.tags = NuScenesTags(flags.dataroot, version);
+    const std::unique_ptr<pipeline::DatasetSource> source = pipeline::OpenDatasetSource(
+        {.dataset = spec.dataset, .root = flags.dataroot, .version = version,
+         .labels_json = labels_dir / "labels.json"});
+    options.tags = SceneTags(*source);
   }
   if (!flags.split_name.empty() || !flags.scenes_file.empty()) {
     const fs::path file = flags.scenes_file.empty() ? pipeline::SplitFile(spec.dataset, flags.split_name)

@@ -4,12 +4,9 @@
 #include <map>
 #include <set>
 
-#include "dataset/class_tables.h"
 #include "core/files.h"
 #include "core/input_error.h"
-#include "dataset/argoverse/log.h"
-#include "dataset/argoverse/log_files.h"
-#include "dataset/nuscenes/tables.h"
+#include "pipeline/dataset_source.h"
 #include "pipeline/name_list.h"
 #include "splits/assign.h"
 #include "splits/overlap.h"
@@ -21,8 +18,6 @@ namespace bev::tools {
 namespace {
 
 namespace fs = std::filesystem;
-namespace nu = dataset::nuscenes;
-namespace av = dataset::argoverse;
 
 struct DatasetFlags {
   std::string dataset = "nuscenes";
@@ -49,110 +44,27 @@ struct MakeFlags {
   std::uint64_t seed = 0;
 };
 
-// nuScenes: every keyframe's camera images, each through its own ego pose
-// (world_from_camera = global_from_ego * ego_from_camera, as the labels).
-std::vector<splits::SceneInfo> NuScenesScenes(const DatasetFlags& flags) {
-  const nu::Tables t = nu::LoadTables(flags.dataroot, flags.version);
-  std::vector<nu::Index> cameras;
-  for (std::size_t s = 0; s < t.sensors.size(); ++s)
-    if (t.sensors[s].modality == "camera") cameras.push_back(static_cast<nu::Index>(s));
+// The scenes (nuScenes) or logs (Argoverse) as the split tools see them.
+std::vector<splits::SceneInfo> LoadScenes(pipeline::DatasetSource& source, const DatasetFlags& flags) {
   std::vector<splits::SceneInfo> scenes;
-  scenes.reserve(t.scenes.size());
-  for (const nu::Scene& scene : t.scenes) {
+  for (pipeline::GroupSummary& group : source.SummarizeGroups(flags.sweep_stride)) {
     splits::SceneInfo info;
-    info.name = scene.name;
-    info.location = t.logs[scene.log].location;
-    info.class_counts.assign(dataset::kNuScenesClasses.names.size(), 0);
-    info.conditions = splits::ConditionWordsIn(scene.description, splits::DefaultConditionWords());
-    for (const nu::Index s : scene.samples) {
-      const nu::SampleRecord& sample = t.samples[s];
-      for (const nu::Index sensor : cameras) {
-        if (sensor >= sample.data_by_sensor.size() || sample.data_by_sensor[sensor] == nu::kNone)
-          continue;
-        const nu::SampleData& data = t.sample_data[sample.data_by_sensor[sensor]];
-        const nu::EgoPose& ego = t.ego_poses[data.ego_pose];
-        const nu::CalibratedSensor& cs = t.calibrated_sensors[data.calibrated_sensor];
-        const geom::Rigid3 world_from_camera =
-            geom::MakeRigid3(ego.rotation_wxyz, Eigen::Vector3d(ego.translation.data())) *
-            geom::MakeRigid3(cs.rotation_wxyz, Eigen::Vector3d(cs.translation.data()));
-        info.ground_quads_world.push_back(splits::CameraGroundQuad(world_from_camera));
-      }
-      for (const nu::Index a : sample.annotations) {
-        const int c = t.categories[t.annotations[a].category].class_index;
-        if (c >= 0) info.class_counts[c]++;
-      }
-    }
+    info.name = std::move(group.info.name);
+    info.location = std::move(group.info.location);
+    info.class_counts = std::move(group.class_counts);
+    info.conditions =
+        splits::ConditionWordsIn(group.info.description, splits::DefaultConditionWords());
+    info.ground_quads_world.reserve(group.world_from_cameras.size());
+    for (const geom::Rigid3& world_from_camera : group.world_from_cameras)
+      info.ground_quads_world.push_back(splits::CameraGroundQuad(world_from_camera));
     scenes.push_back(std::move(info));
   }
   return scenes;
 }
 
-// The split folders of an Argoverse root (train1..4, val, test, ...): every
-// subfolder holding a log. log id -> folder.
-std::map<std::string, std::string> ArgoverseLogFolders(const fs::path& root) {
-  std::map<std::string, std::string> folder_of;
-  std::vector<fs::path> dirs;
-  for (const fs::directory_entry& entry : fs::directory_iterator(root))
-    if (entry.is_directory()) dirs.push_back(entry.path());
-  std::sort(dirs.begin(), dirs.end());
-  for (const fs::path& dir : dirs) {
-    const std::string split = dir.filename().string();
-    for (const std::string& log_id : av::ListLogIds(root, split)) {
-      const auto [it, inserted] = folder_of.emplace(log_id, split);
-      if (!inserted)
-        throw InputError(dir / log_id, "log id also in split folder " + it->second);
-    }
-  }
-  return folder_of;
-}
-
-// Argoverse: every `sweep_stride`-th LiDAR sweep, the ring cameras with an
-// image in time (as the labels), posed at the LiDAR time. Object counts are
-// those of the same sweeps. Logs have no description: no conditions.
-std::vector<splits::SceneInfo> ArgoverseScenes(const DatasetFlags& flags) {
-  std::vector<splits::SceneInfo> scenes;
-  const av::SampleOptions sample_options;
-  for (const auto& [log_id, split] : ArgoverseLogFolders(flags.dataroot)) {
-    const av::Log log = av::OpenLog(flags.dataroot, split, log_id);
-    splits::SceneInfo info;
-    info.name = log_id;
-    info.location = log.city;
-    info.class_counts.assign(dataset::kArgoverseClasses.names.size(), 0);
-    for (std::size_t k = 0; k < log.lidar_timestamps_ns.size();
-         k += static_cast<std::size_t>(flags.sweep_stride)) {
-      const std::int64_t lidar_ns = log.lidar_timestamps_ns[k];
-      const std::string ts = std::to_string(lidar_ns);
-      const geom::Rigid3 city_from_ego =
-          av::ReadCityFromEgo(log.dir() / "poses" / ("city_SE3_egovehicle_" + ts + ".json"));
-      for (const std::string& name : sample_options.cameras) {
-        const av::CameraCalibration* calibration = log.calibration.Find(name);
-        const auto stamps = log.camera_timestamps_ns.find(name);
-        if (calibration == nullptr || stamps == log.camera_timestamps_ns.end()) continue;
-        if (!av::NearestTimestamp(stamps->second, lidar_ns, sample_options.max_camera_offset_ns))
-          continue;
-        info.ground_quads_world.push_back(
-            splits::CameraGroundQuad(city_from_ego * calibration->ego_from_camera));
-      }
-      const fs::path labels =
-          log.dir() / "per_sweep_annotations_amodal" / ("tracked_object_labels_" + ts + ".json");
-      if (!fs::exists(labels)) continue;
-      for (const av::TrackedObject& object : av::ReadTrackedObjects(labels)) {
-        const int c = av::ArgoverseClassIndex(object.label_class);
-        if (c >= 0) info.class_counts[c]++;
-      }
-    }
-    scenes.push_back(std::move(info));
-  }
-  return scenes;
-}
-
-std::vector<splits::SceneInfo> LoadScenes(const DatasetFlags& flags) {
-  return flags.dataset == "nuscenes" ? NuScenesScenes(flags) : ArgoverseScenes(flags);
-}
-
-std::vector<std::string_view> ClassNames(const std::string& dataset) {
-  const dataset::ClassList& list = dataset == "nuscenes" ? dataset::kNuScenesClasses : dataset::kArgoverseClasses;
-  return {list.names.begin(), list.names.end()};
+std::unique_ptr<pipeline::DatasetSource> OpenSource(const DatasetFlags& flags) {
+  return pipeline::OpenDatasetSource(
+      {.dataset = flags.dataset, .root = flags.dataroot, .version = flags.version});
 }
 
 // Indices of `names` in `scenes`; every name must be known (RequireKnownNames did that).
@@ -189,22 +101,10 @@ TrainVal ReadUserLists(const CheckFlags& flags, const std::vector<std::string>& 
 // A shipped split, restricted to the scenes this dataset copy has (a mini or
 // partial download): the skipped count is printed.
 TrainVal ReadPreset(const CheckFlags& flags, const std::vector<std::string>& known,
-                    const std::map<std::string, std::string>& argoverse_folder) {
+                    pipeline::DatasetSource& source) {
+  const pipeline::PresetSplit preset = source.ResolvePreset(flags.preset);
+  if (preset.from_folders) return {preset.train, preset.val};
   TrainVal out;
-  if (flags.data.dataset == "argoverse" && flags.preset == "official") {
-    // Argoverse's own split is its folders: train1..4 and val.
-    for (const auto& [log_id, folder] : argoverse_folder) {
-      if (folder.rfind("train", 0) == 0) out.train.push_back(log_id);
-      if (folder == "val") out.val.push_back(log_id);
-    }
-    return out;
-  }
-  std::string train_name = flags.preset + "-train", val_name = flags.preset + "-val";
-  if (flags.data.dataset == "nuscenes" && flags.preset == "official" &&
-      flags.data.version == "v1.0-mini") {
-    train_name = "official-mini_train";
-    val_name = "official-mini_val";
-  }
   const std::set<std::string> known_set(known.begin(), known.end());
   int skipped = 0;
   const auto keep = [&](const std::string& split, std::vector<std::string>* names) {
@@ -217,10 +117,10 @@ TrainVal ReadPreset(const CheckFlags& flags, const std::vector<std::string>& kno
       }
     }
   };
-  keep(train_name, &out.train);
-  keep(val_name, &out.val);
-  std::cout << "preset " << train_name << " / " << val_name << ": " << out.train.size()
-            << " train, " << out.val.size() << " val";
+  keep(preset.train_list, &out.train);
+  keep(preset.val_list, &out.val);
+  std::cout << "preset " << preset.train_list << " / " << preset.val_list << ": "
+            << out.train.size() << " train, " << out.val.size() << " val";
   if (skipped > 0) std::cout << " (" << skipped << " listed names not in this dataset, skipped)";
   std::cout << "\n";
   return out;
@@ -234,15 +134,11 @@ std::vector<std::string> Names(const std::vector<splits::SceneInfo>& scenes) {
 }
 
 int RunCheck(const CheckFlags& flags) {
-  const std::vector<splits::SceneInfo> scenes = LoadScenes(flags.data);
+  const std::unique_ptr<pipeline::DatasetSource> source = OpenSource(flags.data);
+  const std::vector<splits::SceneInfo> scenes = LoadScenes(*source, flags.data);
   const std::vector<std::string> known = Names(scenes);
-  const std::string unit = flags.data.dataset == "nuscenes" ? "scene" : "log";
-  const TrainVal lists =
-      flags.preset.empty()
-          ? ReadUserLists(flags, known, unit)
-          : ReadPreset(flags, known,
-                       flags.data.dataset == "argoverse" ? ArgoverseLogFolders(flags.data.dataroot)
-                                                         : std::map<std::string, std::string>{});
+  const TrainVal lists = flags.preset.empty() ? ReadUserLists(flags, known, source->group_unit())
+                                              : ReadPreset(flags, known, *source);
   const std::vector<splits::Region> footprints = splits::SceneFootprints(scenes);
   const splits::OverlapReport report =
       splits::MeasureOverlap(scenes, footprints, IndicesOf(scenes, lists.train),
@@ -253,15 +149,16 @@ int RunCheck(const CheckFlags& flags) {
 }
 
 int RunMake(const MakeFlags& flags) {
-  const std::vector<splits::SceneInfo> scenes = LoadScenes(flags.data);
+  const std::unique_ptr<pipeline::DatasetSource> source = OpenSource(flags.data);
+  const std::vector<splits::SceneInfo> scenes = LoadScenes(*source, flags.data);
   const std::vector<splits::Region> footprints = splits::SceneFootprints(scenes);
   const std::vector<std::vector<int>> groups =
       splits::GroupOverlappingScenes(scenes, footprints, flags.data.tolerance_m2);
   splits::AssignOptions options;
   options.val_fraction = flags.val_fraction;
   options.seed = flags.seed;
-  // Argoverse logs carry no description to find weather or time words in.
-  if (flags.data.dataset == "argoverse") options.condition_words.clear();
+  // Logs without a description (Argoverse) have no weather or time words.
+  if (!source->has_descriptions()) options.condition_words.clear();
   const splits::Assignment assignment = splits::AssignGroups(scenes, groups, options);
 
   splits::SplitSummary summary;
@@ -285,7 +182,7 @@ int RunMake(const MakeFlags& flags) {
   }
   summary.overlap_area_m2 =
       splits::MeasureOverlap(scenes, footprints, train, val, flags.data.tolerance_m2).overlap_area_m2;
-  summary.balance = splits::MeasureBalance(scenes, assignment.is_val, ClassNames(flags.data.dataset),
+  summary.balance = splits::MeasureBalance(scenes, assignment.is_val, source->ClassNames(),
                                            options.condition_words);
 
   const auto list_text = [](const std::vector<std::string>& names) {

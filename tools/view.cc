@@ -7,9 +7,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
-#include "dataset/argoverse/calibration.h"
-#include "dataset/nuscenes/tables.h"
-#include "imageio/jpeg.h"
+#include "pipeline/dataset_source.h"
 #include "tools/subcommands.h"
 #include "viewer/gallery.h"
 #include "viewer/label_set.h"
@@ -51,301 +49,71 @@ bool IsUnder(const fs::path& path, const fs::path& dir) {
   return !relative.empty() && *relative.begin() != "..";
 }
 
-// Finds the camera of a label in the dataset under --dataroot. This is the only
-// place that knows dataset layouts; the viewer gets plain CameraModels.
+// The cameras of labels in the dataset under --dataroot, from the dataset's
+// source (pipeline/dataset_source.h: the only code that knows the layouts);
+// the viewer gets plain CameraModels.
 class CameraFinder {
  public:
-  CameraFinder(fs::path dataroot, const viewer::LabelSetInfo& info, fs::path labels_json)
-      : dataroot_(std::move(dataroot)), info_(info), labels_json_(std::move(labels_json)) {}
+  CameraFinder(pipeline::DatasetSource* source, const viewer::LabelSetInfo& info,
+               fs::path labels_json)
+      : source_(source), info_(info), labels_json_(std::move(labels_json)) {}
 
   viewer::CameraModel Find(const Item& item) {
-    if (info_.dataset == "nuscenes") return FindNuScenes(item);
-    if (info_.dataset == "argoverse") return FindArgoverse(item);
-    throw InputError(labels_json_, "labels", "dataset",
-                     "'" + info_.dataset + "' has no camera lookup (nuscenes, argoverse)");
-  }
-
-  // The label keys of nuScenes scene `name` in time order (its samples; for
-  // camera labels each sample's camera sample_data tokens in `cameras` order).
-  std::vector<std::string> NuScenesSceneKeys(const std::string& name) {
-    namespace nu = dataset::nuscenes;
-    LoadNuScenes();
-    std::string known;
-    for (const nu::Scene& scene : tables_->scenes) {
-      known += " " + scene.name;
-      if (scene.name != name) continue;
-      std::vector<std::string> keys;
-      for (const nu::Index sample : scene.samples) {
-        if (info_.ground_view()) {
-          keys.push_back(tables_->samples[sample].token.Hex());
-          continue;
-        }
-        std::vector<std::string> channels = info_.cameras;
-        if (channels.empty())
-          for (const nu::Sensor& sensor : tables_->sensors)
-            if (sensor.modality == "camera") channels.push_back(sensor.channel);
-        for (const std::string& channel : channels) {
-          const nu::Index data = tables_->SampleDataOf(sample, channel);
-          if (data != nu::kNone) keys.push_back(tables_->sample_data[data].token.Hex());
-        }
-      }
-      return keys;
-    }
-    throw std::invalid_argument("--scene: no scene '" + name + "' in " +
-                                (dataroot_ / info_.dataset_version).string() + "; it has:" + known);
+    const pipeline::CameraLookup camera = Source().FindCamera({item.png, item.key});
+    return Model(camera);
   }
 
   // Ground views: the sample's cameras (as fields of view) and, for the LiDAR
   // frame, where the ego lies in it.
   viewer::GroundMarkers FindRig(const Item& item) {
-    if (info_.dataset == "nuscenes") return FindNuScenesRig(item);
-    if (info_.dataset == "argoverse") return FindArgoverseRig(item);
-    throw InputError(labels_json_, "labels", "dataset",
-                     "'" + info_.dataset + "' has no camera lookup (nuscenes, argoverse)");
+    const pipeline::RigLookup rig = Source().FindRig({item.png, item.key}, info_.cameras,
+                                                     info_.frame == viewer::LabelFrame::kLidar);
+    viewer::GroundMarkers markers;
+    for (const pipeline::CameraLookup& camera : rig.cameras) {
+      viewer::CameraFrustum frustum;
+      frustum.name = camera.name;
+      frustum.intrinsics = camera.intrinsics;
+      frustum.width_px = camera.frustum_width_px;
+      frustum.ego_from_camera = camera.ego_from_camera;
+      if (camera.image) {
+        markers.images.push_back(Model(camera));
+        markers.image_names.push_back(camera.name);
+      }
+      markers.cameras.push_back(std::move(frustum));
+    }
+    if (rig.lidar_from_ego) markers.view_from_ego = *rig.lidar_from_ego;
+    return markers;
   }
 
  private:
-  void LoadNuScenes() {
-    namespace nu = dataset::nuscenes;
-    if (tables_) return;
-    if (info_.dataset_version.empty())
-      throw InputError(labels_json_, "labels", "dataset_version",
-                       "missing: --dataroot needs it to find the nuScenes tables");
-    tables_ = nu::LoadTables(dataroot_, info_.dataset_version);
-    for (nu::Index i = 0; i < tables_->sample_data.size(); ++i)
-      by_token_.emplace(tables_->sample_data[i].token, i);
-    for (nu::Index i = 0; i < tables_->samples.size(); ++i)
-      sample_by_token_.emplace(tables_->samples[i].token, i);
+  pipeline::DatasetSource& Source() const {
+    if (source_ == nullptr) throw NoLookup(info_, labels_json_);
+    return *source_;
   }
 
-  // The channels to draw: labels.json's cameras, else every camera sensor.
-  std::vector<std::string> CameraNames(const std::vector<std::string>& all) const {
-    return info_.cameras.empty() ? all : info_.cameras;
-  }
-
-  viewer::GroundMarkers FindNuScenesRig(const Item& item) {
-    namespace nu = dataset::nuscenes;
-    LoadNuScenes();
-    // Ground labels are named <sample token>.png|.npy.
-    const std::string stem = item.png.stem().string();
-    const std::optional<nu::Token> token = nu::Token::FromHex(stem);
-    if (!token) throw InputError(item.png, "file name is not a nuScenes sample token");
-    const auto it = sample_by_token_.find(*token);
-    if (it == sample_by_token_.end())
-      throw InputError(item.png, "no sample " + stem + " in " +
-                                     (dataroot_ / info_.dataset_version).string());
-    const nu::Index sample = it->second;
-    auto ego_from = [&](const nu::CalibratedSensor& sensor) {
-      return geom::MakeRigid3(sensor.rotation_wxyz,
-                              Eigen::Vector3d(sensor.translation[0], sensor.translation[1],
-                                              sensor.translation[2]));
-    };
-    viewer::GroundMarkers markers;
-    std::vector<std::string> all;
-    for (const nu::Sensor& sensor : tables_->sensors)
-      if (sensor.modality == "camera") all.push_back(sensor.channel);
-    for (const std::string& channel : CameraNames(all)) {
-      const nu::Index data_index = tables_->SampleDataOf(sample, channel);
-      if (data_index == nu::kNone) continue;  // a sample without this camera
-      const nu::SampleData& data = tables_->sample_data[data_index];
-      const nu::CalibratedSensor& sensor = tables_->calibrated_sensors[data.calibrated_sensor];
-      if (!sensor.has_intrinsics) continue;
-      viewer::CameraFrustum camera;
-      camera.name = channel;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) camera.intrinsics(r, c) = sensor.intrinsics_rowmajor[r * 3 + c];
-      camera.width_px = data.width_px;
-      camera.ego_from_camera = ego_from(sensor);
-      viewer::CameraModel image;
-      image.intrinsics = camera.intrinsics;
-      image.width_px = data.width_px;
-      image.height_px = data.height_px;
-      image.ego_from_camera = camera.ego_from_camera;
-      const fs::path jpeg = dataroot_ / std::string(tables_->Filename(data));
-      image.jpeg_bytes = ReadFileBytes(jpeg);
-      image.jpeg_source = jpeg.string();
-      markers.images.push_back(std::move(image));
-      markers.image_names.push_back(channel);
-      markers.cameras.push_back(std::move(camera));
+  static viewer::CameraModel Model(const pipeline::CameraLookup& camera) {
+    viewer::CameraModel model;
+    model.intrinsics = camera.intrinsics;
+    model.width_px = camera.width_px;
+    model.height_px = camera.height_px;
+    model.ego_from_camera = camera.ego_from_camera;
+    if (camera.image) {
+      model.jpeg_bytes = ReadFileBytes(*camera.image);
+      model.jpeg_source = camera.image->string();
     }
-    if (info_.frame == viewer::LabelFrame::kLidar) {
-      const nu::Index lidar = tables_->SampleDataOf(sample, "LIDAR_TOP");
-      if (lidar == nu::kNone)
-        throw InputError(item.png, "sample " + stem + " has no LIDAR_TOP keyframe");
-      markers.view_from_ego =
-          ego_from(tables_->calibrated_sensors[tables_->sample_data[lidar].calibrated_sensor])
-              .inverse();
-    }
-    return markers;
+    return model;
   }
 
-  viewer::GroundMarkers FindArgoverseRig(const Item& item) {
-    // <split>/<log>/<log>_<lidar ts>.png|.npy, as the generator writes them.
-    const fs::path key(item.key);
-    std::vector<std::string> parts;
-    for (const fs::path& part : key) parts.push_back(part.string());
-    if (parts.size() != 3 || parts[2].rfind(parts[1] + "_", 0) != 0)
-      throw InputError(item.png, "not an Argoverse ground label path <split>/<log>/<log>_<ts>");
-    const fs::path log_dir = dataroot_ / parts[0] / parts[1];
-    const dataset::argoverse::VehicleCalibration& calibration = Calibration(log_dir);
-    viewer::GroundMarkers markers;
-    std::vector<std::string> all;
-    for (const auto& camera : calibration.cameras) all.push_back(camera.name);
-    for (const std::string& name : CameraNames(all)) {
-      const dataset::argoverse::CameraCalibration* found = calibration.Find(name);
-      if (found == nullptr)
-        throw InputError(log_dir / "vehicle_calibration_info.json", "image_raw_" + name,
-                         "camera_data_", "no such camera");
-      viewer::CameraFrustum camera;
-      camera.name = name;
-      camera.intrinsics = found->Intrinsics();
-      camera.ego_from_camera = found->ego_from_camera;
-      camera.width_px = ArgoverseImageWidth(log_dir / name, *found);
-      // The camera's image nearest the sweep, when the log has images.
-      const std::string sweep_ts = parts[2].substr(parts[1].size() + 1);
-      if (const std::optional<fs::path> jpeg = NearestImage(log_dir / name, name, sweep_ts)) {
-        viewer::CameraModel image;
-        image.intrinsics = camera.intrinsics;
-        image.ego_from_camera = camera.ego_from_camera;
-        image.jpeg_bytes = ReadFileBytes(*jpeg);
-        image.jpeg_source = jpeg->string();
-        markers.images.push_back(std::move(image));
-        markers.image_names.push_back(name);
-      }
-      markers.cameras.push_back(std::move(camera));
-    }
-    if (info_.frame == viewer::LabelFrame::kLidar)
-      markers.view_from_ego = calibration.ego_from_up_lidar.inverse();
-    return markers;
+ public:
+  static InputError NoLookup(const viewer::LabelSetInfo& info, const fs::path& labels_json) {
+    return InputError(labels_json, "labels", "dataset",
+                      "'" + info.dataset + "' has no camera lookup (nuscenes, argoverse)");
   }
 
-  // <camera>_<ts>.jpg in `camera_dir` with the timestamp nearest `sweep_ts`
-  // (nanoseconds), or nullopt when there is none.
-  static std::optional<fs::path> NearestImage(const fs::path& camera_dir, const std::string& name,
-                                              const std::string& sweep_ts) {
-    std::int64_t sweep = 0;
-    try {
-      sweep = std::stoll(sweep_ts);
-    } catch (const std::exception&) {
-      return std::nullopt;
-    }
-    std::optional<fs::path> best;
-    std::int64_t best_gap = 0;
-    std::error_code error;
-    for (const auto& entry : fs::directory_iterator(camera_dir, error)) {
-      const std::string stem = entry.path().stem().string();
-      if (entry.path().extension() != ".jpg" || stem.rfind(name + "_", 0) != 0) continue;
-      std::int64_t ts = 0;
-      try {
-        ts = std::stoll(stem.substr(name.size() + 1));
-      } catch (const std::exception&) {
-        continue;
-      }
-      const std::int64_t gap = ts > sweep ? ts - sweep : sweep - ts;
-      // Ties go to the smaller name, so the choice does not depend on listing order.
-      if (!best || gap < best_gap || (gap == best_gap && entry.path() < *best)) {
-        best = entry.path();
-        best_gap = gap;
-      }
-    }
-    return best;
-  }
-
-  // The calibration has no image size: read it from one of the camera's JPEGs.
-  // A log without images (a metadata-only copy) falls back to 2 cx, the
-  // centred principal point of the ring cameras.
-  int ArgoverseImageWidth(const fs::path& camera_dir,
-                          const dataset::argoverse::CameraCalibration& calibration) {
-    const auto cached = widths_.find(camera_dir.string());
-    if (cached != widths_.end()) return cached->second;
-    int width = static_cast<int>(std::lround(2.0 * calibration.focal_center_x_px));
-    std::error_code error;
-    std::vector<fs::path> jpegs;
-    for (const auto& entry : fs::directory_iterator(camera_dir, error))
-      if (entry.path().extension() == ".jpg") jpegs.push_back(entry.path());
-    if (!jpegs.empty()) {
-      const fs::path first = *std::min_element(jpegs.begin(), jpegs.end());
-      width = imageio::ReadJpegInfo(ReadFileBytes(first), first.string()).width;
-    }
-    widths_.emplace(camera_dir.string(), width);
-    return width;
-  }
-
-  const dataset::argoverse::VehicleCalibration& Calibration(const fs::path& log_dir) {
-    auto it = calibrations_.find(log_dir.string());
-    if (it == calibrations_.end())
-      it = calibrations_
-               .emplace(log_dir.string(), dataset::argoverse::ReadVehicleCalibration(
-                                              log_dir / "vehicle_calibration_info.json"))
-               .first;
-    return it->second;
-  }
-
-  viewer::CameraModel FindNuScenes(const Item& item) {
-    namespace nu = dataset::nuscenes;
-    LoadNuScenes();
-    // nuScenes labels are named <camera sample_data token>.png.
-    const std::string stem = item.png.stem().string();
-    const std::optional<nu::Token> token = nu::Token::FromHex(stem);
-    if (!token) throw InputError(item.png, "file name is not a nuScenes sample_data token");
-    const auto it = by_token_.find(*token);
-    if (it == by_token_.end())
-      throw InputError(item.png, "no keyframe sample_data " + stem + " in " +
-                                     (dataroot_ / info_.dataset_version).string());
-    const nu::SampleData& data = tables_->sample_data[it->second];
-    const nu::CalibratedSensor& sensor = tables_->calibrated_sensors[data.calibrated_sensor];
-    if (!sensor.has_intrinsics)
-      throw InputError(dataroot_ / info_.dataset_version / "calibrated_sensor.json",
-                       sensor.token.Hex(), "camera_intrinsic", "empty: not a camera");
-    viewer::CameraModel camera;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) camera.intrinsics(r, c) = sensor.intrinsics_rowmajor[r * 3 + c];
-    camera.width_px = data.width_px;
-    camera.height_px = data.height_px;
-    camera.ego_from_camera = geom::MakeRigid3(
-        sensor.rotation_wxyz,
-        Eigen::Vector3d(sensor.translation[0], sensor.translation[1], sensor.translation[2]));
-    const std::string filename(tables_->Filename(data));
-    if (!ResolvesInside(dataroot_, filename))
-      throw InputError(dataroot_ / info_.dataset_version / "sample_data.json",
-                       "(token " + data.token.Hex() + ")", "filename",
-                       "\"" + filename + "\" resolves outside the dataroot");
-    const fs::path jpeg = dataroot_ / filename;
-    camera.jpeg_bytes = ReadFileBytes(jpeg);
-    camera.jpeg_source = jpeg.string();
-    return camera;
-  }
-
-  viewer::CameraModel FindArgoverse(const Item& item) {
-    // <split>/<log>/<camera>/<camera>_<ts>.png, as the generator writes them.
-    const fs::path key(item.key);
-    std::vector<std::string> parts;
-    for (const fs::path& part : key) parts.push_back(part.string());
-    if (parts.size() != 4 || parts[3].rfind(parts[2] + "_", 0) != 0)
-      throw InputError(item.png,
-                       "not an Argoverse label path <split>/<log>/<camera>/<camera>_<ts>.png");
-    const fs::path log_dir = dataroot_ / parts[0] / parts[1];
-    const dataset::argoverse::CameraCalibration* calibration = Calibration(log_dir).Find(parts[2]);
-    if (calibration == nullptr)
-      throw InputError(log_dir / "vehicle_calibration_info.json", "image_raw_" + parts[2],
-                       "camera_data_", "no such camera");
-    viewer::CameraModel camera;
-    camera.intrinsics = calibration->Intrinsics();
-    camera.ego_from_camera = calibration->ego_from_camera;
-    const fs::path jpeg = log_dir / parts[2] / (parts[3] + ".jpg");
-    camera.jpeg_bytes = ReadFileBytes(jpeg);
-    camera.jpeg_source = jpeg.string();
-    return camera;
-  }
-
-  fs::path dataroot_;
+ private:
+  pipeline::DatasetSource* source_;  // nullptr: a dataset without a source
   viewer::LabelSetInfo info_;
   fs::path labels_json_;
-  std::optional<dataset::nuscenes::Tables> tables_;
-  std::map<dataset::nuscenes::Token, dataset::nuscenes::Index> by_token_;
-  std::map<dataset::nuscenes::Token, dataset::nuscenes::Index> sample_by_token_;
-  std::map<std::string, int> widths_;
-  std::map<std::string, dataset::argoverse::VehicleCalibration> calibrations_;
 };
 
 std::vector<int> ParseLayers(const std::string& list, const viewer::LabelSetInfo& info) {
@@ -429,29 +197,13 @@ std::string MarkerNote(const viewer::LabelSetInfo& info, bool have_dataset) {
   return "ego car, forward up";
 }
 
-// The labels of --scene, in time order: nuScenes needs --dataroot (the scene's
-// samples); an Argoverse log's labels are the ones under <split>/<log>/, whose
-// names sort by timestamp.
+// The labels of --scene, in time order (the source knows how: nuScenes needs
+// --dataroot for the scene's samples, an Argoverse log's are under its folder).
 std::vector<fs::path> SceneLabels(const std::vector<fs::path>& all, const ViewFlags& flags,
-                                  const viewer::LabelSetInfo& info, const fs::path& labels_json) {
-  std::vector<fs::path> selected;
-  if (info.dataset == "nuscenes") {
-    if (flags.dataroot.empty())
-      throw std::invalid_argument("--scene needs --dataroot for nuScenes (the scene's samples)");
-    CameraFinder finder(flags.dataroot, info, labels_json);
-    std::map<std::string, fs::path> by_stem;
-    for (const fs::path& path : all) by_stem.emplace(path.stem().string(), path);
-    for (const std::string& key : finder.NuScenesSceneKeys(flags.scene))
-      if (const auto it = by_stem.find(key); it != by_stem.end()) selected.push_back(it->second);
-    return selected;
-  }
-  for (const fs::path& path : all)
-    for (const fs::path& part : path.parent_path())
-      if (part == flags.scene) {
-        selected.push_back(path);
-        break;
-      }
-  return selected;
+                                  const viewer::LabelSetInfo& info, const fs::path& labels_json,
+                                  pipeline::DatasetSource* source) {
+  if (source == nullptr) throw CameraFinder::NoLookup(info, labels_json);
+  return source->GroupLabels(all, flags.scene, info.ground_view(), info.cameras);
 }
 
 int RunView(const ViewFlags& flags) {
@@ -470,6 +222,10 @@ int RunView(const ViewFlags& flags) {
     items.push_back({input, KeyOf(fs::absolute(input).lexically_relative(label_dir))});
   }
   const viewer::LabelSetInfo info = viewer::ReadLabelSetJson(labels_json);
+  // Nothing of the dataset is read until a lookup needs it.
+  const std::unique_ptr<pipeline::DatasetSource> source = pipeline::OpenDatasetSource(
+      {.dataset = info.dataset, .root = flags.dataroot, .version = info.dataset_version,
+       .labels_json = labels_json});
 
   // Which labels: keys, else --grid N, else (gallery or stats of a folder) all,
   // else the given file or the folder's first label.
@@ -486,7 +242,7 @@ int RunView(const ViewFlags& flags) {
     // A gallery written inside the label folder holds figure PNGs, not labels.
     if (!flags.html_dir.empty() && fs::exists(flags.html_dir))
       std::erase_if(all, [&](const fs::path& p) { return IsUnder(label_dir / p, flags.html_dir); });
-    if (!flags.scene.empty()) all = SceneLabels(all, flags, info, labels_json);
+    if (!flags.scene.empty()) all = SceneLabels(all, flags, info, labels_json, source.get());
     if (all.empty())
       throw InputError(label_dir, (flags.scene.empty() ? std::string() : "scene " + flags.scene + ": ") +
                                       (info.file_kind == viewer::LabelFileKind::kNpy
@@ -506,7 +262,7 @@ int RunView(const ViewFlags& flags) {
   options.frame = info.frame;
   options.style = PanelStyleOf(info);
   std::optional<CameraFinder> finder;
-  if (!flags.dataroot.empty()) finder.emplace(flags.dataroot, info, labels_json);
+  if (!flags.dataroot.empty()) finder.emplace(source.get(), info, labels_json);
   const bool want_figures = !flags.html_dir.empty() || !flags.out_file.empty() || !flags.stats;
 
   viewer::ClassStats stats;

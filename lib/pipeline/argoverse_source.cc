@@ -200,6 +200,8 @@ class ArgoverseSource final : public DatasetSource {
     return summaries;
   }
 
+  bool has_descriptions() const override { return false; }
+
   std::vector<std::string_view> ClassNames() const override {
     return {dataset::kArgoverseClasses.names.begin(), dataset::kArgoverseClasses.names.end()};
   }

@@ -152,6 +152,9 @@ class DatasetSource {
   // Groups() with their cameras and annotation counts (Argoverse: every
   // sweep_stride-th sweep).
   virtual std::vector<GroupSummary> SummarizeGroups(int sweep_stride) = 0;
+  // Whether groups have descriptions (GroupInfo::description) to find
+  // weather and time words in.
+  virtual bool has_descriptions() const = 0;
   // The class names of GroupSummary::class_counts.
   virtual std::vector<std::string_view> ClassNames() const = 0;
   // A shipped split ("official", "roddick") for this copy.

@@ -212,6 +212,8 @@ class NuScenesSource final : public DatasetSource {
     return summaries;
   }
 
+  bool has_descriptions() const override { return true; }
+
   std::vector<std::string_view> ClassNames() const override {
     return {dataset::kNuScenesClasses.names.begin(), dataset::kNuScenesClasses.names.end()};
   }
