@@ -271,7 +271,11 @@ class SweepShadows {
     for (int pass = 0; pass < 2; ++pass) {
       int last = -1, gap = 0;
       for (int n = 0; n <= num_bins; ++n) {
-        const int b = pass == 0 ? (any + n) % num_bins : ((any - n) % num_bins + num_bins) % num_bins;
+        // (any + n) mod num_bins and (any - n) mod num_bins, n <= num_bins:
+        // one wrap each, no division per bin.
+        int b = pass == 0 ? any + n : any - n;
+        if (b >= num_bins) b -= num_bins;
+        if (b < 0) b += num_bins;
         if (count_[b + 1] > count_[b]) {
           last = b;
           gap = 0;
@@ -433,15 +437,21 @@ class BoxShadows {
         lo = std::min(lo, delta);
         hi = std::max(hi, delta);
       }
+      // The hull's edges e from a, and num = cross(e, -a): per box, not per bin.
+      edges_.clear();
+      for (std::size_t i = 0; i < hull.size(); ++i) {
+        const Eigen::Vector2d a = hull[i], e = hull[(i + 1) % hull.size()] - a;
+        edges_.push_back({e, e.x() * -a.y() - e.y() * -a.x()});
+      }
       for (int d = lo; d <= hi; ++d) {
         const int b = ((b0 + d) % num_bins + num_bins) % num_bins;
         const Eigen::Vector2d dir = BinDirection(b, bins.per_quadrant()).normalized();
         // Cyrus-Beck: the ray t * dir against the hull's inner half-planes.
         double t_in = 0, t_out = std::numeric_limits<double>::infinity();
-        for (std::size_t i = 0; i < hull.size(); ++i) {
-          const Eigen::Vector2d a = hull[i], e = hull[(i + 1) % hull.size()] - a;
+        for (const Edge& edge : edges_) {
+          const Eigen::Vector2d& e = edge.e;
           // Inside: cross(e, p - a) >= 0; along the ray: num + t * den.
-          const double num = e.x() * -a.y() - e.y() * -a.x();
+          const double num = edge.num;
           const double den = e.x() * dir.y() - e.y() * dir.x();
           if (den == 0) {
             if (num < 0) t_out = -1;
@@ -472,6 +482,11 @@ class BoxShadows {
     int bin;
     ShadowInterval interval;
   };
+  struct Edge {
+    Eigen::Vector2d e;
+    double num;
+  };
+  std::vector<Edge> edges_;
   std::vector<Entry> entries_;
   std::vector<int> first_, fill_;
   std::vector<ShadowInterval> intervals_;

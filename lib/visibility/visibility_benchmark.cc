@@ -53,6 +53,28 @@ void BM_TraceObservations(benchmark::State& state) {
 }
 BENCHMARK(BM_TraceObservations)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
+// An ego label's trace (--preset lss): a 200 x 200 grid at 0.5 m around the
+// sensor, whose corners 70.7 m away grow the trace to 143 m (573 x 573 cells
+// at 0.25 m). Arg 0: every cell classified (no sampled grids, the rule
+// before), 1: only the 40 k cells the ego grid reads.
+void BM_TraceEgoGrid(benchmark::State& state) {
+  const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  GridSpec ego;
+  ego.x_min_m = -50, ego.z_min_m = -50, ego.resolution_m = 0.5, ego.rows = 200, ego.cols = 200;
+  const SampledGrid sampled{ego, geom::Affine2{}, CellPoint::kCenter};
+  TraceOptions options;
+  options.half_extent_m = 50 * std::numbers::sqrt2 + 0.25;
+  if (state.range(0) == 1) options.sampled_grids = {&sampled, 1};
+  for (auto _ : state) {
+    ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+    Mask observed = ObservedMask(grid, ego, geom::Affine2{}, CellPoint::kCenter);
+    benchmark::DoNotOptimize(observed.data());
+  }
+  state.counters["labels/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_TraceEgoGrid)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
 // The keyframe and 9 earlier sweeps (--lidar-sweeps 9), each 0.4 m behind the
 // next (8 m/s at 20 Hz); arg as above.
 void BM_TraceTenSweeps(benchmark::State& state) {
