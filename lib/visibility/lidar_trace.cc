@@ -511,6 +511,22 @@ int FirstColumnRightOf(float fox, int size) {
   return split;
 }
 
+// Row and column of ascending row-major cell indices without a division per
+// cell: the row advances as the indices pass each row's end.
+struct RowWalk {
+  explicit RowWalk(int size) : size(static_cast<std::uint32_t>(size)), row_end(size) {}
+  int ColumnOf(std::uint32_t cell) {
+    while (cell >= row_end) {
+      ++row;
+      row_end += size;
+    }
+    return static_cast<int>(cell - (row_end - size));
+  }
+  std::uint32_t size;
+  std::uint32_t row_end;  // first cell after `row`
+  int row = 0;
+};
+
 // The shadow rule on the listed cells only (row-major indices, sampled_grids):
 // the same per-cell arithmetic as the full pass below, cell by cell.
 void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& options,
@@ -543,10 +559,10 @@ void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& optio
       const ShadowInterval* intervals = shadows.intervals();
       const int* box_first = boxes.first();
       const ShadowInterval* box_intervals = boxes.intervals();
+      RowWalk walk(size);
       for (std::size_t k = 0; k < cells.size(); ++k) {
-        const int row = static_cast<int>(cells[k] / static_cast<std::uint32_t>(size));
-        const int col = static_cast<int>(cells[k] - static_cast<std::uint32_t>(row) * size);
-        const float dy = static_cast<float>(row) + 0.5f - foy;
+        const int col = walk.ColumnOf(cells[k]);
+        const float dy = static_cast<float>(walk.row) + 0.5f - foy;
         const float dx = static_cast<float>(col) + 0.5f - fox;
         const int b = KeyframeBin(dx, dy, col >= split, per_quadrant, per_quadrant_f);
         const float range2 = dx * dx + dy * dy;
@@ -559,11 +575,11 @@ void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& optio
       continue;
     }
     // Earlier sweeps: only the cells the keyframe left undecided.
+    RowWalk walk(size);
     for (std::size_t k = 0; k < cells.size(); ++k) {
       if (state[k] != kUndecided) continue;
-      const int row = static_cast<int>(cells[k] / static_cast<std::uint32_t>(size));
-      const int col = static_cast<int>(cells[k] - static_cast<std::uint32_t>(row) * size);
-      const float dy = static_cast<float>(row) + 0.5f - foy;
+      const int col = walk.ColumnOf(cells[k]);
+      const float dy = static_cast<float>(walk.row) + 0.5f - foy;
       const float dx = static_cast<float>(col) + 0.5f - fox;
       if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) state[k] = kSeen;
     }
