@@ -124,7 +124,8 @@ TEST_F(NuScenesSourceTest, ItemsAreTheSamplesAndTheirKeyframeCameraImages) {
 TEST_F(NuScenesSourceTest, SceneLabelsKeyGroupsAndCameraLookups) {
   const std::map<std::string, SampleFacts> facts = Facts();
   const std::unique_ptr<DatasetSource> source =
-      OpenDatasetSource({.dataset = "nuscenes", .root = *root_, .version = "v1.0-mini"});
+      OpenDatasetSource(
+          {.dataset = "nuscenes", .root = *root_, .version = "v1.0-mini", .labels_json = {}});
   ASSERT_NE(source, nullptr);
   // Every keyframe camera image and sample maps to its scene.
   const std::vector<GroupInfo> groups = source->Groups();

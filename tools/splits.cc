@@ -64,7 +64,7 @@ std::vector<splits::SceneInfo> LoadScenes(pipeline::DatasetSource& source, const
 
 std::unique_ptr<pipeline::DatasetSource> OpenSource(const DatasetFlags& flags) {
   return pipeline::OpenDatasetSource(
-      {.dataset = flags.dataset, .root = flags.dataroot, .version = flags.version});
+      {.dataset = flags.dataset, .root = flags.dataroot, .version = flags.version, .labels_json = {}});
 }
 
 // Indices of `names` in `scenes`; every name must be known (RequireKnownNames did that).
