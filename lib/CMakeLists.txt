@@ -59,6 +59,7 @@ bev_module(labels     DEPS bev_scene bev_raster bev_visibility)
 bev_module(records    DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS PkgConfig::ARCHIVE nlohmann_json::nlohmann_json)
 bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json)
 bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json Threads::Threads)
+bev_module(fuse       DEPS bev_core bev_geom)
 bev_module(splits     DEPS bev_core bev_geom PRIVATE_DEPS GEOS::geos_c nlohmann_json::nlohmann_json)
 bev_module(pipeline   DEPS bev_dataset bev_labels bev_records Threads::Threads PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_compile_definitions(bev_pipeline PRIVATE BEV_SPLITS_DIR="${CMAKE_SOURCE_DIR}/splits"
