@@ -38,6 +38,8 @@ find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+# GDAL: the fused maps are Cloud-Optimized GeoTIFFs (COG driver, GDAL >= 3.1).
+find_package(GDAL CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)

@@ -61,6 +61,7 @@ bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEP
 bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json Threads::Threads)
 bev_module(fuse       DEPS bev_core bev_geom)
 bev_module(splits     DEPS bev_core bev_geom PRIVATE_DEPS GEOS::geos_c nlohmann_json::nlohmann_json)
+bev_module(fusemap    DEPS bev_fuse bev_records bev_eval bev_viewer PRIVATE_DEPS GDAL::GDAL nlohmann_json::nlohmann_json)
 bev_module(pipeline   DEPS bev_dataset bev_labels bev_records Threads::Threads PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_compile_definitions(bev_pipeline PRIVATE BEV_SPLITS_DIR="${CMAKE_SOURCE_DIR}/splits"
                            BEV_LAYERSETS_DIR="${CMAKE_SOURCE_DIR}/layersets"

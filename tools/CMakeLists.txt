@@ -4,4 +4,4 @@ add_executable(bevforge ${tool_sources})
 target_compile_definitions(bevforge PRIVATE BEV_VERSION="${BEV_VERSION}")
 target_include_directories(bevforge PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(bevforge PRIVATE bev_pipeline bev_synth bev_dataset bev_records bev_labels
-                      bev_viewer bev_splits bev_eval CLI11::CLI11 nlohmann_json::nlohmann_json)
+                      bev_viewer bev_splits bev_eval bev_fusemap CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   bev::tools::RegisterSplits(app, &action);
   bev::tools::RegisterView(app, &action);
   bev::tools::RegisterEval(app, &action);
+  bev::tools::RegisterFuse(app, &action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

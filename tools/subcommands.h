@@ -18,5 +18,6 @@ void RegisterMerge(CLI::App& app, Action* action);
 void RegisterSplits(CLI::App& app, Action* action);
 void RegisterView(CLI::App& app, Action* action);
 void RegisterEval(CLI::App& app, Action* action);
+void RegisterFuse(CLI::App& app, Action* action);
 
 }  // namespace bev::tools

@@ -1,0 +1,55 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "fuse/log_odds.h"
+#include "fusemap/cog_writer.h"
+#include "fusemap/label_inputs.h"
+#include "fusemap/map_crs.h"
+
+namespace bev::fusemap {
+
+// `bevforge fuse`: what to fuse and how (README, "Fused maps").
+struct FuseOptions {
+  std::filesystem::path labels_dir;  // a bevforge output with shards
+  std::filesystem::path pred_dir;    // optional: predictions keyed like the labels
+  std::filesystem::path out_dir;     // MAPDIR
+  LabelSelection selection;
+  // Camera labels (bevforge-sample-v1) do not record their location: the
+  // map is placed at `selection.location`, which must then be given.
+  double resolution_m = 0.25;
+  fuse::FusionParams params;
+  std::vector<std::string> layers;  // layer names to fuse; empty = all
+  BandType band_type = BandType::kFloat32;
+  Compression compression = Compression::kDeflate;
+  int block_cells = 1024;  // accumulation block side: 4 * (layers + 1) * block_cells^2 bytes
+  int preview_max_px = 2048;
+  // Progress: start(total label-block visits, title), advance(n), finish().
+  std::function<void(std::uint64_t, const std::string&)> progress_start;
+  std::function<void(std::uint64_t)> progress_advance;
+  std::function<void()> progress_finish;
+};
+
+struct FusedMapReport {
+  std::string name;
+  std::filesystem::path tif, preview;
+  std::size_t labels = 0;
+  std::size_t samples = 0;
+  fuse::MapGrid grid;
+  std::uint64_t observed_cells = 0;  // map cells with at least one observation
+  MapCrs crs;
+  double seconds = 0;
+};
+
+// Reads the labels, fuses one map per scene (or one of all selected scenes
+// with selection.location), writes MAPDIR/<name>.tif (COG), <name>.png (the
+// preview: viewer palette, legend, ego trajectory) and MAPDIR/fuse.json, each
+// through a temp name. Throws InputError on bad input (labels, predictions),
+// std::invalid_argument on options that do not fit the labels.
+std::vector<FusedMapReport> RunFuse(const FuseOptions& options);
+
+}  // namespace bev::fusemap
