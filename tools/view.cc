@@ -9,6 +9,7 @@
 #include "core/input_error.h"
 #include "dataset/argoverse/calibration.h"
 #include "dataset/nuscenes/tables.h"
+#include "fusemap/fuse_run.h"
 #include "imageio/jpeg.h"
 #include "tools/subcommands.h"
 #include "viewer/gallery.h"
@@ -454,8 +455,20 @@ std::vector<fs::path> SceneLabels(const std::vector<fs::path>& all, const ViewFl
   return selected;
 }
 
+// A fused map (bevforge fuse): its figure with the ego trajectory.
+int ViewFusedMap(const fs::path& tif, const ViewFlags& flags) {
+  const fusemap::FusedMap map = fusemap::ReadFusedMap(tif, 2048);
+  const fs::path out = flags.out_file.empty() ? fs::path("bevforge-view.png") : fs::path(flags.out_file);
+  WriteFileAtomic(out, fusemap::FusedMapFigurePng(map, tif.filename().string() + "  [" +
+                                                        map.Metadata("BEVFORGE_DATASET") + " " +
+                                                        map.Metadata("BEVFORGE_LOCATION") + ", fused map]"));
+  std::cout << "wrote " << out.string() << " (fused map " << map.grid.width << "x" << map.grid.height << ")\n";
+  return 0;
+}
+
 int RunView(const ViewFlags& flags) {
   const fs::path input = flags.inputs.front();
+  if (input.extension() == ".tif" || input.extension() == ".tiff") return ViewFusedMap(input, flags);
   fs::path label_dir;
   fs::path labels_json;
   std::vector<Item> items;
@@ -582,7 +595,7 @@ void RegisterView(CLI::App& app, Action* action) {
       "Render labels as figures: BEV map (camera labels far at the top, ego/lidar labels forward "
       "up with the ego car and camera fields of view) + legend (+ camera overlay)");
   sub->add_option("inputs", flags->inputs,
-                  "LABEL.png|.npy or OUTDIR (the folder with labels.json), then optional label "
+                  "LABEL.png|.npy, OUTDIR (the folder with labels.json) or a fused MAP.tif, then optional label "
                   "keys (paths under OUTDIR, extension optional) for a contact sheet")
       ->required();
   sub->add_option("--dataroot", flags->dataroot,

@@ -245,6 +245,8 @@ FusedMap ReadFusedMap(const fs::path& path, int max_side_px) {
       if (GDALGetRasterDataType(band) == GDT_Byte)
         for (float& v : plane) v /= 255.0f;
       map.layer_names.push_back(GDALGetDescription(band));
+      const char* bit = GDALGetMetadataItem(band, "BIT", nullptr);
+      map.layer_bits.push_back(bit ? std::atoi(bit) : b - 1);
       map.probability.push_back(std::move(plane));
     }
   }

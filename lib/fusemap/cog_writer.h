@@ -63,6 +63,7 @@ struct FusedMap {
   fuse::MapGrid grid;
   std::string crs_wkt;
   std::vector<std::string> layer_names;
+  std::vector<int> layer_bits;  // the bands' BIT metadata (palette colour)
   std::vector<std::vector<float>> probability;  // [layer][row * width + col]
   std::vector<float> count;
   std::vector<std::pair<std::string, std::string>> metadata;

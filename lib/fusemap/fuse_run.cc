@@ -6,6 +6,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 #include <stdexcept>
 
 #include "core/files.h"
@@ -83,6 +84,26 @@ void SweepTempFiles(const fs::path& dir) {
 }
 
 }  // namespace
+
+std::vector<std::uint8_t> FusedMapFigurePng(const FusedMap& fused, const std::string& title) {
+  viewer::FusedMapPicture picture;
+  picture.width = fused.grid.width;
+  picture.height = fused.grid.height;
+  picture.resolution_m = fused.grid.resolution_m;
+  picture.layer_names = fused.layer_names;
+  picture.layer_bits = fused.layer_bits;
+  for (const auto& plane : fused.probability) picture.probability.push_back(plane.data());
+  picture.count = fused.count.data();
+  std::stringstream points(fused.Metadata("BEVFORGE_EGO_TRAJECTORY"));
+  for (std::string point; std::getline(points, point, ';');) {
+    double x = 0, y = 0;
+    if (std::sscanf(point.c_str(), "%lf,%lf", &x, &y) != 2) continue;
+    picture.trajectory_px.emplace_back((x - fused.grid.x_min_m) / fused.grid.resolution_m,
+                                       (fused.grid.y_max_m - y) / fused.grid.resolution_m);
+  }
+  picture.title = title;
+  return viewer::EncodeFigurePng(viewer::RenderFusedMapFigure(picture));
+}
 
 std::vector<FusedMapReport> RunFuse(const FuseOptions& options) {
   fuse::CheckFusionParams(options.params);
@@ -207,21 +228,11 @@ std::vector<FusedMapReport> RunFuse(const FuseOptions& options) {
     if (options.progress_finish) options.progress_finish();
 
     // The preview is drawn from the written file (its overviews for a big map).
-    const FusedMap fused = ReadFusedMap(report.tif, options.preview_max_px);
-    viewer::FusedMapPicture picture;
-    picture.width = fused.grid.width;
-    picture.height = fused.grid.height;
-    picture.resolution_m = fused.grid.resolution_m;
-    picture.layer_names = fused.layer_names;
-    picture.layer_bits = layer_bits;
-    for (const auto& plane : fused.probability) picture.probability.push_back(plane.data());
-    picture.count = fused.count.data();
-    for (const auto& [x, y] : trajectory)
-      picture.trajectory_px.emplace_back((x - fused.grid.x_min_m) / fused.grid.resolution_m,
-                                         (fused.grid.y_max_m - y) / fused.grid.resolution_m);
-    picture.title = plan.name + "  [" + spec.dataset + " " + plan.location + ", " +
-                    std::to_string(report.labels) + " labels fused, " + Format("%g", options.resolution_m) + " m]";
-    WriteFileAtomic(report.preview, viewer::EncodeFigurePng(viewer::RenderFusedMapFigure(picture)));
+    WriteFileAtomic(report.preview,
+                    FusedMapFigurePng(ReadFusedMap(report.tif, options.preview_max_px),
+                                      plan.name + "  [" + spec.dataset + " " + plan.location + ", " +
+                                          std::to_string(report.labels) + " labels fused, " +
+                                          Format("%g", options.resolution_m) + " m]"));
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     ojson crs = {{"name", report.crs.name}, {"proj", report.crs.proj}, {"wkt", report.crs.wkt}};

@@ -52,4 +52,10 @@ struct FusedMapReport {
 // std::invalid_argument on options that do not fit the labels.
 std::vector<FusedMapReport> RunFuse(const FuseOptions& options);
 
+// The figure of a fused map read back (ReadFusedMap): its layers in the label
+// palette, never-observed cells black, and the ego trajectory of its
+// BEVFORGE_EGO_TRAJECTORY metadata in red. What fuse writes as the preview
+// and `bevforge view MAP.tif` shows.
+std::vector<std::uint8_t> FusedMapFigurePng(const FusedMap& map, const std::string& title);
+
 }  // namespace bev::fusemap

@@ -1,0 +1,250 @@
+"""bevforge fuse end to end on a synthetic nuScenes scene, checked with GDAL's
+Python bindings and numpy, independently of the C++ code:
+
+- the drivable band thresholded at 0.5 against the synthetic city's drivable
+  polygons rasterised here (scanline even-odd fill at cell centres): IoU >= 0.99
+  over the observed cells, for ego labels and for camera labels;
+- georeference: a CRS, pixel size = --resolution, and a map-frame point placed
+  at the latitude/longitude computed here from the devkit origin (local
+  ellipsoidal radii of WGS84, no PROJ) within 0.5 m;
+- the file is a valid COG (GDAL's own validator; LAYOUT=COG, tiles, overviews);
+- predictions: a constant float32 score p gives sigmoid(min(n logit p, clamp))
+  at a cell observed n times;
+- uint8 + ZSTD bands, band names, fuse.json, the preview and `view MAP.tif`;
+- kill -9 during fuse leaves no partial GeoTIFF under a final name;
+- bad input (no --location for camera labels, a PNG-only output) exits 2.
+"""
+import json
+import math
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from PIL import Image
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from e2e_common import BINARY, kill_after, run  # noqa: E402
+
+from osgeo import gdal, osr  # noqa: E402
+from osgeo_utils.samples import validate_cloud_optimized_geotiff  # noqa: E402
+
+gdal.UseExceptions()
+
+# views-and-layers.md, "Geodetic origins".
+BOSTON = (42.336849169438615, -71.05785369873047)
+RES = 0.25
+
+
+def drivable_polygons(dataroot, location):
+    m = json.loads((dataroot / "maps" / "expansion" / f"{location}.json").read_text())
+    nodes = {n["token"]: (n["x"], n["y"]) for n in m["node"]}
+    polygons = {p["token"]: p for p in m["polygon"]}
+    out = []
+    for record in m["drivable_area"]:
+        for token in record["polygon_tokens"]:
+            p = polygons[token]
+            rings = [[nodes[t] for t in p["exterior_node_tokens"]]]
+            rings += [[nodes[t] for t in h["node_tokens"]] for h in p["holes"]]
+            out.append([np.array(r, dtype=np.float64) for r in rings])
+    return out
+
+
+def rasterise(polygons, x0, y_top, res, width, height):
+    """Even-odd fill per polygon (exterior + holes) at cell centres, OR over polygons;
+    row 0 is the northern edge (as a north-up GeoTIFF)."""
+    mask = np.zeros((height, width), dtype=bool)
+    xs = x0 + (np.arange(width) + 0.5) * res
+    for rings in polygons:
+        edges = []
+        for ring in rings:
+            a = ring
+            b = np.roll(ring, -1, axis=0)
+            edges.append(np.concatenate([a, b], axis=1))
+        e = np.concatenate(edges)  # x1 y1 x2 y2
+        for row in range(height):
+            y = y_top - (row + 0.5) * res
+            crosses = (e[:, 1] > y) != (e[:, 3] > y)
+            if not crosses.any():
+                continue
+            c = e[crosses]
+            x_at = c[:, 0] + (y - c[:, 1]) * (c[:, 2] - c[:, 0]) / (c[:, 3] - c[:, 1])
+            inside = (np.sum(xs[:, None] < x_at[None, :], axis=1) % 2) == 1
+            mask[row] |= inside
+    return mask
+
+
+def read_map(path):
+    ds = gdal.Open(str(path))
+    bands = {ds.GetRasterBand(i + 1).GetDescription(): ds.GetRasterBand(i + 1).ReadAsArray()
+             for i in range(ds.RasterCount)}
+    return ds, bands
+
+
+def check_drivable_iou(dataroot, tif, what):
+    ds, bands = read_map(tif)
+    gt = ds.GetGeoTransform()
+    truth = rasterise(drivable_polygons(dataroot, "boston-seaport"), gt[0], gt[3], gt[1],
+                      ds.RasterXSize, ds.RasterYSize)
+    observed = bands["observations"] > 0
+    drivable = bands["drivable_area"]
+    fused = (drivable / 255.0 if drivable.dtype == np.uint8 else drivable) > 0.5
+    inter = np.sum(fused & truth & observed)
+    union = np.sum((fused | truth) & observed)
+    iou = inter / union
+    print(f"{what}: drivable IoU {iou:.4f} over {observed.sum()} observed cells "
+          f"({truth[observed].sum()} drivable)")
+    assert observed.sum() > 50_000, observed.sum()
+    assert truth[observed].sum() > 10_000, "the scene must see real drivable area"
+    assert iou >= 0.99, f"{what}: IoU {iou}"
+
+
+def expected_lat_lon(x, y, origin):
+    """Map frame (easting, northing of a transverse Mercator on the origin) ->
+    lat/lon, to first order with WGS84's meridional and normal radii at the
+    origin. Within 1 km of it the neglected terms are below ~5 cm."""
+    a, f = 6378137.0, 1 / 298.257223563
+    e2 = f * (2 - f)
+    lat0 = math.radians(origin[0])
+    w = math.sqrt(1 - e2 * math.sin(lat0) ** 2)
+    n = a / w
+    m = a * (1 - e2) / w ** 3
+    return origin[0] + math.degrees(y / m), origin[1] + math.degrees(x / (n * math.cos(lat0)))
+
+
+def check_georeference(tif, dataroot):
+    ds = gdal.Open(str(tif))
+    gt = ds.GetGeoTransform()
+    assert gt[1] == RES and gt[5] == -RES and gt[2] == 0 and gt[4] == 0, gt
+    srs = osr.SpatialReference(wkt=ds.GetProjection())
+    assert srs.IsProjected(), ds.GetProjection()
+    # A landmark: the first node of the first drivable polygon (map frame).
+    x, y = drivable_polygons(dataroot, "boston-seaport")[0][0][0]
+    wgs84 = osr.SpatialReference()
+    wgs84.ImportFromEPSG(4326)
+    wgs84.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+    srs.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+    lon, lat, _ = osr.CoordinateTransformation(srs, wgs84).TransformPoint(x, y)
+    lat_e, lon_e = expected_lat_lon(x, y, BOSTON)
+    dn = math.radians(lat - lat_e) * 6_367_000
+    de = math.radians(lon - lon_e) * 6_388_000 * math.cos(math.radians(lat_e))
+    err = math.hypot(dn, de)
+    print(f"landmark ({x:.2f}, {y:.2f}) -> {lat:.8f}, {lon:.8f}; expected {lat_e:.8f}, {lon_e:.8f}: {err:.3f} m")
+    assert err < 0.5, err
+    # The origin itself (0, 0) must be the devkit origin.
+    lon0, lat0, _ = osr.CoordinateTransformation(srs, wgs84).TransformPoint(0.0, 0.0)
+    assert abs(lat0 - BOSTON[0]) < 1e-9 and abs(lon0 - BOSTON[1]) < 1e-9
+
+
+def check_cog(tif, compression):
+    warnings, errors, details = validate_cloud_optimized_geotiff.validate(str(tif), full_check=True)
+    assert not errors, errors
+    ds = gdal.Open(str(tif))
+    structure = ds.GetMetadata("IMAGE_STRUCTURE")
+    assert structure.get("LAYOUT") == "COG", structure
+    assert structure.get("COMPRESSION") == compression, structure
+    band = ds.GetRasterBand(1)
+    assert band.GetBlockSize() == [512, 512], band.GetBlockSize()
+    assert band.GetOverviewCount() >= 1
+    info = subprocess.run(["gdalinfo", str(tif)], capture_output=True, text=True, check=True).stdout
+    assert "LAYOUT=COG" in info and "Overviews:" in info
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = pathlib.Path(tmp)
+        ds = tmp / "ds"
+        run("synth", "nuscenes", ds, "--scenes", 1, "--samples", 12, "--seed", 5)
+        run("generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini", "--out", tmp / "ego",
+            "--preset", "lss", "--format", "shards", "--quiet")
+        run("generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini", "--out", tmp / "cam",
+            "--format", "png,shards", "--quiet")
+        run("generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini", "--out", tmp / "png",
+            "--preset", "lss", "--quiet")
+
+        # Ego labels: one map per scene, placed by each sample's own location.
+        maps = tmp / "maps"
+        out = run("fuse", "--labels", tmp / "ego", "--out", maps, "--quiet").stdout
+        print(out.strip())
+        tif = maps / "scene-0001.tif"
+        check_drivable_iou(ds, tif, "ego labels")
+        check_georeference(tif, ds)
+        check_cog(tif, "DEFLATE")
+        _, bands = read_map(tif)
+        assert list(bands) == ["vehicle", "pedestrian", "drivable_area", "ped_crossing", "walkway",
+                               "carpark", "observations"], list(bands)
+        unobserved = bands["observations"] == 0
+        assert np.allclose(bands["drivable_area"][unobserved], 0.5), "unobserved cells keep the prior"
+        doc = json.loads((maps / "fuse.json").read_text())
+        m = doc["maps"][0]
+        assert doc["format"] == "bevforge-fuse-v1" and m["file"] == "scene-0001.tif"
+        assert m["crs"]["origin"] == {"lat_deg": BOSTON[0], "lon_deg": BOSTON[1]}
+        assert m["labels"] == 12 and m["samples"] == 12 and len(m["ego_trajectory"]) == 12
+        assert doc["fusion"]["prior"] == 0.5 and doc["fusion"]["log_odds_clamp"] == 10
+        ds_gdal = gdal.Open(str(tif))
+        assert abs(m["extent"]["x_min_m"] - ds_gdal.GetGeoTransform()[0]) < 1e-9
+        preview = Image.open(maps / "scene-0001.png").convert("RGB")
+        assert preview.width > 600
+
+        # `view` on the map draws it with the trajectory (red, the marker colour).
+        figure = tmp / "view.png"
+        run("view", tif, "--out", figure)
+        pixels = np.asarray(Image.open(figure).convert("RGB")).reshape(-1, 3)
+        red = np.sum((pixels[:, 0] == 220) & (pixels[:, 1] == 0) & (pixels[:, 2] == 0))
+        assert red > 100, red
+
+        # Camera labels record no location: refused without --location, fused with it.
+        bad = run("fuse", "--labels", tmp / "cam", "--out", tmp / "nomaps", "--quiet", check=False)
+        assert bad.returncode == 2 and "--location" in bad.stderr, bad.stderr
+        run("fuse", "--labels", tmp / "cam", "--out", tmp / "cammaps", "--location", "boston-seaport",
+            "--quiet", "--band-type", "uint8", "--compress", "zstd", "--layers", "drivable_area,walkway")
+        camtif = tmp / "cammaps" / "boston-seaport.tif"
+        check_drivable_iou(ds, camtif, "camera labels")
+        check_cog(camtif, "ZSTD")
+        cam_ds = gdal.Open(str(camtif))
+        assert cam_ds.RasterCount == 3 and cam_ds.GetRasterBand(1).DataType == gdal.GDT_Byte
+        assert cam_ds.GetRasterBand(2).GetDescription() == "walkway"
+
+        # A PNG-only output has no poses.
+        bad = run("fuse", "--labels", tmp / "png", "--out", tmp / "nomaps", "--quiet", check=False)
+        assert bad.returncode == 2 and "shards" in bad.stderr, bad.stderr
+
+        # Predictions: a constant 0.8 for drivable_area, everything else 0.5.
+        pred = tmp / "pred"
+        pred.mkdir()
+        manifest = json.loads((tmp / "ego" / "shards" / "manifest.json").read_text())
+        keys = [s["key"] for s in manifest["samples"]]
+        scores = np.full((6, 200, 200), 0.5, dtype=np.float32)
+        scores[2] = 0.8
+        for key in keys:
+            np.save(pred / f"{key}.npy", scores)
+        run("fuse", "--labels", tmp / "ego", "--pred", pred, "--out", tmp / "predmaps", "--quiet",
+            "--log-odds-clamp", "3")
+        _, pb = read_map(tmp / "predmaps" / "scene-0001.tif")
+        n = pb["observations"]
+        expected = 1 / (1 + np.exp(-np.minimum(n * math.log(4.0), 3.0)))
+        assert np.allclose(pb["drivable_area"], expected, atol=1e-5), \
+            np.abs(pb["drivable_area"] - expected).max()
+        assert np.allclose(pb["walkway"], 0.5, atol=1e-6)
+        assert n.max() >= 3, "some cells must be observed often enough to clamp"
+
+        # kill -9 at a few moments: a final name is absent or a complete COG.
+        for delay in (0.2, 0.5, 1.0):
+            killed = tmp / f"killed{delay}"
+            kill_after(["fuse", "--labels", tmp / "cam", "--out", killed, "--location",
+                        "boston-seaport", "--block", "64", "--quiet"], delay)
+            for final in killed.glob("*.tif"):
+                check_cog(final, "DEFLATE")
+            leftovers = [p.name for p in killed.glob("*")] if killed.exists() else []
+            print(f"killed after {delay} s: {leftovers}")
+            # A rerun sweeps the temp files and finishes.
+            run("fuse", "--labels", tmp / "cam", "--out", killed, "--location", "boston-seaport", "--quiet")
+            assert sorted(p.name for p in killed.glob("*")) == ["boston-seaport.png", "boston-seaport.tif",
+                                                                 "fuse.json"]
+    print("ok")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
