@@ -14,6 +14,8 @@ packages=(
   libpng-dev           # 16-bit label PNGs
   libjpeg62-turbo-dev  # camera JPEGs (synthetic data, viewer)
   libarchive-dev       # tar shards
+  libgdal-dev          # bevforge fuse: fused maps written as Cloud-Optimized GeoTIFFs (COG driver)
+  gdal-bin python3-gdal  # tests/fuse_e2e_test.py checks those maps with gdalinfo and osgeo.gdal/osr
   libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev  # make fuzz / the fuzz pass of make test: libFuzzer needs clang's runtime
   python3-numpy python3-pil python3-jsonschema python3-pytest

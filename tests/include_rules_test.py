@@ -34,6 +34,8 @@ def main():
     for pure in ("geom", "raster", "visibility"):
         assert "dataset" not in closure(table, pure) and "records" not in closure(table, pure)
     assert "dataset" not in closure(table, "records"), "records must never see a dataset"
+    # The log-odds fusion is geometry over grids: no files, datasets or GDAL (fusemap has those).
+    assert closure(table, "fuse") <= {"core", "geom"}, closure(table, "fuse")
     violations = []
     checked = 0
     for path in sorted(LIB.rglob("*")):
