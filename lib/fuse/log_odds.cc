@@ -88,11 +88,15 @@ void BinaryEvidence(std::span<const std::uint64_t> cells, std::span<const int> l
   out->layers = layers;
   out->valid.resize(cells.size());
   out->evidence.resize(cells.size() * layers);
+  // A two-entry table per layer, indexed by the bit: no branches in the loop.
   float* evidence = out->evidence.data();
+  const float choice[2] = {miss, hit};
+  std::uint8_t* valid = out->valid.data();
   for (std::size_t i = 0; i < cells.size(); ++i) {
     const std::uint64_t word = cells[i];
-    out->valid[i] = ((word >> invalid_bit) & 1) ? 0 : 1;
-    for (int k = 0; k < layers; ++k) evidence[i * layers + k] = ((word >> layer_bits[k]) & 1) ? hit : miss;
+    valid[i] = static_cast<std::uint8_t>(((word >> invalid_bit) & 1) ^ 1);
+    float* e = evidence + i * layers;
+    for (int k = 0; k < layers; ++k) e[k] = choice[(word >> layer_bits[k]) & 1];
   }
 }
 
