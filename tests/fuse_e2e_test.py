@@ -11,21 +11,23 @@ Python bindings and numpy, independently of the C++ code:
 - predictions: a constant float32 score p gives sigmoid(min(n logit p, clamp))
   at a cell observed n times;
 - uint8 + ZSTD bands, band names, fuse.json, the preview and `view MAP.tif`;
-- kill -9 during fuse leaves no partial GeoTIFF under a final name;
+- kill -9 during fuse (two moments) leaves no partial GeoTIFF under a final name;
 - bad input (no --location for camera labels, a PNG-only output) exits 2.
 """
 import json
 import math
 import pathlib
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 from PIL import Image
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from e2e_common import BINARY, kill_after, run  # noqa: E402
+from e2e_common import BINARY, run  # noqa: E402
 
 from osgeo import gdal, osr  # noqa: E402
 from osgeo_utils.samples import validate_cloud_optimized_geotiff  # noqa: E402
@@ -229,19 +231,27 @@ def main():
         assert np.allclose(pb["walkway"], 0.5, atol=1e-6)
         assert n.max() >= 3, "some cells must be observed often enough to clamp"
 
-        # kill -9 at a few moments: a final name is absent or a complete COG.
-        for delay in (0.2, 0.5, 1.0):
-            killed = tmp / f"killed{delay}"
-            kill_after(["fuse", "--labels", tmp / "cam", "--out", killed, "--location",
-                        "boston-seaport", "--block", "64", "--quiet"], delay)
+        # kill -9 while the scratch GeoTIFF is written, and while the COG copy is
+        # (two temp files): no final .tif appears, or it is a complete COG.
+        killed = tmp / "killed"
+        for temps_seen in (1, 2):
+            proc = subprocess.Popen([BINARY, "fuse", "--labels", tmp / "cam", "--out", killed, "--location",
+                                     "boston-seaport", "--block", "64", "--quiet"],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            deadline = time.monotonic() + 60
+            while proc.poll() is None and time.monotonic() < deadline:
+                if killed.exists() and sum(".tif.bevtmp." in p.name for p in killed.iterdir()) >= temps_seen:
+                    break
+                time.sleep(0.002)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
             for final in killed.glob("*.tif"):
                 check_cog(final, "DEFLATE")
-            leftovers = [p.name for p in killed.glob("*")] if killed.exists() else []
-            print(f"killed after {delay} s: {leftovers}")
-            # A rerun sweeps the temp files and finishes.
-            run("fuse", "--labels", tmp / "cam", "--out", killed, "--location", "boston-seaport", "--quiet")
-            assert sorted(p.name for p in killed.glob("*")) == ["boston-seaport.png", "boston-seaport.tif",
-                                                                 "fuse.json"]
+            print(f"killed with {temps_seen} temp file(s): {sorted(p.name for p in killed.iterdir())}")
+        # A rerun sweeps the temp files and finishes.
+        run("fuse", "--labels", tmp / "cam", "--out", killed, "--location", "boston-seaport", "--quiet")
+        assert sorted(p.name for p in killed.glob("*")) == ["boston-seaport.png", "boston-seaport.tif",
+                                                            "fuse.json"]
     print("ok")
     return 0
 
