@@ -17,6 +17,7 @@ Python bindings and numpy, independently of the C++ code:
 import json
 import math
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -153,7 +154,71 @@ def check_cog(tif, compression):
     assert "LAYOUT=COG" in info and "Overviews:" in info
 
 
+def observed_cells(tif):
+    """(x0, y_top, res, observed mask) of a fused map."""
+    ds, bands = read_map(tif)
+    gt = ds.GetGeoTransform()
+    return gt[0], gt[3], gt[1], bands["observations"] > 0
+
+
+def check_split_overlap(tmp):
+    """splits check --maps: the areas it prints against the maps' observation bands
+    overlaid here on their shared lattice."""
+    ds = tmp / "ds3"
+    run("synth", "nuscenes", ds, "--scenes", 3, "--samples", 4, "--seed", 3)
+    run("generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini", "--out", tmp / "ego3",
+        "--preset", "lss", "--format", "shards", "--quiet")
+    maps = tmp / "maps3"
+    run("fuse", "--labels", tmp / "ego3", "--out", maps, "--quiet")
+    doc = json.loads((maps / "fuse.json").read_text())
+    by_location = {}
+    for m in doc["maps"]:
+        by_location.setdefault(m["location"], []).append(m)
+    location, pair = next((loc, ms) for loc, ms in by_location.items() if len(ms) == 2)
+    train, val = pair[0]["scenes"][0], pair[1]["scenes"][0]
+    (tmp / "train.txt").write_text(train + "\n")
+    (tmp / "val.txt").write_text(val + "\n")
+    out = run("splits", "check", "--dataroot", ds, "--version", "v1.0-mini", "--train", tmp / "train.txt",
+              "--val", tmp / "val.txt", "--maps", maps, "--maps-out", tmp / "fig").stdout
+    line = next(l for l in out.splitlines() if l.startswith("wrote") and location in l)
+    val_m2 = float(line.split("observed val ")[1].split(" m2")[0])
+    both_m2 = float(line.split("also by train ")[1].split(" m2")[0])
+    # Independently: overlay the two observation masks by their geotransforms.
+    a, b = observed_cells(maps / pair[0]["file"]), observed_cells(maps / pair[1]["file"])
+    res = a[2]
+    x0, y1 = min(a[0], b[0]), max(a[1], b[1])
+    x1 = max(a[0] + a[3].shape[1] * res, b[0] + b[3].shape[1] * res)
+    y0 = min(a[1] - a[3].shape[0] * res, b[1] - b[3].shape[0] * res)
+    canvas = np.zeros((round((y1 - y0) / res), round((x1 - x0) / res), 2), dtype=bool)
+    for k, (mx, my, _, mask) in enumerate((a, b)):
+        r, c = round((y1 - my) / res), round((mx - x0) / res)
+        canvas[r:r + mask.shape[0], c:c + mask.shape[1], k] |= mask
+    expect_val = canvas[..., 1].sum() * res * res
+    expect_both = (canvas[..., 0] & canvas[..., 1]).sum() * res * res
+    print(f"split overlap at {location}: val {val_m2} m2 (expected {expect_val}), both {both_m2} (expected {expect_both})")
+    assert abs(val_m2 - expect_val) < 1 and abs(both_m2 - expect_both) < 1
+    assert Image.open(tmp / "fig" / f"overlap-{location}.png").width > 600
+    # The synthetic scenes do not overlap; a val "scene" whose map is a copy of the
+    # train scene's overlaps it everywhere it was observed.
+    twin = tmp / "maps3twin"
+    twin.mkdir()
+    shutil.copy(maps / pair[0]["file"], twin / "a.tif")
+    shutil.copy(maps / pair[0]["file"], twin / "b.tif")
+    twin_doc = dict(doc, maps=[dict(pair[0], file="a.tif"), dict(pair[0], file="b.tif", scenes=[val])])
+    (twin / "fuse.json").write_text(json.dumps(twin_doc))
+    out = run("splits", "check", "--dataroot", ds, "--version", "v1.0-mini", "--train", tmp / "train.txt",
+              "--val", tmp / "val.txt", "--maps", twin).stdout
+    line = next(l for l in out.splitlines() if l.startswith("wrote") and location in l)
+    both_m2 = float(line.split("also by train ")[1].split(" m2")[0])
+    expect = a[3].sum() * res * res
+    print(f"twin maps: both {both_m2} m2 (expected {expect})")
+    assert expect > 1000 and abs(both_m2 - expect) < 1
+    assert (twin / f"overlap-{location}.png").exists()
+
+
 def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        check_split_overlap(pathlib.Path(tmp))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
         ds = tmp / "ds"

@@ -10,6 +10,7 @@
 #include "dataset/argoverse/log.h"
 #include "dataset/argoverse/log_files.h"
 #include "dataset/nuscenes/tables.h"
+#include "fusemap/split_overlap.h"
 #include "pipeline/name_list.h"
 #include "splits/assign.h"
 #include "splits/overlap.h"
@@ -38,6 +39,8 @@ struct CheckFlags {
   fs::path train_file, val_file;
   std::string preset;
   fs::path json_out;
+  fs::path maps_dir;      // fused per-scene maps (bevforge fuse) to draw the overlap on
+  fs::path figures_dir;   // where overlap-<location>.png go (default: maps_dir)
   bool fail_on_overlap = false;
 };
 
@@ -249,6 +252,22 @@ int RunCheck(const CheckFlags& flags) {
                              IndicesOf(scenes, lists.val), flags.data.tolerance_m2);
   std::cout << splits::OverlapReportTable(report);
   if (!flags.json_out.empty()) WriteFileAtomic(flags.json_out, splits::OverlapReportJson(report));
+  if (!flags.maps_dir.empty()) {
+    const fs::path figures = flags.figures_dir.empty() ? flags.maps_dir : flags.figures_dir;
+    const auto overlaps = fusemap::DrawSplitOverlap(
+        flags.maps_dir, std::set<std::string>(lists.train.begin(), lists.train.end()),
+        std::set<std::string>(lists.val.begin(), lists.val.end()));
+    for (const fusemap::LocationOverlap& o : overlaps) {
+      const fs::path file = figures / ("overlap-" + o.location + ".png");
+      WriteFileAtomic(file, o.figure_png);
+      std::cout << "wrote " << file.string() << " (" << o.location << ": " << o.train_maps << " train, "
+                << o.val_maps << " val maps; observed val " << o.val_m2 << " m2, also by train " << o.both_m2
+                << " m2)\n";
+    }
+    if (overlaps.empty())
+      std::cout << "no location of " << flags.maps_dir.string()
+                << " has fused maps of both train and val scenes (bevforge fuse, one map per scene)\n";
+  }
   return flags.fail_on_overlap && report.ExceedsTolerance() ? 3 : 0;
 }
 
@@ -351,6 +370,11 @@ void RegisterSplits(CLI::App& app, Action* action) {
       ->excludes(train)
       ->excludes(val);
   check->add_option("--json", check_flags->json_out, "Also write the report as JSON here");
+  check->add_option("--maps", check_flags->maps_dir,
+                    "Fused per-scene maps (bevforge fuse MAPDIR): draw where train and val were both "
+                    "observed, one overlap-<location>.png per location")
+      ->check(CLI::ExistingDirectory);
+  check->add_option("--maps-out", check_flags->figures_dir, "Where the overlap figures go (default: --maps)");
   check->add_flag("--fail-on-overlap", check_flags->fail_on_overlap,
                   "Exit 3 when the overlap exceeds --tolerance-m2");
   check->callback([=] {

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <utility>
 #include <opencv2/imgproc.hpp>
 
 #include "viewer/palette.h"
@@ -105,6 +107,48 @@ RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
     cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
     cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(colour), cv::FILLED);
     Text(mat, name, lx + kSwatch + 6, y + 10, 0.38);
+  }
+  return figure;
+}
+
+RgbImage RenderOverlapFigure(const OverlapPicture& p) {
+  static constexpr Rgb kTrain{31, 119, 180}, kVal{255, 127, 14}, kBoth{214, 39, 40};
+  const int scale = std::max(1, 600 / std::max(1, std::max(p.width, p.height)));
+  const int panel_w = p.width * scale, panel_h = p.height * scale;
+  const int width = kMargin + panel_w + kMargin + kLegendWidth + kMargin;
+  const int height = kTitle + std::max(panel_h + kBelow, 4 * kRow) + kMargin;
+  RgbImage figure(std::max(width, 760), height, kBackgroundColor);
+  const int x0 = kMargin, y0 = kTitle;
+  for (int r = 0; r < p.height; ++r)
+    for (int c = 0; c < p.width; ++c) {
+      const std::uint8_t s = p.cells[static_cast<std::size_t>(r) * p.width + c];
+      const Rgb colour = s == 3 ? kBoth : s == 2 ? kVal : s == 1 ? kTrain : kEmptyColor;
+      for (int dy = 0; dy < scale; ++dy)
+        for (int dx = 0; dx < scale; ++dx) {
+          std::uint8_t* px =
+              &figure.rgb[(static_cast<std::size_t>(y0 + r * scale + dy) * figure.width + x0 + c * scale + dx) * 3];
+          px[0] = colour.r;
+          px[1] = colour.g;
+          px[2] = colour.b;
+        }
+    }
+  cv::Mat mat(figure.height, figure.width, CV_8UC3, figure.rgb.data());
+  Text(mat, p.title, kMargin, 19, 0.45);
+  const double bar_m = ScaleBarMetres(p.width * p.resolution_m);
+  const int bar_px = static_cast<int>(std::lround(bar_m / p.resolution_m * scale));
+  const int bar_y = y0 + panel_h + 18;
+  cv::line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
+  char label[32];
+  std::snprintf(label, sizeof label, "%g m", bar_m);
+  Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
+  const int lx = x0 + panel_w + kMargin;
+  const std::pair<Rgb, const char*> entries[] = {
+      {kTrain, "train only"}, {kVal, "val only"}, {kBoth, "train and val"}, {kEmptyColor, "neither"}};
+  for (int j = 0; j < 4; ++j) {
+    const int y = y0 + j * kRow;
+    cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
+    cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(entries[j].first), cv::FILLED);
+    Text(mat, entries[j].second, lx + kSwatch + 6, y + 10, 0.38);
   }
   return figure;
 }

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -27,5 +28,17 @@ struct FusedMapPicture {
 // observed it) scaled up to at least ~600 px, the trajectory in red with its
 // start marked, a scale bar, and a legend in the label palette.
 RgbImage RenderFusedMapFigure(const FusedMapPicture& picture);
+
+// Where two splits' fused maps were observed: cells[i] bit 0 = some train
+// map observed it, bit 1 = some val map did; north up, row 0 north.
+struct OverlapPicture {
+  int width = 0;
+  int height = 0;
+  double resolution_m = 0;
+  std::vector<std::uint8_t> cells;
+  std::string title;
+};
+// Train only blue, val only orange, both red, neither white; scale bar, legend.
+RgbImage RenderOverlapFigure(const OverlapPicture& picture);
 
 }  // namespace bev::viewer
