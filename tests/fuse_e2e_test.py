@@ -12,6 +12,8 @@ Python bindings and numpy, independently of the C++ code:
   at a cell observed n times;
 - uint8 + ZSTD bands, band names, fuse.json, the preview and `view MAP.tif`;
 - kill -9 during fuse (two moments) leaves no partial GeoTIFF under a final name;
+- Argoverse: a local metric CRS named by the city;
+- splits check --maps: its areas against the maps' observation bands;
 - bad input (no --location for camera labels, a PNG-only output) exits 2.
 """
 import json
@@ -216,8 +218,28 @@ def check_split_overlap(tmp):
     assert (twin / f"overlap-{location}.png").exists()
 
 
+def check_argoverse_local_crs(tmp):
+    """Argoverse city frames have no published origin: a local metric CRS named by city."""
+    root = tmp / "av"
+    run("synth", "argoverse", root, "--logs", 1, "--frames", 4, "--seed", 2)
+    run("generate", "argoverse", "--root", root, "--splits", "train1", "--out", tmp / "avego",
+        "--preset", "lss", "--format", "shards", "--quiet")
+    run("fuse", "--labels", tmp / "avego", "--out", tmp / "avmaps", "--quiet")
+    m = json.loads((tmp / "avmaps" / "fuse.json").read_text())["maps"][0]
+    city = m["location"]
+    assert city and m["crs"]["proj"] == "" and "origin" not in m["crs"], m["crs"]
+    ds = gdal.Open(str(tmp / "avmaps" / m["file"]))
+    srs = osr.SpatialReference(wkt=ds.GetProjection())
+    assert srs.IsLocal() and not srs.IsProjected() and not srs.IsGeographic(), ds.GetProjection()
+    assert f"argoverse {city} city frame" in ds.GetProjection(), ds.GetProjection()
+    assert srs.GetLinearUnits() == 1.0
+    assert ds.GetGeoTransform()[1] == RES
+    print(f"argoverse: {m['file']} in the local CRS of {city}")
+
+
 def main():
     with tempfile.TemporaryDirectory() as tmp:
+        check_argoverse_local_crs(pathlib.Path(tmp))
         check_split_overlap(pathlib.Path(tmp))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
