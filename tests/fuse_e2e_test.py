@@ -16,6 +16,7 @@ Python bindings and numpy, independently of the C++ code:
 - splits check --maps: its areas against the maps' observation bands;
 - bad input (no --location for camera labels, a PNG-only output) exits 2.
 """
+import io
 import json
 import math
 import pathlib
@@ -23,6 +24,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 
@@ -294,6 +296,28 @@ def main():
         cam_ds = gdal.Open(str(camtif))
         assert cam_ds.RasterCount == 3 and cam_ds.GetRasterBand(1).DataType == gdal.GDT_Byte
         assert cam_ds.GetRasterBand(2).GetDescription() == "walkway"
+
+        # A sample record without its pose: exit 2 naming the tar, the key's .json and the field.
+        broken = tmp / "broken"
+        shutil.copytree(tmp / "ego", broken)
+        tar_path = broken / "shards" / "all-000000.tar"
+        with tarfile.open(tmp / "ego" / "shards" / "all-000000.tar") as src, \
+                tarfile.open(tar_path, "w", format=tarfile.USTAR_FORMAT) as dst:
+            victim = None
+            for member in src.getmembers():
+                data = src.extractfile(member).read()
+                if member.name.endswith(".json") and victim is None:
+                    victim = member.name
+                    record = json.loads(data)
+                    del record["world_from_view"]
+                    data = json.dumps(record).encode()
+                info = tarfile.TarInfo(member.name)
+                info.size = len(data)
+                dst.addfile(info, io.BytesIO(data))
+        bad = run("fuse", "--labels", broken, "--out", tmp / "nomaps", "--quiet", check=False)
+        assert bad.returncode == 2, bad.stderr
+        assert "all-000000.tar" in bad.stderr and victim in bad.stderr and "world_from_view" in bad.stderr, bad.stderr
+        assert not (tmp / "nomaps").exists() or not list((tmp / "nomaps").glob("*.tif"))
 
         # A PNG-only output has no poses.
         bad = run("fuse", "--labels", tmp / "png", "--out", tmp / "nomaps", "--quiet", check=False)
