@@ -10,6 +10,7 @@ Python bindings and numpy, independently of the C++ code:
 - the file is a valid COG (GDAL's own validator; LAYOUT=COG, tiles, overviews);
 - predictions: a constant float32 score p gives sigmoid(min(n logit p, clamp))
   at a cell observed n times;
+- the same bytes at another --block;
 - uint8 + ZSTD bands, band names, fuse.json, the preview and `view MAP.tif`;
 - kill -9 during fuse (two moments) leaves no partial GeoTIFF under a final name;
 - Argoverse: a local metric CRS named by the city;
@@ -259,6 +260,10 @@ def main():
         out = run("fuse", "--labels", tmp / "ego", "--out", maps, "--quiet").stdout
         print(out.strip())
         tif = maps / "scene-0001.tif"
+        # Deterministic: another accumulation block size gives the same bytes.
+        run("fuse", "--labels", tmp / "ego", "--out", tmp / "maps-block", "--block", 100, "--quiet")
+        for name in ("scene-0001.tif", "scene-0001.png", "fuse.json"):
+            assert (maps / name).read_bytes() == (tmp / "maps-block" / name).read_bytes(), name
         check_drivable_iou(ds, tif, "ego labels")
         check_georeference(tif, ds)
         check_cog(tif, "DEFLATE")
