@@ -35,6 +35,9 @@ done
 echo "bevforge eval (scripts/bench_eval.py):"
 /usr/bin/python3 "$(dirname "$0")/bench_eval.py" --bevforge "$bin" --work "$work"
 
+echo "bevforge fuse (scripts/bench_fuse.py: a 40-sample scene, a 2 km city):"
+/usr/bin/python3 "$(dirname "$0")/bench_fuse.py" --bevforge "$bin"
+
 if [ "${2:-}" = "--trainval" ]; then
   [ -d "$work/trainval" ] || "$bin" synth nuscenes "$work/trainval" --metadata-only --scale trainval --seed 1
   echo "trainval-scale table load:"
