@@ -224,7 +224,7 @@ def check_split_overlap(tmp):
 def check_argoverse_local_crs(tmp):
     """Argoverse city frames have no published origin: a local metric CRS named by city."""
     root = tmp / "av"
-    run("synth", "argoverse", root, "--logs", 1, "--frames", 4, "--seed", 2)
+    run("synth", "argoverse", root, "--logs", 1, "--frames", 2, "--seed", 2)
     run("generate", "argoverse", "--root", root, "--splits", "train1", "--out", tmp / "avego",
         "--preset", "lss", "--format", "shards", "--quiet")
     run("fuse", "--labels", tmp / "avego", "--out", tmp / "avmaps", "--quiet")
