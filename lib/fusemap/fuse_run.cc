@@ -148,7 +148,6 @@ std::vector<FusedMapReport> RunFuse(const FuseOptions& options) {
   SweepTempFiles(options.out_dir);
   std::vector<FusedMapReport> reports;
   ojson maps_json = ojson::array();
-  records::LabelSetSpec decode_spec = spec;
   std::vector<std::uint64_t> cells;
   for (const MapPlan& plan : plans) {
     const auto start = std::chrono::steady_clock::now();
@@ -208,7 +207,7 @@ std::vector<FusedMapReport> RunFuse(const FuseOptions& options) {
     std::vector<std::uint8_t> valid;
     const auto evidence_of = [&](std::size_t k, fuse::LabelEvidence* evidence) {
       const LabelInput& in = inputs[plan.labels[k]];
-      records::DecodeLabel(in.label_bytes, decode_spec, in.source + ":" + in.key, &cells);
+      records::DecodeLabel(in.label_bytes, spec, in.source + ":" + in.key, &cells);
       if (predictions) {
         predictions->Scores(in.key, layer_bits, &scores);
         valid.resize(cells.size());

@@ -18,9 +18,10 @@ struct FuseOptions {
   std::filesystem::path labels_dir;  // a bevforge output with shards
   std::filesystem::path pred_dir;    // optional: predictions keyed like the labels
   std::filesystem::path out_dir;     // MAPDIR
+  // selection.location: one map of every selected label there. Camera
+  // labels (bevforge-sample-v1) do not record their location, so for them it
+  // is required and names where they are.
   LabelSelection selection;
-  // Camera labels (bevforge-sample-v1) do not record their location: the
-  // map is placed at `selection.location`, which must then be given.
   double resolution_m = 0.25;
   fuse::FusionParams params;
   std::vector<std::string> layers;  // layer names to fuse; empty = all
