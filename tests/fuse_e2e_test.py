@@ -9,7 +9,7 @@ Python bindings and numpy, independently of the C++ code:
   ellipsoidal radii of WGS84, no PROJ) within 0.5 m;
 - the file is a valid COG (GDAL's own validator; LAYOUT=COG, tiles, overviews);
 - predictions: a constant float32 score p gives sigmoid(min(n logit p, clamp))
-  at a cell observed n times;
+  at a cell observed n times; a prediction of the wrong shape is exit 2;
 - the same bytes at another --block;
 - uint8 + ZSTD bands, band names, fuse.json, the preview and `view MAP.tif`;
 - kill -9 during fuse (two moments) leaves no partial GeoTIFF under a final name;
@@ -346,6 +346,12 @@ def main():
             np.abs(pb["drivable_area"] - expected).max()
         assert np.allclose(pb["walkway"], 0.5, atol=1e-6)
         assert n.max() >= 3, "some cells must be observed often enough to clamp"
+
+        # A prediction of the wrong shape: exit 2 naming its key.
+        np.save(pred / f"{keys[3]}.npy", scores[:, :100])
+        bad = run("fuse", "--labels", tmp / "ego", "--pred", pred, "--out", tmp / "predbad", "--quiet", check=False)
+        assert bad.returncode == 2 and keys[3] in bad.stderr and "shape" in bad.stderr, bad.stderr
+        assert not list((tmp / "predbad").glob("*")), "a failed fuse leaves nothing in MAPDIR"
 
         # kill -9 while the scratch GeoTIFF is written, and while the COG copy is
         # (two temp files): no final .tif appears, or it is a complete COG.
