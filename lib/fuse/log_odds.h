@@ -9,7 +9,8 @@
 
 namespace bev::fuse {
 
-// Bayesian occupancy fusion in log-odds (the paper's Sec. 3.6, after Elfes):
+// Bayesian occupancy fusion in log-odds (the paper fuses over cameras and time
+// this way; the occupancy-grid update of Elfes / Thrun):
 // every layer of every map cell starts at the prior's log-odds l0; each
 // observation with probability p adds logit(p) - l0, and the sum is clamped to
 // [-clamp, +clamp] after every update (so a long-observed cell can still
