@@ -539,89 +539,103 @@ void WriteQuaternion(JsonStreamWriter& w, const std::array<double, 4>& q) {
   w.Floats(q);
 }
 
-// maps/expansion/<location>.json: every polygon gets its own nodes.
+// maps/expansion/<location>.json: every polygon and line gets its own nodes.
+// Layers as in the real map expansion (formats.md): the world's features, its
+// road map (road_segment, road_block, lane, stop_line; road_divider and
+// lane_divider lines); 1.0 lacks the version key and the lane graph tables.
 std::int64_t WriteMapExpansion(const std::filesystem::path& path, const World& world,
                                const std::string& location, const std::string& map_version,
                                std::uint64_t seed) {
   JsonStreamWriter w(path);
   w.compact = true;
-  int node_count = 0, polygon_count = 0;
-  struct PolygonRef {
-    MapLayer layer;
-    std::string token;
+  const RoadMap& road = world.road_map;
+  auto token = [&](std::string_view kind, std::size_t i) {
+    return Token(seed, std::string(kind) + ":" + location + ":" + std::to_string(i));
   };
-  std::vector<PolygonRef> refs;
-  auto node_token = [&](int n) { return Token(seed, "node:" + location + ":" + std::to_string(n)); };
+  // Polygons in table order: features, segments, blocks, lanes, stop lines.
+  std::vector<const geom::Polygon2*> polygons;
+  for (const MapFeature& f : world.features) polygons.push_back(&f.polygon);
+  const std::size_t first_segment = polygons.size();
+  for (const RoadSegment& s : road.segments) polygons.push_back(&s.polygon);
+  const std::size_t first_block = polygons.size();
+  for (const RoadBlock& b : road.blocks) polygons.push_back(&b.polygon);
+  const std::size_t first_lane = polygons.size();
+  for (const Lane& l : road.lanes) polygons.push_back(&l.polygon);
+  const std::size_t first_stop = polygons.size();
+  for (const StopLine& s : road.stop_lines) polygons.push_back(&s.polygon);
+  std::vector<const std::vector<geom::Point2>*> lines;  // road dividers, then lane dividers
+  for (const Divider& d : road.road_dividers) lines.push_back(&d.points);
+  for (const Divider& d : road.lane_dividers) lines.push_back(&d.points);
+
   w.BeginObject();
   if (map_version != "1.0") w.Field("version", map_version);
-  // Junction squares become road_segment polygons (is_intersection).
-  std::vector<geom::Polygon2> junction_squares;
-  const double half = 0.5 * world.options.road_width_m;
-  for (const auto& j : world.junctions)
-    junction_squares.push_back(geom::Polygon2{{{j.x() - half, j.y() - half}, {j.x() + half, j.y() - half},
-                                               {j.x() + half, j.y() + half}, {j.x() - half, j.y() + half}},
-                                              {}});
   w.Key("node");
   w.BeginArray();
-  auto emit_nodes = [&](const geom::Ring& ring) {
-    for (const auto& p : ring) {
+  int node_count = 0;
+  auto emit_nodes = [&](std::span<const geom::Point2> points) {
+    for (const auto& p : points) {
       w.BeginObject();
-      w.Field("token", node_token(node_count++));
+      w.Field("token", token("node", node_count++));
       w.FieldFloat("x", p.x());
       w.FieldFloat("y", p.y());
       w.EndObject();
     }
   };
-  for (const MapFeature& f : world.features) {
-    emit_nodes(f.polygon.exterior);
-    for (const auto& hole : f.polygon.holes) emit_nodes(hole);
+  for (const geom::Polygon2* polygon : polygons) {
+    emit_nodes(polygon->exterior);
+    for (const auto& hole : polygon->holes) emit_nodes(hole);
   }
-  for (const auto& sq : junction_squares) emit_nodes(sq.exterior);
+  for (const auto* line : lines) emit_nodes(*line);
   w.EndArray();
-  w.Key("line");
-  w.BeginArray();
-  w.EndArray();
+  // The same walk again hands out the same node numbers.
+  node_count = 0;
+  auto node_tokens = [&](std::size_t n) {
+    std::vector<std::string> tokens;
+    for (std::size_t i = 0; i < n; ++i) tokens.push_back(token("node", node_count++));
+    return tokens;
+  };
   w.Key("polygon");
   w.BeginArray();
-  node_count = 0;
-  auto emit_polygon = [&](const geom::Polygon2& polygon) {
-    const std::string token = Token(seed, "polygon:" + location + ":" + std::to_string(polygon_count++));
-    auto ring_tokens = [&](const geom::Ring& ring) {
-      std::vector<std::string> tokens;
-      for (std::size_t i = 0; i < ring.size(); ++i) tokens.push_back(node_token(node_count++));
-      return tokens;
-    };
+  for (std::size_t i = 0; i < polygons.size(); ++i) {
     w.BeginObject();
-    w.Field("token", token);
+    w.Field("token", token("polygon", i));
     w.Key("exterior_node_tokens");
-    w.Strings(ring_tokens(polygon.exterior));
+    w.Strings(node_tokens(polygons[i]->exterior.size()));
     w.Key("holes");
     w.BeginArray();
-    for (const auto& hole : polygon.holes) {
+    for (const auto& hole : polygons[i]->holes) {
       w.BeginObject();
       w.Key("node_tokens");
-      w.Strings(ring_tokens(hole));
+      w.Strings(node_tokens(hole.size()));
       w.EndObject();
     }
     w.EndArray();
     w.EndObject();
-    return token;
-  };
-  for (const MapFeature& f : world.features) refs.push_back({f.layer, emit_polygon(f.polygon)});
-  std::vector<std::string> junction_polygons;
-  for (const auto& sq : junction_squares) junction_polygons.push_back(emit_polygon(sq));
+  }
+  w.EndArray();
+  std::vector<std::vector<std::string>> line_nodes;
+  w.Key("line");
+  w.BeginArray();
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    line_nodes.push_back(node_tokens(lines[i]->size()));
+    w.BeginObject();
+    w.Field("token", token("line", i));
+    w.Key("node_tokens");
+    w.Strings(line_nodes.back());
+    w.EndObject();
+  }
   w.EndArray();
 
   // drivable_area records of up to two polygons each, like the real ones' lists.
   std::vector<std::string> drivable_records;
+  std::vector<std::size_t> drivable_record_of(world.features.size(), 0);
   w.Key("drivable_area");
   w.BeginArray();
   {
     std::vector<std::string> pending;
     auto flush = [&] {
       if (pending.empty()) return;
-      drivable_records.push_back(Token(seed, "drivable_area:" + location + ":" +
-                                                 std::to_string(drivable_records.size())));
+      drivable_records.push_back(token("drivable_area", drivable_records.size()));
       w.BeginObject();
       w.Field("token", drivable_records.back());
       w.Key("polygon_tokens");
@@ -629,9 +643,10 @@ std::int64_t WriteMapExpansion(const std::filesystem::path& path, const World& w
       w.EndObject();
       pending.clear();
     };
-    for (const PolygonRef& r : refs) {
-      if (r.layer != MapLayer::kDrivableArea) continue;
-      pending.push_back(r.token);
+    for (std::size_t i = 0; i < world.features.size(); ++i) {
+      if (world.features[i].layer != MapLayer::kDrivableArea) continue;
+      drivable_record_of[i] = drivable_records.size();
+      pending.push_back(token("polygon", i));
       if (pending.size() == 2) flush();
     }
     flush();
@@ -639,46 +654,120 @@ std::int64_t WriteMapExpansion(const std::filesystem::path& path, const World& w
   w.EndArray();
   w.Key("road_segment");
   w.BeginArray();
-  for (std::size_t i = 0; i < junction_polygons.size(); ++i) {
+  for (std::size_t i = 0; i < road.segments.size(); ++i) {
     w.BeginObject();
-    w.Field("token", Token(seed, "road_segment:" + location + ":" + std::to_string(i)));
-    w.Field("polygon_token", junction_polygons[i]);
-    w.FieldBool("is_intersection", true);
-    w.Field("drivable_area_token", drivable_records.empty() ? std::string() : drivable_records[0]);
+    w.Field("token", token("road_segment", i));
+    w.Field("polygon_token", token("polygon", first_segment + i));
+    w.FieldBool("is_intersection", road.segments[i].is_intersection);
+    const int f = road.segments[i].drivable_feature;
+    w.Field("drivable_area_token", f < 0 ? std::string() : drivable_records[drivable_record_of[f]]);
     w.EndObject();
   }
   w.EndArray();
-  auto polygon_layer = [&](const char* key, MapLayer layer) {
+  auto segment_token = [&](int s) { return s < 0 ? std::string() : token("road_segment", s); };
+  w.Key("road_block");
+  w.BeginArray();
+  for (std::size_t i = 0; i < road.blocks.size(); ++i) {
+    w.BeginObject();
+    w.Field("token", token("road_block", i));
+    w.Field("polygon_token", token("polygon", first_block + i));
+    w.Field("from_edge_line_token", "");
+    w.Field("to_edge_line_token", "");
+    w.Field("road_segment_token", segment_token(road.blocks[i].segment));
+    w.EndObject();
+  }
+  w.EndArray();
+  w.Key("lane");
+  w.BeginArray();
+  for (std::size_t i = 0; i < road.lanes.size(); ++i) {
+    w.BeginObject();
+    w.Field("token", token("lane", i));
+    w.Field("polygon_token", token("polygon", first_lane + i));
+    w.Field("lane_type", "CAR");
+    w.Field("from_edge_line_token", "");
+    w.Field("to_edge_line_token", "");
+    for (const char* key : {"left_lane_divider_segments", "right_lane_divider_segments"}) {
+      w.Key(key);
+      w.BeginArray();
+      w.EndArray();
+    }
+    w.EndObject();
+  }
+  w.EndArray();
+  // Polygon layers of the world's features, numbered within their layer.
+  auto polygon_layer = [&](const char* key, MapLayer layer, auto&& extra) {
     w.Key(key);
     w.BeginArray();
-    int n = 0;
-    for (const PolygonRef& r : refs) {
-      if (r.layer != layer) continue;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < world.features.size(); ++i) {
+      if (world.features[i].layer != layer) continue;
       w.BeginObject();
-      w.Field("token", Token(seed, std::string(key) + ":" + location + ":" + std::to_string(n++)));
-      w.Field("polygon_token", r.token);
+      w.Field("token", token(key, n));
+      w.Field("polygon_token", token("polygon", i));
+      extra(n);
       w.EndObject();
+      ++n;
     }
     w.EndArray();
   };
-  for (const char* empty : {"road_block", "lane"}) {
-    w.Key(empty);
-    w.BeginArray();
-    w.EndArray();
+  polygon_layer("ped_crossing", MapLayer::kPedCrossing, [&](std::size_t n) {
+    // The valid crossings come first, in the road map's order; the bow-tie has none.
+    const int s = n < road.crossing_segment.size() ? road.crossing_segment[n] : -1;
+    w.Field("road_segment_token", segment_token(s));
+  });
+  polygon_layer("walkway", MapLayer::kWalkway, [](std::size_t) {});
+  w.Key("stop_line");
+  w.BeginArray();
+  for (std::size_t i = 0; i < road.stop_lines.size(); ++i) {
+    const StopLine& s = road.stop_lines[i];
+    w.BeginObject();
+    w.Field("token", token("stop_line", i));
+    w.Field("polygon_token", token("polygon", first_stop + i));
+    w.Field("stop_line_type", StopLineTypeName(s.type));
+    std::vector<std::string> crossings;
+    if (s.crossing >= 0) crossings.push_back(token("ped_crossing", s.crossing));
+    w.Key("ped_crossing_tokens");
+    w.Strings(crossings);
+    w.Key("traffic_light_tokens");
+    w.Strings(std::vector<std::string>{});
+    w.Field("road_block_token", s.block < 0 ? std::string() : token("road_block", s.block));
+    w.EndObject();
   }
-  polygon_layer("ped_crossing", MapLayer::kPedCrossing);
-  polygon_layer("walkway", MapLayer::kWalkway);
-  for (const char* empty : {"stop_line"}) {
-    w.Key(empty);
-    w.BeginArray();
-    w.EndArray();
+  w.EndArray();
+  polygon_layer("carpark_area", MapLayer::kCarpark, [](std::size_t) {});
+  w.Key("road_divider");
+  w.BeginArray();
+  for (std::size_t i = 0; i < road.road_dividers.size(); ++i) {
+    w.BeginObject();
+    w.Field("token", token("road_divider", i));
+    w.Field("line_token", token("line", i));
+    w.Field("road_segment_token", segment_token(road.road_dividers[i].segment));
+    w.EndObject();
   }
-  polygon_layer("carpark_area", MapLayer::kCarpark);
-  for (const char* empty : {"road_divider", "lane_divider", "traffic_light"}) {
-    w.Key(empty);
+  w.EndArray();
+  w.Key("lane_divider");
+  w.BeginArray();
+  for (std::size_t i = 0; i < road.lane_dividers.size(); ++i) {
+    const std::size_t line = road.road_dividers.size() + i;
+    w.BeginObject();
+    w.Field("token", token("lane_divider", i));
+    w.Field("line_token", token("line", line));
+    // The kerb-side edge of a driving lane: a solid line at every node.
+    w.Key("lane_divider_segments");
     w.BeginArray();
+    for (const std::string& node : line_nodes[line]) {
+      w.BeginObject();
+      w.Field("node_token", node);
+      w.Field("segment_type", "SINGLE_SOLID_WHITE");
+      w.EndObject();
+    }
     w.EndArray();
+    w.EndObject();
   }
+  w.EndArray();
+  w.Key("traffic_light");
+  w.BeginArray();
+  w.EndArray();
   w.Key("canvas_edge");
   w.Floats({std::ceil(world.max_m.x() + 50.0), std::ceil(world.max_m.y() + 50.0)});
   if (map_version != "1.0") {

@@ -144,6 +144,72 @@ GeomPtr Intersection(const Geos& geos, const GEOSGeometry* a, const GEOSGeometry
   return Own(geos, GEOSIntersection_r(geos.ctx(), a, b));
 }
 
+// Line pieces of a LineString / MultiLineString / collection, contiguous
+// pieces merged first.
+void AppendLines(const Geos& geos, const GEOSGeometry* g, std::vector<std::vector<Point2>>* out) {
+  const int type = GEOSGeomTypeId_r(geos.ctx(), g);
+  if (type == GEOS_LINESTRING) {
+    if (GEOSisEmpty_r(geos.ctx(), g)) return;
+    const GEOSCoordSequence* seq = GEOSGeom_getCoordSeq_r(geos.ctx(), g);
+    unsigned n = 0;
+    GEOSCoordSeq_getSize_r(geos.ctx(), seq, &n);
+    std::vector<Point2> line;
+    for (unsigned i = 0; i < n; ++i) {
+      double x = 0, y = 0;
+      GEOSCoordSeq_getXY_r(geos.ctx(), seq, i, &x, &y);
+      line.emplace_back(x, y);
+    }
+    out->push_back(std::move(line));
+  } else if (type == GEOS_MULTILINESTRING || type == GEOS_GEOMETRYCOLLECTION) {
+    const int n = GEOSGetNumGeometries_r(geos.ctx(), g);
+    for (int i = 0; i < n; ++i) AppendLines(geos, GEOSGetGeometryN_r(geos.ctx(), g, i), out);
+  }
+}
+
+std::vector<std::vector<Point2>> Lines(const Geos& geos, const GEOSGeometry* g) {
+  std::vector<std::vector<Point2>> out;
+  if (GEOSGeomTypeId_r(geos.ctx(), g) == GEOS_MULTILINESTRING) {
+    const GeomPtr merged = Own(geos, GEOSLineMerge_r(geos.ctx(), g));
+    AppendLines(geos, merged.get(), &out);
+  } else {
+    AppendLines(geos, g, &out);
+  }
+  return out;
+}
+
+// The polyline moved width_m to its left (negative: right), each vertex along
+// the bisector of its edges' normals (the curved road's 1-degree steps make
+// the miter correction negligible).
+std::vector<Point2> OffsetPolyline(std::span<const Point2> line, double width_m) {
+  std::vector<Point2> out;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const Point2 d = (line[std::min(i + 1, line.size() - 1)] - line[i > 0 ? i - 1 : 0]).normalized();
+    out.push_back(line[i] + width_m * Point2(-d.y(), d.x()));
+  }
+  return out;
+}
+
+// The band between a polyline and its offset by width_m (left when > 0).
+GeomPtr Band(const Geos& geos, std::span<const Point2> line, double width_m) {
+  Ring ring(line.begin(), line.end());
+  const std::vector<Point2> offset = OffsetPolyline(line, width_m);
+  ring.insert(ring.end(), offset.rbegin(), offset.rend());
+  if (SignedArea(ring) < 0) std::reverse(ring.begin(), ring.end());
+  return MakePolygon(geos, Polygon2{std::move(ring), {}});
+}
+
+bool ContainsPoint(const Geos& geos, const Polygon2& polygon, const Point2& p) {
+  const GeomPtr g = MakePolygon(geos, polygon);
+  const GeomPtr point = Own(geos, GEOSGeom_createPointFromXY_r(geos.ctx(), p.x(), p.y()));
+  return GEOSIntersects_r(geos.ctx(), g.get(), point.get()) == 1;
+}
+
+Point2 Centroid(const Ring& ring) {
+  Point2 sum = Point2::Zero();
+  for (const Point2& p : ring) sum += p;
+  return sum / static_cast<double>(ring.size());
+}
+
 // A feature built by GEOS: valid by construction, asserted because a wrong
 // `valid` flag would silently corrupt every test that trusts it.
 void AddValid(const Geos& geos, MapLayer layer, std::vector<Polygon2> polygons,
@@ -168,6 +234,164 @@ Ring RectRing(double x0, double y0, double x1, double y1) {
 
 double Heading(const Point2& d) { return std::atan2(d.y(), d.x()); }
 
+void AddPolygonChecked(const Geos& geos, const Polygon2& polygon) {
+  const GeomPtr g = MakePolygon(geos, polygon);
+  BEV_CHECK(GEOSisValid_r(geos.ctx(), g.get()) == 1);
+}
+
+// Pieces of g worth a map record: GEOS overlays leave slivers along shared edges.
+std::vector<Polygon2> Pieces(const Geos& geos, const GEOSGeometry* g, double min_area_m2) {
+  std::vector<Polygon2> out;
+  for (Polygon2& p : Polygons(geos, g)) {
+    const GeomPtr pg = MakePolygon(geos, p);
+    double area = 0;
+    GEOSArea_r(geos.ctx(), pg.get(), &area);
+    if (area < min_area_m2 || GEOSisValid_r(geos.ctx(), pg.get()) != 1) continue;
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+int SegmentContaining(const Geos& geos, const std::vector<RoadSegment>& segments, const Point2& p) {
+  for (std::size_t i = 0; i < segments.size(); ++i)
+    if (ContainsPoint(geos, segments[i].polygon, p)) return static_cast<int>(i);
+  return -1;
+}
+
+// World::road_map from the road centrelines and the drivable area (see RoadMap).
+void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeometry* drivable,
+                  const std::vector<Polygon2>& crossings,
+                  const std::vector<std::pair<int, int>>& crossing_arms, World* world) {
+  RoadMap& map = world->road_map;
+  const double half_road = 0.5 * options.road_width_m;
+  const double lane_w = map.lane_width_m;
+  // Intersections reach to where the crossings start, fillets included.
+  const double junction_half = half_road + options.kerb_radius_m + 0.5;
+  std::vector<GeomPtr> taken;  // every segment so far, to keep them disjoint
+  auto add_segments = [&](const GEOSGeometry* region, bool is_intersection) {
+    std::vector<int> added;
+    GeomPtr rest = Intersection(geos, drivable, region);
+    if (!taken.empty()) {
+      std::vector<GeomPtr> copies;
+      for (const GeomPtr& t : taken) copies.push_back(Own(geos, GEOSGeom_clone_r(geos.ctx(), t.get())));
+      const GeomPtr taken_union = UnionAll(geos, std::move(copies));
+      rest = Difference(geos, rest.get(), taken_union.get());
+    }
+    for (Polygon2& piece : Pieces(geos, rest.get(), 1.0)) {
+      taken.push_back(MakePolygon(geos, piece));
+      added.push_back(static_cast<int>(map.segments.size()));
+      map.segments.push_back(RoadSegment{std::move(piece), is_intersection});
+    }
+    return added;
+  };
+  for (const Point2& j : world->junctions) {
+    const GeomPtr square = MakeRect(geos, j.x() - junction_half, j.y() - junction_half,
+                                    j.x() + junction_half, j.y() + junction_half);
+    add_segments(square.get(), true);
+  }
+  // Where the curved road (the last road) crosses or meets a grid road.
+  const Road& arc = world->roads.back();
+  const std::size_t num_grid_roads = world->roads.size() - 1;
+  {
+    const GeomPtr arc_zone = Buffer(geos, MakeLine(geos, arc.centerline_m).get(), junction_half,
+                                    GEOSBUF_CAP_FLAT, GEOSBUF_JOIN_ROUND);
+    for (std::size_t r = 0; r < num_grid_roads; ++r) {
+      const GeomPtr zone = Buffer(geos, MakeLine(geos, world->roads[r].centerline_m).get(),
+                                  junction_half, GEOSBUF_CAP_FLAT, GEOSBUF_JOIN_MITRE);
+      const GeomPtr both = Intersection(geos, zone.get(), arc_zone.get());
+      if (!GEOSisEmpty_r(geos.ctx(), both.get())) add_segments(both.get(), true);
+    }
+  }
+  // Dividers stop 1.5 m short of each crossing (and so of its stop line).
+  std::vector<GeomPtr> crossing_geoms;
+  for (const Polygon2& c : crossings) crossing_geoms.push_back(MakePolygon(geos, c));
+  const GeomPtr crossing_zone =
+      Buffer(geos, UnionAll(geos, std::move(crossing_geoms)).get(), 1.5, GEOSBUF_CAP_ROUND,
+             GEOSBUF_JOIN_MITRE);
+  auto add_dividers = [&](std::vector<Divider>* out, const std::vector<Point2>& line,
+                          const GEOSGeometry* segment, int segment_index) {
+    const GeomPtr where = Difference(geos, segment, crossing_zone.get());
+    const GeomPtr clipped = Intersection(geos, MakeLine(geos, line).get(), where.get());
+    for (std::vector<Point2>& piece : Lines(geos, clipped.get())) {
+      double length = 0;
+      for (std::size_t i = 1; i < piece.size(); ++i) length += (piece[i] - piece[i - 1]).norm();
+      if (length >= 1.0) out->push_back(Divider{std::move(piece), segment_index});
+    }
+  };
+  // Stretches between intersections: blocks per side, lanes, dividers.
+  const double far = half_road + 2.0;
+  for (std::size_t r = 0; r <= num_grid_roads; ++r) {
+    const std::vector<Point2>& centre = world->roads[r].centerline_m;
+    const GeomPtr strip = Buffer(geos, MakeLine(geos, centre).get(), far, GEOSBUF_CAP_FLAT,
+                                 r < num_grid_roads ? GEOSBUF_JOIN_MITRE : GEOSBUF_JOIN_ROUND);
+    for (const int s : add_segments(strip.get(), false)) {
+      const GeomPtr segment = MakePolygon(geos, map.segments[s].polygon);
+      for (const double side : {1.0, -1.0}) {
+        const int first_block = static_cast<int>(map.blocks.size());
+        for (Polygon2& block : Pieces(
+                 geos, Intersection(geos, segment.get(), Band(geos, centre, side * far).get()).get(), 1.0))
+          map.blocks.push_back(RoadBlock{std::move(block), s});
+        for (Polygon2& lane : Pieces(
+                 geos, Intersection(geos, segment.get(), Band(geos, centre, side * lane_w).get()).get(), 1.0)) {
+          int block = first_block;
+          for (int b = first_block; b < static_cast<int>(map.blocks.size()); ++b)
+            if (ContainsPoint(geos, map.blocks[b].polygon, Centroid(lane.exterior))) block = b;
+          map.lanes.push_back(Lane{std::move(lane), s, block});
+        }
+        add_dividers(&map.lane_dividers, OffsetPolyline(centre, side * lane_w), segment.get(), s);
+      }
+      add_dividers(&map.road_dividers, centre, segment.get(), s);
+    }
+  }
+  // Whatever the closing added beyond the strips and zones (small fillets).
+  {
+    const GeomPtr everything = MakeRect(geos, -1e7, -1e7, 1e7, 1e7);
+    add_segments(everything.get(), true);
+  }
+  for (RoadSegment& s : map.segments) {
+    AddPolygonChecked(geos, s.polygon);
+    const GeomPtr g = MakePolygon(geos, s.polygon);
+    const GeomPtr inside = Own(geos, GEOSPointOnSurface_r(geos.ctx(), g.get()));
+    double x = 0, y = 0;
+    GEOSGeomGetX_r(geos.ctx(), inside.get(), &x);
+    GEOSGeomGetY_r(geos.ctx(), inside.get(), &y);
+    for (std::size_t i = 0; i < world->features.size() && s.drivable_feature < 0; ++i) {
+      const MapFeature& f = world->features[i];
+      if (f.layer == MapLayer::kDrivableArea && f.valid && ContainsPoint(geos, f.polygon, {x, y}))
+        s.drivable_feature = static_cast<int>(i);
+    }
+  }
+
+  // Stop lines across each inbound driving lane, 0.5 m before its crossing.
+  const double side = options.drive_on_left ? -1.0 : 1.0;
+  for (std::size_t k = 0; k < crossings.size(); ++k) {
+    map.crossing_segment.push_back(
+        SegmentContaining(geos, map.segments, Centroid(crossings[k].exterior)));
+    const auto [a, b] = crossing_arms[k];
+    const Point2 p = world->junctions[a];
+    const Point2 d = (world->junctions[b] - p).normalized();
+    const Point2 n = side * Point2(-d.y(), d.x());  // towards the inbound lane
+    const double s0 = junction_half + 3.0 + 0.5, s1 = s0 + 0.6;
+    Ring ring = {p + d * s0 + n * 0.2, p + d * s1 + n * 0.2, p + d * s1 + n * (lane_w - 0.2),
+                 p + d * s0 + n * (lane_w - 0.2)};
+    if (SignedArea(ring) < 0) std::reverse(ring.begin(), ring.end());
+    const GeomPtr rect = MakePolygon(geos, Polygon2{ring, {}});
+    std::vector<Polygon2> pieces = Pieces(geos, Intersection(geos, rect.get(), drivable).get(), 0.5);
+    if (pieces.empty()) continue;
+    const int degree = static_cast<int>(world->neighbors[a].size());
+    StopLine stop;
+    stop.type = degree >= 4 ? StopLineType::kTrafficLight
+                : degree == 3 ? StopLineType::kPedCrossing
+                              : StopLineType::kStopSign;
+    stop.crossing = stop.type == StopLineType::kPedCrossing ? static_cast<int>(k) : -1;
+    stop.polygon = std::move(pieces.front());
+    const Point2 c = Centroid(stop.polygon.exterior);
+    for (std::size_t i = 0; i < map.blocks.size() && stop.block < 0; ++i)
+      if (ContainsPoint(geos, map.blocks[i].polygon, c)) stop.block = static_cast<int>(i);
+    map.stop_lines.push_back(std::move(stop));
+  }
+}
+
 }  // namespace
 
 WorldOptions LocationOptions(std::string_view location) {
@@ -188,6 +412,15 @@ WorldOptions LocationOptions(std::string_view location) {
     options.block_pitch_m = 100.0;
   }
   return options;
+}
+
+std::string_view StopLineTypeName(StopLineType type) {
+  switch (type) {
+    case StopLineType::kPedCrossing: return "PED_CROSSING";
+    case StopLineType::kTrafficLight: return "TRAFFIC_LIGHT";
+    case StopLineType::kStopSign: return "STOP_SIGN";
+  }
+  return "";
 }
 
 std::string_view MapLayerName(MapLayer layer) {
@@ -320,8 +553,10 @@ World BuildWorld(const WorldOptions& options, std::uint64_t seed) {
   // Ped crossings: a 3 m band across every road arm of every junction, just
   // beyond the kerb fillet.
   std::vector<Polygon2> crossings;
+  std::vector<std::pair<int, int>> crossing_arms;  // (junction, neighbour) of each
   for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
     for (const int b : world.neighbors[a]) {
+      crossing_arms.emplace_back(a, b);
       const Point2 p = world.junctions[a];
       const Point2 d = (world.junctions[b] - p).normalized();
       const Point2 n(-d.y(), d.x());
@@ -331,6 +566,7 @@ World BuildWorld(const WorldOptions& options, std::uint64_t seed) {
       if (SignedArea(ring) < 0) std::reverse(ring.begin(), ring.end());
       crossings.push_back(Polygon2{std::move(ring), {}});
     }
+  BuildRoadMap(geos, options, drivable_islands.get(), crossings, crossing_arms, &world);
   AddValid(geos, MapLayer::kPedCrossing, std::move(crossings), &world.features);
   world.features.push_back(
       MapFeature{MapLayer::kPedCrossing, BowTie(block_center(2, 1), 6.0), false});

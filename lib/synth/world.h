@@ -61,8 +61,57 @@ struct Building {
   double height_m = 0.0;
 };
 
+// The lane-level layers of the map expansion, built from the same road strips
+// as the drivable area: road segments tile the drivable area (intersections
+// and the stretches between them), each stretch splits along its centreline
+// into one road block per direction, and each block holds one driving lane
+// (lane_width_m from the centreline; the rest to the kerb is the parking lane).
+// Dividers lie inside the drivable area: the road divider on the centreline,
+// a lane divider at each driving lane's kerb-side edge, both stopping short of
+// the crossings. Stop lines cross each inbound driving lane just before its
+// crossing. Indices refer to the vectors of RoadMap, and `crossing` to the
+// valid ped_crossing features in World::features order.
+enum class StopLineType { kPedCrossing, kTrafficLight, kStopSign };
+std::string_view StopLineTypeName(StopLineType type);  // PED_CROSSING, TRAFFIC_LIGHT, STOP_SIGN
+
+struct RoadSegment {
+  geom::Polygon2 polygon;
+  bool is_intersection = false;
+  int drivable_feature = -1;  // the World::features drivable polygon it lies in
+};
+struct RoadBlock {
+  geom::Polygon2 polygon;
+  int segment = -1;
+};
+struct Lane {
+  geom::Polygon2 polygon;
+  int segment = -1;
+  int block = -1;
+};
+struct StopLine {
+  geom::Polygon2 polygon;
+  StopLineType type = StopLineType::kPedCrossing;
+  int crossing = -1;  // the crossing it guards (kPedCrossing only)
+  int block = -1;
+};
+struct Divider {
+  std::vector<geom::Point2> points;  // an open polyline
+  int segment = -1;
+};
+struct RoadMap {
+  double lane_width_m = 5.0;
+  std::vector<RoadSegment> segments;
+  std::vector<RoadBlock> blocks;
+  std::vector<Lane> lanes;
+  std::vector<StopLine> stop_lines;
+  std::vector<int> crossing_segment;  // per valid crossing: its road segment
+  std::vector<Divider> road_dividers;
+  std::vector<Divider> lane_dividers;
+};
+
 struct World {
   WorldOptions options;
+  RoadMap road_map;
   std::vector<Road> roads;
   // Layers in the order drivable, ped_crossing, walkway, carpark; invalid ones
   // are mixed in where they were built.
