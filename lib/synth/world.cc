@@ -252,9 +252,25 @@ std::vector<Polygon2> Pieces(const Geos& geos, const GEOSGeometry* g, double min
   return out;
 }
 
-int SegmentContaining(const Geos& geos, const std::vector<RoadSegment>& segments, const Point2& p) {
-  for (std::size_t i = 0; i < segments.size(); ++i)
-    if (ContainsPoint(geos, segments[i].polygon, p)) return static_cast<int>(i);
+// Bounding box of a geometry: xmin, ymin, xmax, ymax.
+std::array<double, 4> Envelope(const Geos& geos, const GEOSGeometry* g) {
+  std::array<double, 4> e{};
+  GEOSGeom_getXMin_r(geos.ctx(), g, &e[0]);
+  GEOSGeom_getYMin_r(geos.ctx(), g, &e[1]);
+  GEOSGeom_getXMax_r(geos.ctx(), g, &e[2]);
+  GEOSGeom_getYMax_r(geos.ctx(), g, &e[3]);
+  return e;
+}
+
+bool EnvelopesMeet(const std::array<double, 4>& a, const std::array<double, 4>& b) {
+  return a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3];
+}
+
+// Index of the first geometry holding p, or -1.
+int IndexContaining(const Geos& geos, const std::vector<GeomPtr>& geoms, const Point2& p) {
+  const GeomPtr point = Own(geos, GEOSGeom_createPointFromXY_r(geos.ctx(), p.x(), p.y()));
+  for (std::size_t i = 0; i < geoms.size(); ++i)
+    if (GEOSIntersects_r(geos.ctx(), geoms[i].get(), point.get()) == 1) return static_cast<int>(i);
   return -1;
 }
 
@@ -268,17 +284,25 @@ void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeome
   // Intersections reach to where the crossings start, fillets included.
   const double junction_half = half_road + options.kerb_radius_m + 0.5;
   std::vector<GeomPtr> taken;  // every segment so far, to keep them disjoint
+  std::vector<std::array<double, 4>> taken_envelopes;
+  // Rectangle clips first: overlays on the whole drivable area cost its size each time.
+  auto clip = [&](const GEOSGeometry* big, const GEOSGeometry* near) {
+    const std::array<double, 4> e = Envelope(geos, near);
+    return Own(geos, GEOSClipByRect_r(geos.ctx(), big, e[0] - 1, e[1] - 1, e[2] + 1, e[3] + 1));
+  };
   auto add_segments = [&](const GEOSGeometry* region, bool is_intersection) {
     std::vector<int> added;
-    GeomPtr rest = Intersection(geos, drivable, region);
-    if (!taken.empty()) {
-      std::vector<GeomPtr> copies;
-      for (const GeomPtr& t : taken) copies.push_back(Own(geos, GEOSGeom_clone_r(geos.ctx(), t.get())));
-      const GeomPtr taken_union = UnionAll(geos, std::move(copies));
-      rest = Difference(geos, rest.get(), taken_union.get());
-    }
+    GeomPtr rest = Intersection(geos, clip(drivable, region).get(), region);
+    if (GEOSisEmpty_r(geos.ctx(), rest.get())) return added;
+    const std::array<double, 4> envelope = Envelope(geos, rest.get());
+    std::vector<GeomPtr> nearby;
+    for (std::size_t i = 0; i < taken.size(); ++i)
+      if (EnvelopesMeet(envelope, taken_envelopes[i]))
+        nearby.push_back(Own(geos, GEOSGeom_clone_r(geos.ctx(), taken[i].get())));
+    if (!nearby.empty()) rest = Difference(geos, rest.get(), UnionAll(geos, std::move(nearby)).get());
     for (Polygon2& piece : Pieces(geos, rest.get(), 1.0)) {
       taken.push_back(MakePolygon(geos, piece));
+      taken_envelopes.push_back(Envelope(geos, taken.back().get()));
       added.push_back(static_cast<int>(map.segments.size()));
       map.segments.push_back(RoadSegment{std::move(piece), is_intersection});
     }
@@ -309,9 +333,8 @@ void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeome
       Buffer(geos, UnionAll(geos, std::move(crossing_geoms)).get(), 1.5, GEOSBUF_CAP_ROUND,
              GEOSBUF_JOIN_MITRE);
   auto add_dividers = [&](std::vector<Divider>* out, const std::vector<Point2>& line,
-                          const GEOSGeometry* segment, int segment_index) {
-    const GeomPtr where = Difference(geos, segment, crossing_zone.get());
-    const GeomPtr clipped = Intersection(geos, MakeLine(geos, line).get(), where.get());
+                          const GEOSGeometry* where, int segment_index) {
+    const GeomPtr clipped = Intersection(geos, MakeLine(geos, line).get(), where);
     for (std::vector<Point2>& piece : Lines(geos, clipped.get())) {
       double length = 0;
       for (std::size_t i = 1; i < piece.size(); ++i) length += (piece[i] - piece[i - 1]).norm();
@@ -326,21 +349,29 @@ void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeome
                                  r < num_grid_roads ? GEOSBUF_JOIN_MITRE : GEOSBUF_JOIN_ROUND);
     for (const int s : add_segments(strip.get(), false)) {
       const GeomPtr segment = MakePolygon(geos, map.segments[s].polygon);
+      const GeomPtr divider_area =
+          Difference(geos, segment.get(), clip(crossing_zone.get(), segment.get()).get());
       for (const double side : {1.0, -1.0}) {
         const int first_block = static_cast<int>(map.blocks.size());
+        std::vector<GeomPtr> side_blocks;
         for (Polygon2& block : Pieces(
-                 geos, Intersection(geos, segment.get(), Band(geos, centre, side * far).get()).get(), 1.0))
+                 geos, Intersection(geos, segment.get(), Band(geos, centre, side * far).get()).get(), 1.0)) {
+          side_blocks.push_back(MakePolygon(geos, block));
           map.blocks.push_back(RoadBlock{std::move(block), s});
+        }
         for (Polygon2& lane : Pieces(
                  geos, Intersection(geos, segment.get(), Band(geos, centre, side * lane_w).get()).get(), 1.0)) {
-          int block = first_block;
-          for (int b = first_block; b < static_cast<int>(map.blocks.size()); ++b)
-            if (ContainsPoint(geos, map.blocks[b].polygon, Centroid(lane.exterior))) block = b;
-          map.lanes.push_back(Lane{std::move(lane), s, block});
+          const GeomPtr lane_geom = MakePolygon(geos, lane);
+          const GeomPtr inside = Own(geos, GEOSPointOnSurface_r(geos.ctx(), lane_geom.get()));
+          double x = 0, y = 0;
+          GEOSGeomGetX_r(geos.ctx(), inside.get(), &x);
+          GEOSGeomGetY_r(geos.ctx(), inside.get(), &y);
+          const int b = IndexContaining(geos, side_blocks, {x, y});
+          map.lanes.push_back(Lane{std::move(lane), s, b < 0 ? first_block : first_block + b});
         }
-        add_dividers(&map.lane_dividers, OffsetPolyline(centre, side * lane_w), segment.get(), s);
+        add_dividers(&map.lane_dividers, OffsetPolyline(centre, side * lane_w), divider_area.get(), s);
       }
-      add_dividers(&map.road_dividers, centre, segment.get(), s);
+      add_dividers(&map.road_dividers, centre, divider_area.get(), s);
     }
   }
   // Whatever the closing added beyond the strips and zones (small fillets).
@@ -363,10 +394,12 @@ void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeome
   }
 
   // Stop lines across each inbound driving lane, 0.5 m before its crossing.
+  std::vector<GeomPtr> segment_geoms, block_geoms;
+  for (const RoadSegment& s : map.segments) segment_geoms.push_back(MakePolygon(geos, s.polygon));
+  for (const RoadBlock& b : map.blocks) block_geoms.push_back(MakePolygon(geos, b.polygon));
   const double side = options.drive_on_left ? -1.0 : 1.0;
   for (std::size_t k = 0; k < crossings.size(); ++k) {
-    map.crossing_segment.push_back(
-        SegmentContaining(geos, map.segments, Centroid(crossings[k].exterior)));
+    map.crossing_segment.push_back(IndexContaining(geos, segment_geoms, Centroid(crossings[k].exterior)));
     const auto [a, b] = crossing_arms[k];
     const Point2 p = world->junctions[a];
     const Point2 d = (world->junctions[b] - p).normalized();
@@ -385,9 +418,7 @@ void BuildRoadMap(const Geos& geos, const WorldOptions& options, const GEOSGeome
                               : StopLineType::kStopSign;
     stop.crossing = stop.type == StopLineType::kPedCrossing ? static_cast<int>(k) : -1;
     stop.polygon = std::move(pieces.front());
-    const Point2 c = Centroid(stop.polygon.exterior);
-    for (std::size_t i = 0; i < map.blocks.size() && stop.block < 0; ++i)
-      if (ContainsPoint(geos, map.blocks[i].polygon, c)) stop.block = static_cast<int>(i);
+    stop.block = IndexContaining(geos, block_geoms, Centroid(stop.polygon.exterior));
     map.stop_lines.push_back(std::move(stop));
   }
 }
@@ -803,40 +834,124 @@ KindInfo Info(ObjectKind kind) {
   return {"", "", 0, 0, 0};
 }
 
-// Lateral slots, metres towards the road centreline from the ego lane centre.
-enum class Slot { kNearKerb, kOncoming, kFarKerb, kNearWalkInner, kNearWalkOuter,
-                  kFarWalkInner, kFarWalkOuter };
+}  // namespace
 
-std::vector<Slot> SlotsFor(ObjectKind kind) {
-  switch (kind) {
-    case ObjectKind::kCar: case ObjectKind::kTruck: case ObjectKind::kBusRigid:
-    case ObjectKind::kBusBendy: case ObjectKind::kPoliceCar: case ObjectKind::kAmbulance:
-    case ObjectKind::kMotorcycle: case ObjectKind::kMoped: case ObjectKind::kBicyclist:
-    case ObjectKind::kMotorcyclist:
-      return {Slot::kNearKerb, Slot::kFarKerb, Slot::kOncoming};
-    case ObjectKind::kTrailer: case ObjectKind::kConstructionVehicle: case ObjectKind::kBicycle:
-    case ObjectKind::kTrafficCone: case ObjectKind::kBarrier: case ObjectKind::kDebris:
-    case ObjectKind::kOnRoadObstacle:
-      return {Slot::kNearKerb, Slot::kFarKerb};
-    case ObjectKind::kBicycleRack: case ObjectKind::kPushablePullable:
-      return {Slot::kNearWalkOuter, Slot::kFarWalkOuter};
-    default:  // people and animals
-      return {Slot::kNearWalkInner, Slot::kNearWalkOuter, Slot::kFarWalkInner, Slot::kFarWalkOuter};
+// ---- City-like placement. ------------------------------------------------------
+
+namespace {
+
+// What a placement slot holds: where on the street it is and which kinds fit.
+enum class SlotKind { kKerb, kTraffic, kWalker, kStander, kWorkZone, kCrossing, kCarpark };
+
+struct KindWeight {
+  ObjectKind kind;
+  double weight;
+};
+
+// Mixes per slot, tuned so that the whole scene's category shares come out near
+// nuScenes' (of 1.17 M annotations: car 42 %, pedestrian 18 %, barrier 13 %,
+// traffic cone 8.5 %, truck 7.7 %, ..., unmapped categories ~5 %).
+std::span<const KindWeight> MixFor(SlotKind slot) {
+  static constexpr KindWeight kKerb[] = {
+      {ObjectKind::kCar, 0.75}, {ObjectKind::kTruck, 0.2}, {ObjectKind::kTrailer, 0.03},
+      {ObjectKind::kPoliceCar, 0.004}, {ObjectKind::kAmbulance, 0.001},
+      {ObjectKind::kConstructionVehicle, 0.008}, {ObjectKind::kMotorcycle, 0.012},
+      {ObjectKind::kMoped, 0.004}, {ObjectKind::kDebris, 0.003}, {ObjectKind::kOnRoadObstacle, 0.001}};
+  static constexpr KindWeight kTraffic[] = {
+      {ObjectKind::kCar, 0.6}, {ObjectKind::kTruck, 0.32}, {ObjectKind::kBusRigid, 0.05},
+      {ObjectKind::kBusBendy, 0.01}, {ObjectKind::kMotorcycle, 0.02}, {ObjectKind::kMotorcyclist, 0.01},
+      {ObjectKind::kBicyclist, 0.03}, {ObjectKind::kPoliceCar, 0.003}, {ObjectKind::kAmbulance, 0.001},
+      {ObjectKind::kTrailer, 0.013}};
+  static constexpr KindWeight kWalker[] = {
+      {ObjectKind::kPedestrianAdult, 0.86}, {ObjectKind::kPedestrianChild, 0.04},
+      {ObjectKind::kPoliceOfficer, 0.006}, {ObjectKind::kStroller, 0.006},
+      {ObjectKind::kWheelchair, 0.005}, {ObjectKind::kPersonalMobility, 0.004},
+      {ObjectKind::kOtherMover, 0.003}, {ObjectKind::kAnimal, 0.006}, {ObjectKind::kConstructionWorker, 0.02}};
+  static constexpr KindWeight kStander[] = {
+      {ObjectKind::kPedestrianAdult, 0.62}, {ObjectKind::kPushablePullable, 0.07},
+      {ObjectKind::kBicycle, 0.04}, {ObjectKind::kBicycleRack, 0.012}, {ObjectKind::kAnimal, 0.005},
+      {ObjectKind::kPedestrianChild, 0.02}, {ObjectKind::kBarrier, 0.3}};
+  static constexpr KindWeight kWorkZone[] = {
+      {ObjectKind::kBarrier, 0.5}, {ObjectKind::kTrafficCone, 0.4},
+      {ObjectKind::kConstructionWorker, 0.07}, {ObjectKind::kConstructionVehicle, 0.03}};
+  static constexpr KindWeight kCrossing[] = {
+      {ObjectKind::kPedestrianAdult, 0.9}, {ObjectKind::kPedestrianChild, 0.05},
+      {ObjectKind::kStroller, 0.01}, {ObjectKind::kWheelchair, 0.005}, {ObjectKind::kBicyclist, 0.02}};
+  static constexpr KindWeight kCarpark[] = {{ObjectKind::kCar, 0.95}, {ObjectKind::kTruck, 0.04},
+                                            {ObjectKind::kPoliceCar, 0.01}};
+  switch (slot) {
+    case SlotKind::kKerb: return kKerb;
+    case SlotKind::kTraffic: return kTraffic;
+    case SlotKind::kWalker: return kWalker;
+    case SlotKind::kStander: return kStander;
+    case SlotKind::kWorkZone: return kWorkZone;
+    case SlotKind::kCrossing: return kCrossing;
+    case SlotKind::kCarpark: return kCarpark;
   }
+  return {};
 }
 
-// Footprint of a placed object in path coordinates: the along-path interval it
-// occupies over the whole scene (movers: their swept interval), across-path
-// interval at u_m +- half_across_m (rotation included).
-struct Placed {
-  std::size_t segment;
-  double s_m;  // along the path at t = 0
-  double s_lo_m, s_hi_m;
-  double u_m;  // towards the centreline
-  double half_across_m;
-  Slot slot;
-  bool mover;
+// An oriented rectangle on the ground: centre, unit axis along its length, half sizes.
+struct Rect {
+  Point2 center = Point2::Zero();
+  Point2 axis = Point2::UnitX();
+  double half_l = 0.0, half_w = 0.0;
+
+  std::array<Point2, 4> Corners() const {
+    const Point2 side(-axis.y(), axis.x());
+    return {center + half_l * axis + half_w * side, center - half_l * axis + half_w * side,
+            center - half_l * axis - half_w * side, center + half_l * axis - half_w * side};
+  }
+  double Radius() const { return std::hypot(half_l, half_w); }
 };
+
+// Separating-axis test, `gap_m` of clearance required.
+bool RectsOverlap(const Rect& a, const Rect& b, double gap_m) {
+  if ((a.center - b.center).norm() > a.Radius() + b.Radius() + gap_m) return false;
+  for (const Rect* r : {&a, &b})
+    for (const Point2& axis : {r->axis, Point2(-r->axis.y(), r->axis.x())}) {
+      auto extent = [&](const Rect& q) {
+        return q.half_l * std::abs(axis.dot(q.axis)) +
+               q.half_w * std::abs(axis.dot(Point2(-q.axis.y(), q.axis.x())));
+      };
+      if (std::abs(axis.dot(a.center - b.center)) > extent(a) + extent(b) + gap_m) return false;
+    }
+  return true;
+}
+
+// One layer's valid polygons, unioned and prepared for containment queries.
+class Region {
+ public:
+  Region(const Geos& geos, std::vector<GeomPtr> parts) : geos_(geos) {
+    union_ = parts.empty() ? MakeRect(geos, 0, 0, 0, 0) : UnionAll(geos, std::move(parts));
+    prepared_ = GEOSPrepare_r(geos.ctx(), union_.get());
+  }
+  ~Region() { GEOSPreparedGeom_destroy_r(geos_.ctx(), prepared_); }
+  Region(const Region&) = delete;
+  Region& operator=(const Region&) = delete;
+  bool Contains(const Rect& r) const {
+    const std::array<Point2, 4> c = r.Corners();
+    const GeomPtr g = MakePolygon(geos_, Polygon2{Ring(c.begin(), c.end()), {}});
+    return GEOSPreparedContains_r(geos_.ctx(), prepared_, g.get()) == 1;
+  }
+  bool Intersects(const Rect& r) const {
+    const std::array<Point2, 4> c = r.Corners();
+    const GeomPtr g = MakePolygon(geos_, Polygon2{Ring(c.begin(), c.end()), {}});
+    return GEOSPreparedIntersects_r(geos_.ctx(), prepared_, g.get()) == 1;
+  }
+
+ private:
+  const Geos& geos_;
+  GeomPtr union_;
+  const GEOSPreparedGeometry* prepared_ = nullptr;
+};
+
+std::vector<GeomPtr> LayerGeoms(const Geos& geos, const World& world, MapLayer layer) {
+  std::vector<GeomPtr> out;
+  for (const MapFeature& f : world.features)
+    if (f.layer == layer && f.valid) out.push_back(MakePolygon(geos, f.polygon));
+  return out;
+}
 
 }  // namespace
 
@@ -873,51 +988,89 @@ std::vector<Box3> BoxesAt(std::span<const Object> objects, double time_s) {
 std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
                                  const ObjectOptions& options, std::uint64_t seed) {
   Rng rng(SubSeed(seed, "objects"));
-  const double o = 3.5;  // ego lane offset assumed by the slots (EgoPathOptions default)
-  const double half_road = 0.5 * world.options.road_width_m;
-  const double walk = world.options.walkway_width_m;
-  auto slot_u = [&](Slot slot) {
-    switch (slot) {
-      case Slot::kNearKerb: return -(half_road - 1.0 - o);
-      case Slot::kOncoming: return 2 * o;
-      case Slot::kFarKerb: return o + half_road - 1.0;
-      case Slot::kNearWalkInner: return -(half_road - o) - 0.25 * walk;
-      case Slot::kNearWalkOuter: return -(half_road - o) - 0.75 * walk;
-      case Slot::kFarWalkInner: return o + half_road + 0.25 * walk;
-      case Slot::kFarWalkOuter: return o + half_road + 0.75 * walk;
-    }
-    return 0.0;
-  };
-  const double side = world.options.drive_on_left ? -1.0 : 1.0;  // +u is left when driving right
+  const Geos geos;
+  const WorldOptions& wo = world.options;
+  const double half_road = 0.5 * wo.road_width_m;
+  const double lane_w = world.road_map.lane_width_m;
+  const double walk = wo.walkway_width_m;
+  const double junction_half = half_road + wo.kerb_radius_m + 0.5;  // crossings start here
   const double end_s = std::min(path.length_m, path.speed_mps * options.duration_s);
-  const double margin_m = half_road + world.options.kerb_radius_m + 4.0;
-  std::vector<Object> objects;
-  std::vector<Placed> placed;
-  auto segment_of = [&](double s) {
-    const auto it = std::upper_bound(path.segment_start_m.begin(), path.segment_start_m.end(), s);
-    return static_cast<std::size_t>(std::distance(path.segment_start_m.begin(), it) - 1);
-  };
-  auto overlaps = [&](const Placed& p) {
-    for (const Placed& q : placed) {
-      if (q.segment != p.segment) {
-        // Straights that close together meet at a junction: keep clear.
-        if (std::abs(q.s_m - p.s_m) < 40.0) return true;
-        continue;
-      }
-      // Movers of one lane move in lockstep, so their t = 0 spacing is kept.
-      const bool lockstep = p.mover && q.mover && p.slot == q.slot;
-      const double p_lo = lockstep ? p.s_m : p.s_lo_m, p_hi = lockstep ? p.s_m : p.s_hi_m;
-      const double q_lo = lockstep ? q.s_m : q.s_lo_m, q_hi = lockstep ? q.s_m : q.s_hi_m;
-      const double p_half = lockstep ? 0.5 * (p.s_hi_m - p.s_lo_m) : 0.0;
-      const double q_half = lockstep ? 0.5 * (q.s_hi_m - q.s_lo_m) : 0.0;
-      const bool along = p_lo - p_half < q_hi + q_half + 0.5 && q_lo - q_half < p_hi + p_half + 0.5;
-      const bool across = std::abs(q.u_m - p.u_m) < q.half_across_m + p.half_across_m + 0.2;
-      if (along && across) return true;
-    }
+  const double last_s = std::min(path.length_m, end_s + options.beyond_end_m);
+
+  // Where objects may stand: vehicles on the drivable area off the
+  // intersections and crossings, people on walkways or crossings, parked cars
+  // in car parks.
+  const Region drivable(geos, LayerGeoms(geos, world, MapLayer::kDrivableArea));
+  const Region walkways(geos, LayerGeoms(geos, world, MapLayer::kWalkway));
+  const Region carparks(geos, LayerGeoms(geos, world, MapLayer::kCarpark));
+  std::vector<GeomPtr> keep_out_parts;
+  for (const RoadSegment& s : world.road_map.segments)
+    if (s.is_intersection) keep_out_parts.push_back(MakePolygon(geos, s.polygon));
+  for (const MapFeature& f : world.features)
+    if (f.layer == MapLayer::kPedCrossing && f.valid)
+      keep_out_parts.push_back(Buffer(geos, MakePolygon(geos, f.polygon).get(), 1.0,
+                                      GEOSBUF_CAP_ROUND, GEOSBUF_JOIN_MITRE));
+  const Region keep_out(geos, std::move(keep_out_parts));
+
+  // Near the path: within reach of an ego position from the start to last_s.
+  std::vector<Point2> stations;
+  for (double s = 0.0; s <= last_s; s += 5.0) {
+    const Pose2 p = PoseAtDistance(path, s);
+    stations.emplace_back(p.x_m, p.y_m);
+  }
+  auto near_path = [&](const Point2& p) {
+    for (const Point2& q : stations)
+      if ((p - q).squaredNorm() <= options.reach_m * options.reach_m) return true;
     return false;
   };
-  // Tries to put `kind` at arc length s in `slot` (ego_lane: in the ego's lane).
-  auto add = [&](ObjectKind kind, double s, Slot slot, bool ego_lane) {
+  // The ego's swept footprint over the scene, slightly grown.
+  std::vector<Rect> ego_rects;
+  for (double s = 0.0; s <= end_s + 0.25; s += 0.5) {
+    const Pose2 p = PoseAtDistance(path, s);
+    ego_rects.push_back(Rect{{p.x_m, p.y_m}, {std::cos(p.yaw_rad), std::sin(p.yaw_rad)}, 2.45, 1.1});
+  }
+
+  // Placed objects: their footprint over the whole scene (movers: start to
+  // the end of their run) and a lockstep group (movers of one lane or path
+  // keep their spacing, so only their start footprints must be apart).
+  struct Placed {
+    Rect start, swept;
+    int group = -1;
+    double run_m = 0.0;  // how far it may move
+  };
+  std::vector<Object> objects;
+  std::vector<Placed> placed;
+  std::vector<ObjectKind> pending(kAllKinds.begin(), kAllKinds.end());
+  auto draw = [&](SlotKind slot) {
+    const std::span<const KindWeight> mix = MixFor(slot);
+    for (const ObjectKind kind : pending)  // every kind first, where it fits
+      for (const KindWeight& kw : mix)
+        if (kw.kind == kind) return kind;
+    double total = 0.0;
+    for (const KindWeight& kw : mix) total += kw.weight;
+    double pick = rng.Uniform(0.0, total);
+    for (const KindWeight& kw : mix) {
+      if (pick < kw.weight) return kw.kind;
+      pick -= kw.weight;
+    }
+    return mix.back().kind;
+  };
+  auto fits = [&](const Placed& p) {
+    if (!near_path(p.start.center)) return false;
+    for (const Rect& e : ego_rects)
+      if (RectsOverlap(p.swept, e, 0.0)) return false;
+    for (const Placed& q : placed) {
+      const bool lockstep = p.group >= 0 && p.group == q.group;
+      if (RectsOverlap(lockstep ? p.start : p.swept, lockstep ? q.start : q.swept, lockstep ? 1.0 : 0.2))
+        return false;
+    }
+    return true;
+  };
+  enum class Ground { kRoad, kWalkway, kCrossing, kCarpark };
+  // Tries `kind` centred at `at`, heading `dir` (unit), running `run_m` along
+  // it at `speed` (0 = static); false when it does not fit.
+  auto add = [&](ObjectKind kind, const Point2& at, const Point2& dir, double yaw_jitter,
+                 Ground ground, int group, double run_m, const Region* inside) {
     const KindInfo info = Info(kind);
     auto jitter = [&](double v) { return std::round(v * rng.Uniform(0.95, 1.05) * 1000.0) / 1000.0; };
     Object obj;
@@ -925,94 +1078,208 @@ std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
     obj.length_m = jitter(info.length_m);
     obj.width_m = jitter(info.width_m);
     obj.height_m = jitter(info.height_m);
-    const std::size_t seg = segment_of(s);
-    const PathSegment& g = path.segments[seg];
-    const double seg_lo = path.segment_start_m[seg] + margin_m;
-    const double seg_hi = path.segment_start_m[seg] + g.length_m - margin_m;
-    const bool person = !ego_lane && (slot == Slot::kNearWalkInner || slot == Slot::kFarWalkInner);
-    const bool oncoming = !ego_lane && slot == Slot::kOncoming;
-    const bool mover = person || oncoming;
-    const double yaw_jitter = mover || ego_lane ? 0.0 : rng.Uniform(-0.02, 0.02);
-    const double half_along = 0.5 * (obj.length_m * std::cos(yaw_jitter) +
-                                     obj.width_m * std::abs(std::sin(yaw_jitter)));
-    const double half_across = 0.5 * (obj.width_m * std::cos(yaw_jitter) +
-                                      obj.length_m * std::abs(std::sin(yaw_jitter)));
-    if (g.curvature_per_m != 0.0 || s - half_along < seg_lo || s + half_along > seg_hi)
+    const double yaw = std::atan2(dir.y(), dir.x()) + yaw_jitter;
+    const Point2 axis(std::cos(yaw), std::sin(yaw));
+    Placed p;
+    p.start = Rect{at, axis, 0.5 * obj.length_m, 0.5 * obj.width_m};
+    p.swept = p.start;
+    p.swept.center += 0.5 * run_m * dir;
+    p.swept.half_l += 0.5 * run_m;
+    p.group = group;
+    p.run_m = run_m;
+    if (ground == Ground::kRoad && (!drivable.Contains(p.swept) || keep_out.Intersects(p.swept)))
       return false;
-    // Movers sweep towards the end of their straight: backwards (oncoming
-    // traffic, far-side walkers) or forwards (near-side walkers).
-    const bool backwards = oncoming || slot == Slot::kFarWalkInner;
-    Placed p{seg, s, s - half_along, s + half_along, ego_lane ? 0.0 : slot_u(slot), half_across,
-             slot, mover};
-    if (mover) (backwards ? p.s_lo_m : p.s_hi_m) = backwards ? seg_lo : seg_hi;
-    if (overlaps(p)) return false;
-    const Pose2 pose = PoseAtDistance(path, s);
-    const Point2 forward(std::cos(pose.yaw_rad), std::sin(pose.yaw_rad));
-    const Point2 toward_centre = side * Point2(-forward.y(), forward.x());
-    obj.start_xy = Point2(pose.x_m, pose.y_m) + p.u_m * toward_centre;
-    double yaw = pose.yaw_rad + yaw_jitter;
-    if (backwards || (!mover && !ego_lane && rng.Chance(0.5))) yaw += std::numbers::pi;
+    if (inside != nullptr && !inside->Contains(p.swept)) return false;
+    if (!fits(p)) return false;
+    obj.start_xy = at;
     obj.yaw_rad = std::remainder(yaw, 2 * std::numbers::pi);
-    if (mover) {
-      const double speed = oncoming ? 6.0 : 1.3;
-      obj.velocity_mps = (backwards ? -speed : speed) * forward;
-    }
+    std::erase(pending, kind);
     placed.push_back(p);
     objects.push_back(obj);
     return true;
   };
-
-  // Every kind first (in order, each where it fits), then a street-like mix.
-  std::vector<ObjectKind> pending(kAllKinds.begin(), kAllKinds.end());
-  auto random_kind = [&] {
-    const double pick = rng.Uniform();
-    return pick < 0.45   ? ObjectKind::kCar
-           : pick < 0.6  ? ObjectKind::kPedestrianAdult
-           : pick < 0.66 ? ObjectKind::kTruck
-           : pick < 0.72 ? ObjectKind::kTrafficCone
-           : pick < 0.78 ? ObjectKind::kBarrier
-                         : kAllKinds[rng.Below(kNumObjectKinds)];
+  std::vector<double> group_speed;
+  auto new_group = [&](double speed) {
+    group_speed.push_back(speed);
+    return static_cast<int>(group_speed.size()) - 1;
   };
-  constexpr std::array<Slot, 7> kSlots = {Slot::kNearKerb, Slot::kOncoming, Slot::kFarKerb,
-                                          Slot::kNearWalkInner, Slot::kNearWalkOuter,
-                                          Slot::kFarWalkInner, Slot::kFarWalkOuter};
-  constexpr std::array<double, 7> kSlotChance = {0.55, 0.12, 0.45, 0.2, 0.15, 0.2, 0.15};
-  for (double s = 5.0; s < std::min(path.length_m, end_s + options.beyond_end_m);
-       s += options.mean_spacing_m * rng.Uniform(0.5, 1.5)) {
-    for (std::size_t k = 0; k < kSlots.size(); ++k) {
-      const Slot slot = kSlots[k];
-      auto fits_slot = [slot](ObjectKind kind) {
-        const std::vector<Slot> slots = SlotsFor(kind);
-        return std::find(slots.begin(), slots.end(), slot) != slots.end();
-      };
-      const auto wanted = std::find_if(pending.begin(), pending.end(), fits_slot);
-      if (wanted == pending.end() && !rng.Chance(kSlotChance[k])) continue;
-      ObjectKind kind = wanted != pending.end() ? *wanted : random_kind();
-      for (int tries = 0; tries < 20 && !fits_slot(kind); ++tries) kind = random_kind();
-      if (!fits_slot(kind)) continue;
-      if (add(kind, s, slot, false) && wanted != pending.end()) pending.erase(wanted);
-    }
-  }
-  // The stopped vehicle ahead in the ego lane, beyond where the ego stops.
-  for (double s = end_s + 12.0; s < std::min(path.length_m, end_s + 40.0); s += 2.0)
-    if (add(ObjectKind::kTruck, s, Slot::kOncoming, true)) break;
 
-  // Movers of one lane share one motion window, so they keep their spacing;
-  // it ends before any of them leaves its swept interval.
-  std::array<double, 7> window_end_s;
-  window_end_s.fill(options.duration_s);
+  // The grid's streets: kerbs, lanes and walkways on both sides.
+  const double side_sign = wo.drive_on_left ? 1.0 : -1.0;  // side of the centreline carrying +d traffic
+  const double s_road = junction_half + 3.0 + 2.5;          // past the crossing and stop line
+  const double s_walk = junction_half + 0.5;
+  for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
+    for (const int b : world.neighbors[a]) {
+      if (a > b) continue;
+      const Point2 pa = world.junctions[a];
+      const Point2 d = (world.junctions[b] - pa).normalized();
+      const double length = (world.junctions[b] - pa).norm();
+      const Point2 n(-d.y(), d.x());
+      auto at = [&](double s, double u) -> Point2 { return pa + s * d + u * n; };
+      // Skip streets nowhere near the path.
+      bool street_near = false;
+      for (double s = 0; s <= length && !street_near; s += 10.0) street_near = near_path(at(s, 0));
+      if (!street_near) continue;
+      for (const double side : {1.0, -1.0}) {
+        const Point2 travel = side == side_sign ? d : Point2(-d);
+        // Travel runs from s_from to s_to along the street.
+        const bool forward = side == side_sign;
+        auto along = [&](double t) { return forward ? t : length - t; };  // t: distance travelled
+        // Work zone: a stretch of the parking lane behind a line of barriers,
+        // cones at its ends, workers inside, a construction vehicle after it.
+        double zone_lo = -1, zone_hi = -1;
+        const bool zone_pending = std::find(pending.begin(), pending.end(), ObjectKind::kBarrier) != pending.end() ||
+                                  std::find(pending.begin(), pending.end(), ObjectKind::kTrafficCone) != pending.end();
+        if (rng.Chance(options.work_zone_chance) || zone_pending) {
+          const double zone_len = rng.Uniform(20.0, 36.0);
+          if (length - 2 * s_road > zone_len + 12.0) {
+            zone_lo = rng.Uniform(s_road + 6.0, length - s_road - zone_len - 6.0);
+            zone_hi = zone_lo + zone_len;
+            const double u_line = side * (lane_w + 0.55);
+            for (double t = zone_lo + 1.3; t + 1.2 <= zone_hi; t += 2.55)
+              add(ObjectKind::kBarrier, at(along(t), u_line), travel, rng.Uniform(-0.02, 0.02),
+                  Ground::kRoad, -1, 0.0, nullptr);
+            // The walkway beside it closed too, by a second line along its kerb.
+            for (double t = zone_lo + 1.3; t + 1.2 <= zone_hi; t += 2.55)
+              add(ObjectKind::kBarrier, at(along(t), side * (half_road + 0.4)), travel,
+                  rng.Uniform(-0.02, 0.02), Ground::kWalkway, -1, 0.0, &walkways);
+            for (const double t : {zone_lo - 0.8, zone_hi + 0.8})
+              for (const double u : {lane_w + 0.3, lane_w + 0.9, lane_w + 1.5})
+                add(ObjectKind::kTrafficCone, at(along(t), side * u), travel, 0.0, Ground::kRoad, -1, 0.0,
+                    nullptr);
+            for (double t = zone_lo; t <= zone_hi; t += 4.5)
+              add(ObjectKind::kTrafficCone, at(along(t), side * (lane_w - 0.15)), travel, 0.0,
+                  Ground::kRoad, -1, 0.0, nullptr);
+            for (int k = 0, workers = 1 + rng.Below(3); k < workers; ++k)
+              add(ObjectKind::kConstructionWorker,
+                  at(along(rng.Uniform(zone_lo + 2, zone_hi - 2)), side * (half_road - 0.6)),
+                  Point2(rng.Chance(0.5) ? travel : Point2(-travel)), rng.Uniform(-0.5, 0.5),
+                  Ground::kRoad, -1, 0.0, nullptr);
+            add(ObjectKind::kConstructionVehicle, at(along(zone_hi + 6.0), side * (half_road - 1.5)),
+                travel, 0.0, Ground::kRoad, -1, 0.0, nullptr);
+          }
+        }
+        auto in_zone = [&](double s_lo, double s_hi) {
+          return zone_lo >= 0 && s_hi > std::min(along(zone_lo), along(zone_hi)) - 10.0 &&
+                 s_lo < std::max(along(zone_lo), along(zone_hi)) + 10.0;
+        };
+        // Parked vehicles bumper to bumper along the kerb.
+        for (double t = s_road + rng.Uniform(0.0, 3.0); t < length - s_road;) {
+          if (!rng.Chance(options.parking_occupancy)) {
+            t += rng.Uniform(3.0, 8.0);
+            continue;
+          }
+          const ObjectKind kind = draw(SlotKind::kKerb);
+          const double len = NominalSizeLwh(kind).x();
+          const double width = NominalSizeLwh(kind).y();
+          const double s = along(t + 0.5 * len);
+          if (!in_zone(s - len, s + len))
+            add(kind, at(s, side * (half_road - 0.25 - 0.5 * width * 1.05)), travel,
+                rng.Uniform(-0.03, 0.03), Ground::kRoad, -1, 0.0, nullptr);
+          t += len * 1.05 + rng.Uniform(0.6, 3.0);
+        }
+        // Traffic in the driving lane: one speed per lane (some lanes stand
+        // still at a red light), running until the first reaches the lane end.
+        {
+          const double speed = rng.Chance(0.25) ? 0.0 : rng.Uniform(3.0, 8.0);
+          const int group = new_group(speed);
+          for (double t = s_road + rng.Uniform(0.0, 10.0); t < length - s_road;) {
+            if (!rng.Chance(options.traffic_occupancy)) {
+              t += rng.Uniform(8.0, 20.0);
+              continue;
+            }
+            const ObjectKind kind = draw(SlotKind::kTraffic);
+            const double len = NominalSizeLwh(kind).x();
+            const double run = speed > 0 ? std::max(0.0, length - s_road - t - len) : 0.0;
+            add(kind, at(along(t + 0.5 * len), side * 0.6 * lane_w), travel, 0.0, Ground::kRoad,
+                speed > 0 ? group : -1, run, nullptr);
+            t += len + rng.Uniform(4.0, 18.0);
+          }
+        }
+        // Walkway: walkers on its inner line (one pace and direction per
+        // line), people and things standing on its outer line.
+        {
+          const double pace = rng.Uniform(1.0, 1.6);
+          const bool with_d = rng.Chance(0.5);
+          const int group = new_group(pace);
+          for (double t = s_walk + rng.Uniform(0.0, 4.0); t < length - s_walk; t += rng.Uniform(2.0, 12.0)) {
+            if (!rng.Chance(options.walker_occupancy)) continue;
+            const double s = with_d ? t : length - t;
+            const double run = std::max(0.0, length - s_walk - t - 1.0);
+            add(draw(SlotKind::kWalker), at(s, side * (half_road + 0.27 * walk)),
+                with_d ? d : Point2(-d), 0.0, Ground::kWalkway, group, run, &walkways);
+          }
+          for (double s = s_walk + rng.Uniform(0.0, 4.0); s < length - s_walk; s += rng.Uniform(2.0, 10.0)) {
+            if (!rng.Chance(options.stander_occupancy)) continue;
+            const ObjectKind kind = draw(SlotKind::kStander);
+            const bool lengthwise = kind == ObjectKind::kBicycleRack || kind == ObjectKind::kBarrier ||
+                                    kind == ObjectKind::kBicycle;
+            add(kind, at(s, side * (half_road + 0.72 * walk)),
+                lengthwise ? d : Point2(rng.Chance(0.5) ? n : Point2(-n)), rng.Uniform(-0.3, 0.3),
+                Ground::kWalkway, -1, 0.0, &walkways);
+          }
+        }
+      }
+    }
+
+  // People on the crossings, crossing together from one kerb towards the other.
+  for (int a = 0; a < static_cast<int>(world.junctions.size()); ++a)
+    for (const int b : world.neighbors[a]) {
+      if (!rng.Chance(options.crossing_chance)) continue;
+      const Point2 p = world.junctions[a];
+      const Point2 d = (world.junctions[b] - p).normalized();
+      const double s = junction_half + 1.5;  // the crossing's middle
+      if (!near_path(p + s * d)) continue;
+      const Point2 dir = (rng.Chance(0.5) ? 1.0 : -1.0) * Point2(-d.y(), d.x());
+      const int group = new_group(1.3);
+      for (int m = 0, count = 1 + rng.Below(3); m < count; ++m) {
+        const double behind = rng.Uniform(0.0, 2.0);  // from the near kerb
+        const Point2 from = p + (s + rng.Uniform(-1.0, 1.0)) * d - (half_road - 0.6 - behind) * dir;
+        add(draw(SlotKind::kCrossing), from, dir, 0.0, Ground::kCrossing, group,
+            2 * half_road - 2.0 - behind, nullptr);
+      }
+    }
+
+  // Car parks: rows of stalls, part filled.
+  for (const MapFeature& f : world.features) {
+    if (f.layer != MapLayer::kCarpark || !f.valid) continue;
+    Point2 lo = Point2::Constant(1e300), hi = Point2::Constant(-1e300);
+    for (const Point2& q : f.polygon.exterior) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+    constexpr double kStallW = 2.7, kStallD = 5.4, kAisle = 6.5;
+    for (double y = lo.y() + 1.0; y + 2 * kStallD <= hi.y(); y += 2 * kStallD + kAisle)
+      for (int row = 0; row < 2; ++row)
+        for (double x = lo.x() + 1.0 + 0.5 * kStallW; x + 0.5 * kStallW <= hi.x(); x += kStallW) {
+          if (!rng.Chance(options.carpark_occupancy)) continue;
+          const Point2 centre(x, y + (row + 0.5) * kStallD);
+          if (!near_path(centre)) continue;
+          add(draw(SlotKind::kCarpark), centre, Point2(0.0, row == 0 ? 1.0 : -1.0),
+              rng.Uniform(-0.05, 0.05), Ground::kCarpark, -1, 0.0, &carparks);
+        }
+  }
+
+  // The stopped vehicle ahead in the ego lane, beyond where the ego stops.
+  for (double s = end_s + 12.0; s < std::min(path.length_m, end_s + 40.0); s += 2.0) {
+    const Pose2 pose = PoseAtDistance(path, s + 4.0);
+    if (PoseAtDistance(path, s).yaw_rad != pose.yaw_rad) continue;  // on a straight only
+    if (add(ObjectKind::kTruck, {pose.x_m, pose.y_m}, {std::cos(pose.yaw_rad), std::sin(pose.yaw_rad)},
+            0.0, Ground::kRoad, -1, 0.0, nullptr))
+      break;
+  }
+
+  // Movers of one group share one motion window, so they keep their spacing;
+  // it ends before any of them runs out of its swept footprint.
+  std::vector<double> window_end_s(group_speed.size(), options.duration_s);
   for (std::size_t i = 0; i < objects.size(); ++i) {
-    if (!placed[i].mover) continue;
-    const Placed& p = placed[i];
-    const double extent = p.s_hi_m - p.s_lo_m - objects[i].length_m;
-    double& end = window_end_s[static_cast<int>(p.slot)];
-    end = std::min(end, std::max(0.0, extent) / objects[i].velocity_mps.norm());
+    const int g = placed[i].group;
+    if (g < 0 || group_speed[g] <= 0.0) continue;
+    window_end_s[g] = std::min(window_end_s[g], placed[i].run_m / group_speed[g]);
   }
   for (std::size_t i = 0; i < objects.size(); ++i) {
-    if (!placed[i].mover) continue;
+    const int g = placed[i].group;
+    if (g < 0 || group_speed[g] <= 0.0 || window_end_s[g] <= 0.0) continue;
+    objects[i].velocity_mps = group_speed[g] * placed[i].start.axis;
     objects[i].move_start_s = 0.0;
-    objects[i].move_end_s = window_end_s[static_cast<int>(placed[i].slot)];
-    if (objects[i].move_end_s <= 0.0) objects[i].velocity_mps = Point2::Zero();
+    objects[i].move_end_s = window_end_s[g];
   }
   return objects;
 }

@@ -231,16 +231,35 @@ struct Object {
 };
 
 struct ObjectOptions {
-  double duration_s = 20.0;       // scene length the motion windows must cover
-  double mean_spacing_m = 4.0;    // along the path, between placement stations
-  double beyond_end_m = 60.0;     // keep placing this far past the scene's last pose
+  double duration_s = 20.0;    // scene length the motion windows must cover
+  double beyond_end_m = 60.0;  // keep placing near the path this far past its last pose
+  double reach_m = 70.0;       // objects stand within this distance of the path
+  // How full each kind of place is (chance per slot).
+  double parking_occupancy = 0.75;   // kerb-side parking lanes
+  double traffic_occupancy = 0.5;   // driving lanes
+  double walker_occupancy = 0.2;   // walkway inner lines (walking)
+  double stander_occupancy = 0.15;   // walkway outer lines (standing, bicycles, racks, trolleys)
+  double crossing_chance = 0.35;    // a crossing with people on it
+  double carpark_occupancy = 0.2;  // car park stalls
+  double work_zone_chance = 0.08;   // per street side: barriers and cones around a closed kerb lane
 };
 
-// Objects along `path`: parked vehicles at the kerbs, oncoming traffic, walkway
-// pedestrians and street furniture, one stopped vehicle in the ego lane just
-// beyond the scene's end; only beside straight stretches, never overlapping each
-// other (at t = 0) or the ego's swept lane. The first placements cycle through
-// every ObjectKind so each kind occurs in every scene long enough to hold them.
+// Objects placed like a city within reach_m of `path`, on every street of the
+// grid: vehicles parked bumper to bumper along the kerbs and in the car parks'
+// stall rows, traffic in the driving lanes heading along the lane (one speed
+// per lane, some lanes standing at a red light), pedestrians walking along the
+// walkways and across the crossings, people and things standing on the
+// walkways, and work zones (a kerb lane closed by a line of barriers, cones at
+// its ends and along it, workers inside, a construction vehicle after it).
+// Kinds are drawn per place from mixes tuned to nuScenes' category shares
+// (unmapped categories ~5 %). Nothing stands on intersections, crossings
+// (except the people crossing) or stop lines; no two objects' footprints
+// overlap at any time (movers are checked over their whole run, and movers of
+// one lane move in lockstep), nor the ego's swept footprint over the scene;
+// movers stop before the end of their lane or walkway. One stopped truck
+// stands in the ego lane just beyond the scene's end. The first placements
+// take every ObjectKind where it fits, so each kind occurs in every scene long
+// enough to hold them.
 std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
                                  const ObjectOptions& options, std::uint64_t seed);
 
