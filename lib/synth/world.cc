@@ -868,9 +868,9 @@ std::span<const KindWeight> MixFor(SlotKind slot) {
       {ObjectKind::kWheelchair, 0.005}, {ObjectKind::kPersonalMobility, 0.004},
       {ObjectKind::kOtherMover, 0.003}, {ObjectKind::kAnimal, 0.006}, {ObjectKind::kConstructionWorker, 0.02}};
   static constexpr KindWeight kStander[] = {
-      {ObjectKind::kPedestrianAdult, 0.62}, {ObjectKind::kPushablePullable, 0.07},
+      {ObjectKind::kPedestrianAdult, 0.62}, {ObjectKind::kPushablePullable, 0.035},
       {ObjectKind::kBicycle, 0.04}, {ObjectKind::kBicycleRack, 0.012}, {ObjectKind::kAnimal, 0.005},
-      {ObjectKind::kPedestrianChild, 0.02}, {ObjectKind::kBarrier, 0.3}};
+      {ObjectKind::kPedestrianChild, 0.02}, {ObjectKind::kBarrier, 0.6}};
   static constexpr KindWeight kWorkZone[] = {
       {ObjectKind::kBarrier, 0.5}, {ObjectKind::kTrafficCone, 0.4},
       {ObjectKind::kConstructionWorker, 0.07}, {ObjectKind::kConstructionVehicle, 0.03}};
@@ -1144,10 +1144,10 @@ std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
               add(ObjectKind::kBarrier, at(along(t), side * (half_road + 0.4)), travel,
                   rng.Uniform(-0.02, 0.02), Ground::kWalkway, -1, 0.0, &walkways);
             for (const double t : {zone_lo - 0.8, zone_hi + 0.8})
-              for (const double u : {lane_w + 0.3, lane_w + 0.9, lane_w + 1.5})
+              for (const double u : {lane_w + 0.4, lane_w + 1.3})
                 add(ObjectKind::kTrafficCone, at(along(t), side * u), travel, 0.0, Ground::kRoad, -1, 0.0,
                     nullptr);
-            for (double t = zone_lo; t <= zone_hi; t += 4.5)
+            for (double t = zone_lo; t <= zone_hi; t += 6.0)
               add(ObjectKind::kTrafficCone, at(along(t), side * (lane_w - 0.15)), travel, 0.0,
                   Ground::kRoad, -1, 0.0, nullptr);
             for (int k = 0, workers = 1 + rng.Below(3); k < workers; ++k)
@@ -1166,6 +1166,11 @@ std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
         // Parked vehicles bumper to bumper along the kerb.
         for (double t = s_road + rng.Uniform(0.0, 3.0); t < length - s_road;) {
           if (!rng.Chance(options.parking_occupancy)) {
+            // An empty kerb space, sometimes kept free by a cone or two.
+            if (rng.Chance(options.kerb_cone_chance))
+              for (int k = 0, count = 1 + rng.Below(2); k < count; ++k)
+                add(ObjectKind::kTrafficCone, at(along(t + 1.0 + 1.5 * k), side * (half_road - 1.0)), travel,
+                    0.0, Ground::kRoad, -1, 0.0, nullptr);
             t += rng.Uniform(3.0, 8.0);
             continue;
           }

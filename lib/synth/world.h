@@ -241,7 +241,8 @@ struct ObjectOptions {
   double stander_occupancy = 0.15;   // walkway outer lines (standing, bicycles, racks, trolleys)
   double crossing_chance = 0.35;    // a crossing with people on it
   double carpark_occupancy = 0.2;  // car park stalls
-  double work_zone_chance = 0.08;   // per street side: barriers and cones around a closed kerb lane
+  double work_zone_chance = 0.09;   // per street side: barriers and cones around a closed kerb lane
+  double kerb_cone_chance = 0.06;   // an empty kerb space holding cones
 };
 
 // Objects placed like a city within reach_m of `path`, on every street of the
