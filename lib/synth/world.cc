@@ -662,6 +662,25 @@ World BuildWorld(const WorldOptions& options, std::uint64_t seed) {
   world.features.push_back(
       MapFeature{MapLayer::kCarpark, BowTie(block_center(3, 2), 12.0), false});
 
+  {
+    auto layer_union = [&](MapLayer layer) {
+      std::vector<GeomPtr> parts;
+      for (const MapFeature& f : world.features)
+        if (f.layer == layer && f.valid) parts.push_back(MakePolygon(geos, f.polygon));
+      return parts.empty() ? std::vector<Polygon2>{} : Polygons(geos, UnionAll(geos, std::move(parts)).get());
+    };
+    world.placement.drivable = layer_union(MapLayer::kDrivableArea);
+    world.placement.walkway = layer_union(MapLayer::kWalkway);
+    world.placement.carpark = layer_union(MapLayer::kCarpark);
+    std::vector<GeomPtr> keep_out;
+    for (const RoadSegment& s : world.road_map.segments)
+      if (s.is_intersection) keep_out.push_back(MakePolygon(geos, s.polygon));
+    for (const MapFeature& f : world.features)
+      if (f.layer == MapLayer::kPedCrossing && f.valid)
+        keep_out.push_back(Buffer(geos, MakePolygon(geos, f.polygon).get(), 1.0, GEOSBUF_CAP_ROUND,
+                                  GEOSBUF_JOIN_MITRE));
+    world.placement.keep_out = Polygons(geos, UnionAll(geos, std::move(keep_out)).get());
+  }
   world.min_m = Point2::Constant(1e300);
   world.max_m = Point2::Constant(-1e300);
   for (const MapFeature& f : world.features)
@@ -919,11 +938,15 @@ bool RectsOverlap(const Rect& a, const Rect& b, double gap_m) {
   return true;
 }
 
-// One layer's valid polygons, unioned and prepared for containment queries.
+// Disjoint valid polygons (World::placement) as one prepared multipolygon for
+// containment queries.
 class Region {
  public:
-  Region(const Geos& geos, std::vector<GeomPtr> parts) : geos_(geos) {
-    union_ = parts.empty() ? MakeRect(geos, 0, 0, 0, 0) : UnionAll(geos, std::move(parts));
+  Region(const Geos& geos, const std::vector<Polygon2>& polygons) : geos_(geos) {
+    std::vector<GEOSGeometry*> parts;
+    for (const Polygon2& p : polygons) parts.push_back(MakePolygon(geos, p).release());
+    union_ = Own(geos, GEOSGeom_createCollection_r(geos.ctx(), GEOS_MULTIPOLYGON, parts.data(),
+                                                   static_cast<unsigned>(parts.size())));
     prepared_ = GEOSPrepare_r(geos.ctx(), union_.get());
   }
   ~Region() { GEOSPreparedGeom_destroy_r(geos_.ctx(), prepared_); }
@@ -946,12 +969,6 @@ class Region {
   const GEOSPreparedGeometry* prepared_ = nullptr;
 };
 
-std::vector<GeomPtr> LayerGeoms(const Geos& geos, const World& world, MapLayer layer) {
-  std::vector<GeomPtr> out;
-  for (const MapFeature& f : world.features)
-    if (f.layer == layer && f.valid) out.push_back(MakePolygon(geos, f.polygon));
-  return out;
-}
 
 }  // namespace
 
@@ -1000,17 +1017,10 @@ std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
   // Where objects may stand: vehicles on the drivable area off the
   // intersections and crossings, people on walkways or crossings, parked cars
   // in car parks.
-  const Region drivable(geos, LayerGeoms(geos, world, MapLayer::kDrivableArea));
-  const Region walkways(geos, LayerGeoms(geos, world, MapLayer::kWalkway));
-  const Region carparks(geos, LayerGeoms(geos, world, MapLayer::kCarpark));
-  std::vector<GeomPtr> keep_out_parts;
-  for (const RoadSegment& s : world.road_map.segments)
-    if (s.is_intersection) keep_out_parts.push_back(MakePolygon(geos, s.polygon));
-  for (const MapFeature& f : world.features)
-    if (f.layer == MapLayer::kPedCrossing && f.valid)
-      keep_out_parts.push_back(Buffer(geos, MakePolygon(geos, f.polygon).get(), 1.0,
-                                      GEOSBUF_CAP_ROUND, GEOSBUF_JOIN_MITRE));
-  const Region keep_out(geos, std::move(keep_out_parts));
+  const Region drivable(geos, world.placement.drivable);
+  const Region walkways(geos, world.placement.walkway);
+  const Region carparks(geos, world.placement.carpark);
+  const Region keep_out(geos, world.placement.keep_out);
 
   // Near the path: within reach of an ego position from the start to last_s.
   std::vector<Point2> stations;

@@ -121,6 +121,12 @@ struct World {
   // indices of the junctions joined to it by a road. The curved road is not in it.
   std::vector<geom::Point2> junctions;
   std::vector<std::vector<int>> neighbors;
+  // Where PlaceObjects may put things, unioned once here (disjoint, valid
+  // polygons): the valid drivable area, walkways and car parks, and what
+  // vehicles keep off (intersections, crossings grown by 1 m).
+  struct PlacementAreas {
+    std::vector<geom::Polygon2> drivable, walkway, carpark, keep_out;
+  } placement;
   // Bounding box of all features, world metres.
   Eigen::Vector2d min_m = Eigen::Vector2d::Zero();
   Eigen::Vector2d max_m = Eigen::Vector2d::Zero();
