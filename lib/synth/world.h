@@ -61,8 +61,57 @@ struct Building {
   double height_m = 0.0;
 };
 
+// The lane-level layers of the map expansion, built from the same road strips
+// as the drivable area: road segments tile the drivable area (intersections
+// and the stretches between them), each stretch splits along its centreline
+// into one road block per direction, and each block holds one driving lane
+// (lane_width_m from the centreline; the rest to the kerb is the parking lane).
+// Dividers lie inside the drivable area: the road divider on the centreline,
+// a lane divider at each driving lane's kerb-side edge, both stopping short of
+// the crossings. Stop lines cross each inbound driving lane just before its
+// crossing. Indices refer to the vectors of RoadMap, and `crossing` to the
+// valid ped_crossing features in World::features order.
+enum class StopLineType { kPedCrossing, kTrafficLight, kStopSign };
+std::string_view StopLineTypeName(StopLineType type);  // PED_CROSSING, TRAFFIC_LIGHT, STOP_SIGN
+
+struct RoadSegment {
+  geom::Polygon2 polygon;
+  bool is_intersection = false;
+  int drivable_feature = -1;  // the World::features drivable polygon it lies in
+};
+struct RoadBlock {
+  geom::Polygon2 polygon;
+  int segment = -1;
+};
+struct Lane {
+  geom::Polygon2 polygon;
+  int segment = -1;
+  int block = -1;
+};
+struct StopLine {
+  geom::Polygon2 polygon;
+  StopLineType type = StopLineType::kPedCrossing;
+  int crossing = -1;  // the crossing it guards (kPedCrossing only)
+  int block = -1;
+};
+struct Divider {
+  std::vector<geom::Point2> points;  // an open polyline
+  int segment = -1;
+};
+struct RoadMap {
+  double lane_width_m = 5.0;
+  std::vector<RoadSegment> segments;
+  std::vector<RoadBlock> blocks;
+  std::vector<Lane> lanes;
+  std::vector<StopLine> stop_lines;
+  std::vector<int> crossing_segment;  // per valid crossing: its road segment
+  std::vector<Divider> road_dividers;
+  std::vector<Divider> lane_dividers;
+};
+
 struct World {
   WorldOptions options;
+  RoadMap road_map;
   std::vector<Road> roads;
   // Layers in the order drivable, ped_crossing, walkway, carpark; invalid ones
   // are mixed in where they were built.
@@ -72,6 +121,12 @@ struct World {
   // indices of the junctions joined to it by a road. The curved road is not in it.
   std::vector<geom::Point2> junctions;
   std::vector<std::vector<int>> neighbors;
+  // Where PlaceObjects may put things, unioned once here (disjoint, valid
+  // polygons): the valid drivable area, walkways and car parks, and what
+  // vehicles keep off (intersections, crossings grown by 1 m).
+  struct PlacementAreas {
+    std::vector<geom::Polygon2> drivable, walkway, carpark, keep_out;
+  } placement;
   // Bounding box of all features, world metres.
   Eigen::Vector2d min_m = Eigen::Vector2d::Zero();
   Eigen::Vector2d max_m = Eigen::Vector2d::Zero();
@@ -182,16 +237,36 @@ struct Object {
 };
 
 struct ObjectOptions {
-  double duration_s = 20.0;       // scene length the motion windows must cover
-  double mean_spacing_m = 4.0;    // along the path, between placement stations
-  double beyond_end_m = 60.0;     // keep placing this far past the scene's last pose
+  double duration_s = 20.0;    // scene length the motion windows must cover
+  double beyond_end_m = 60.0;  // keep placing near the path this far past its last pose
+  double reach_m = 70.0;       // objects stand within this distance of the path
+  // How full each kind of place is (chance per slot).
+  double parking_occupancy = 0.75;   // kerb-side parking lanes
+  double traffic_occupancy = 0.5;   // driving lanes
+  double walker_occupancy = 0.2;   // walkway inner lines (walking)
+  double stander_occupancy = 0.15;   // walkway outer lines (standing, bicycles, racks, trolleys)
+  double crossing_chance = 0.35;    // a crossing with people on it
+  double carpark_occupancy = 0.2;  // car park stalls
+  double work_zone_chance = 0.09;   // per street side: barriers and cones around a closed kerb lane
+  double kerb_cone_chance = 0.06;   // an empty kerb space holding cones
 };
 
-// Objects along `path`: parked vehicles at the kerbs, oncoming traffic, walkway
-// pedestrians and street furniture, one stopped vehicle in the ego lane just
-// beyond the scene's end; only beside straight stretches, never overlapping each
-// other (at t = 0) or the ego's swept lane. The first placements cycle through
-// every ObjectKind so each kind occurs in every scene long enough to hold them.
+// Objects placed like a city within reach_m of `path`, on every street of the
+// grid: vehicles parked bumper to bumper along the kerbs and in the car parks'
+// stall rows, traffic in the driving lanes heading along the lane (one speed
+// per lane, some lanes standing at a red light), pedestrians walking along the
+// walkways and across the crossings, people and things standing on the
+// walkways, and work zones (a kerb lane closed by a line of barriers, cones at
+// its ends and along it, workers inside, a construction vehicle after it).
+// Kinds are drawn per place from mixes tuned to nuScenes' category shares
+// (unmapped categories ~5 %). Nothing stands on intersections, crossings
+// (except the people crossing) or stop lines; no two objects' footprints
+// overlap at any time (movers are checked over their whole run, and movers of
+// one lane move in lockstep), nor the ego's swept footprint over the scene;
+// movers stop before the end of their lane or walkway. One stopped truck
+// stands in the ego lane just beyond the scene's end. The first placements
+// take every ObjectKind where it fits, so each kind occurs in every scene long
+// enough to hold them.
 std::vector<Object> PlaceObjects(const World& world, const EgoPath& path,
                                  const ObjectOptions& options, std::uint64_t seed);
 
