@@ -49,7 +49,7 @@ target_link_libraries(bev_testing PUBLIC GTest::gtest)
 
 bev_module(core)
 bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
-bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::JPEG)
+bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::JPEG PkgConfig::DEFLATE)
 bev_module(scene      DEPS bev_core bev_geom)
 bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)
 bev_module(visibility DEPS bev_core bev_geom)

@@ -185,11 +185,24 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     return &byte_cuts;
   }
   levels->resize(cells * stride);
+  // Plain greyscale PNGs (what PIL, OpenCV and libpng write) are inflated
+  // here and unfiltered 16 layers at a time straight into the cell-major
+  // levels; any other PNG goes through DecodePng, layer by layer in order,
+  // so the first bad layer is the one named.
+  thread_local std::vector<std::vector<std::uint8_t>> filtered;
+  thread_local std::vector<std::uint8_t> blank;  // filter 0, residual 0: a plane of zeros
+  if (filtered.size() < static_cast<std::size_t>(layers)) filtered.resize(layers);
+  std::vector<imageio::Image> decoded(layers);
+  std::vector<bool> inflated(layers, false);
   for (int c = 0; c < layers; ++c) {
     if (!layer_pngs[c])
       throw InputError(where, key, spec.layer_names[c] + ".png", "no PNG for this layer");
+    if (imageio::InflatePlainGreyPng(*layer_pngs[c], spec.cols, spec.rows, 8, &filtered[c])) {
+      inflated[c] = true;
+      continue;
+    }
     const std::string member = where + "." + spec.layer_names[c] + ".png";
-    const imageio::Image image = imageio::DecodePng(*layer_pngs[c], member);
+    imageio::Image image = imageio::DecodePng(*layer_pngs[c], member);
     if (image.channels != 1 || image.bit_depth != 8)
       throw InputError(member, key, "png", "expected an 8-bit greyscale PNG");
     CheckLevelsSize(key, member, image.samples.size(), cells,
@@ -197,8 +210,19 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                         ", got " + std::to_string(image.width) + "x" + std::to_string(image.height));
     if (image.width != spec.cols)
       throw InputError(member, key, "shape", "expected width " + std::to_string(spec.cols));
+    decoded[c] = std::move(image);
+  }
+  if (blank.size() < cells + spec.rows + 16) blank.assign(cells + spec.rows + 16, 0);
+  for (int group = 0; group < layers; group += 16) {
+    std::vector<const std::uint8_t*> planes;
+    for (int c = group; c < std::min(layers, group + 16); ++c)
+      planes.push_back(inflated[c] ? filtered[c].data() : blank.data());
+    imageio::UnfilterGrey8Interleaved(planes, spec.cols, spec.rows, levels->data() + group, stride);
+  }
+  for (int c = 0; c < layers; ++c) {
+    if (inflated[c]) continue;
     std::uint8_t* out = levels->data() + c;
-    for (std::size_t i = 0; i < cells; ++i) out[i * stride] = static_cast<std::uint8_t>(image.samples[i]);
+    for (std::size_t i = 0; i < cells; ++i) out[i * stride] = static_cast<std::uint8_t>(decoded[c].samples[i]);
   }
   return &byte_cuts;
 }

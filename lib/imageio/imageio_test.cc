@@ -1,4 +1,8 @@
 #include <gtest/gtest.h>
+#include <png.h>
+
+#include <random>
+#include <stdexcept>
 
 #include "core/input_error.h"
 #include "imageio/jpeg.h"
@@ -57,6 +61,131 @@ std::vector<std::uint8_t> PngClaiming(int width, int height) {
   }
   put32(29, ~crc);
   return png;
+}
+
+// A greyscale PNG written by libpng itself with the given row filters
+// (PNG_FILTER_* flags; several = libpng's adaptive choice per row), so the
+// fast path is checked against another encoder's choices.
+std::vector<std::uint8_t> LibpngGrey(const std::vector<std::uint16_t>& pixels, int width, int height,
+                                     int bit_depth, int filters, bool text_chunk = false) {
+  std::vector<std::uint8_t> out;
+  png_structp png = png_create_write_struct(
+      PNG_LIBPNG_VER_STRING, nullptr, [](png_structp, png_const_charp m) { throw std::runtime_error(m); },
+      nullptr);
+  png_infop info = png_create_info_struct(png);
+  png_set_write_fn(
+      png, &out,
+      [](png_structp p, png_bytep data, png_size_t n) {
+        auto* o = static_cast<std::vector<std::uint8_t>*>(png_get_io_ptr(p));
+        o->insert(o->end(), data, data + n);
+      },
+      nullptr);
+  png_set_filter(png, 0, filters);
+  png_set_IHDR(png, info, width, height, bit_depth, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  if (text_chunk) {
+    png_text text{};
+    text.compression = PNG_TEXT_COMPRESSION_NONE;
+    text.key = const_cast<char*>("Comment");
+    text.text = const_cast<char*>("written by a test");
+    png_set_text(png, info, &text, 1);
+  }
+  png_write_info(png, info);
+  const int bytes_per_sample = bit_depth / 8;
+  std::vector<std::uint8_t> row(static_cast<std::size_t>(width) * bytes_per_sample);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const std::uint16_t v = pixels[y * width + x];
+      if (bit_depth == 16) {
+        row[2 * x] = static_cast<std::uint8_t>(v >> 8);
+        row[2 * x + 1] = static_cast<std::uint8_t>(v & 0xff);
+      } else {
+        row[x] = static_cast<std::uint8_t>(v);
+      }
+    }
+    png_write_row(png, row.data());
+  }
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return out;
+}
+
+// Smooth ramps plus noise: every filter predicts something different.
+std::vector<std::uint16_t> Scores(int width, int height, int seed, int max_value) {
+  std::mt19937 rng(seed);
+  std::vector<std::uint16_t> v(static_cast<std::size_t>(width) * height);
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x)
+      v[y * width + x] = static_cast<std::uint16_t>(((x * 7 + y * 3 + seed * 11) % 97) * (max_value / 128) +
+                                                    rng() % (max_value / 8 + 1));
+  return v;
+}
+
+constexpr int kEveryFilter[] = {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_AVG,
+                                PNG_FILTER_PAETH, PNG_ALL_FILTERS};
+
+TEST(PngTest, PlainGreyscaleOfEveryFilterDecodesToItsPixels) {
+  for (int bit_depth : {8, 16})
+    for (int filters : kEveryFilter)
+      for (auto [width, height] : {std::pair{37, 5}, std::pair{200, 196}, std::pair{1, 1}}) {
+        const std::vector<std::uint16_t> pixels = Scores(width, height, filters, bit_depth == 8 ? 255 : 65535);
+        const std::vector<std::uint8_t> png = LibpngGrey(pixels, width, height, bit_depth, filters);
+        std::vector<std::uint8_t> filtered;
+        EXPECT_TRUE(InflatePlainGreyPng(png, width, height, bit_depth, &filtered));
+        const Image image = DecodePng(png, "mem");
+        EXPECT_EQ(image.bit_depth, bit_depth);
+        EXPECT_EQ(image.samples, pixels) << "bit depth " << bit_depth << ", filters " << filters << ", "
+                                         << width << "x" << height;
+      }
+}
+
+TEST(PngTest, InterleavedUnfilterPutsImageKInLaneK) {
+  const int width = 45, height = 9;  // not a multiple of 16 wide
+  for (int count : {1, 14, 16}) {
+    std::vector<std::vector<std::uint16_t>> pixels;
+    std::vector<std::vector<std::uint8_t>> filtered(count);
+    std::vector<const std::uint8_t*> planes;
+    for (int k = 0; k < count; ++k) {
+      pixels.push_back(Scores(width, height, 100 + k, 255));
+      // Each image with other filters, so lanes of one row differ.
+      const std::vector<std::uint8_t> png =
+          LibpngGrey(pixels[k], width, height, 8, kEveryFilter[k % std::size(kEveryFilter)]);
+      ASSERT_TRUE(InflatePlainGreyPng(png, width, height, 8, &filtered[k]));
+      planes.push_back(filtered[k].data());
+    }
+    const std::size_t stride = 32;
+    std::vector<std::uint8_t> out(static_cast<std::size_t>(width) * height * stride, 0xAB);
+    UnfilterGrey8Interleaved(planes, width, height, out.data(), stride);
+    for (int i = 0; i < width * height; ++i) {
+      for (int k = 0; k < 16; ++k)
+        ASSERT_EQ(out[i * stride + k], k < count ? pixels[k][i] : 0) << "cell " << i << " lane " << k;
+      for (std::size_t k = 16; k < stride; ++k) ASSERT_EQ(out[i * stride + k], 0xAB);  // untouched
+    }
+  }
+}
+
+TEST(PngTest, AnythingButPlainGreyscaleIsLeftToLibpng) {
+  const std::vector<std::uint16_t> pixels = Scores(20, 10, 1, 255);
+  std::vector<std::uint8_t> filtered;
+  // An ancillary chunk: libpng reads it, the fast path does not take it.
+  const std::vector<std::uint8_t> with_text = LibpngGrey(pixels, 20, 10, 8, PNG_ALL_FILTERS, true);
+  EXPECT_FALSE(InflatePlainGreyPng(with_text, 20, 10, 8, &filtered));
+  EXPECT_EQ(DecodePng(with_text, "text.png").samples, pixels);
+  // Another size or depth than asked for.
+  const std::vector<std::uint8_t> plain = LibpngGrey(pixels, 20, 10, 8, PNG_ALL_FILTERS);
+  EXPECT_FALSE(InflatePlainGreyPng(plain, 21, 10, 8, &filtered));
+  EXPECT_FALSE(InflatePlainGreyPng(plain, 20, 10, 16, &filtered));
+  // A flipped bit in the image data: the chunk CRC no longer matches, and
+  // libpng's error is what the caller sees.
+  std::vector<std::uint8_t> corrupt = plain;
+  corrupt[plain.size() - 12 - 6] ^= 0x10;  // inside the last IDAT, before its CRC
+  EXPECT_FALSE(InflatePlainGreyPng(corrupt, 20, 10, 8, &filtered));
+  try {
+    DecodePng(corrupt, "corrupt.png");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt.png"), std::string::npos) << e.what();
+  }
 }
 
 TEST(PngTest, DeclaredSizeIsBoundedBeforeAllocating) {

@@ -1,10 +1,16 @@
 #include "imageio/png.h"
 
+#include <libdeflate.h>
 #include <png.h>
 #include <zlib.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "core/files.h"
 #include "core/input_error.h"
@@ -62,6 +68,173 @@ std::vector<std::uint8_t> Encode(const std::uint8_t* rows_bytes, int width, int 
   return out;
 }
 
+
+// ---- The plain-greyscale fast path (libdeflate + own unfiltering) ----------
+
+std::uint32_t BigEndian32(const std::uint8_t* p) {
+  return std::uint32_t{p[0]} << 24 | std::uint32_t{p[1]} << 16 | std::uint32_t{p[2]} << 8 | p[3];
+}
+
+// A PNG of IHDR, IDAT..., IEND only, every CRC right: its header and data.
+struct PlainPng {
+  std::uint32_t width = 0;
+  std::uint32_t height = 0;
+  int bit_depth = 0;
+  int color_type = 0;
+  int interlace = 0;
+  std::vector<std::span<const std::uint8_t>> idat;
+};
+
+bool ParsePlainPng(std::span<const std::uint8_t> bytes, PlainPng* png) {
+  static const std::uint8_t kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kSignature, 8) != 0) return false;
+  std::size_t at = 8;
+  bool have_header = false, ended = false;
+  while (at + 12 <= bytes.size()) {
+    const std::uint32_t length = BigEndian32(bytes.data() + at);
+    if (length > bytes.size() - at - 12) return false;
+    const std::uint8_t* type = bytes.data() + at + 4;
+    const std::uint8_t* data = type + 4;
+    // The CRC covers the type and the data.
+    if (libdeflate_crc32(0, type, length + 4) != BigEndian32(data + length)) return false;
+    at += 12 + std::size_t{length};
+    if (!have_header) {
+      if (std::memcmp(type, "IHDR", 4) != 0 || length != 13) return false;
+      png->width = BigEndian32(data);
+      png->height = BigEndian32(data + 4);
+      png->bit_depth = data[8];
+      png->color_type = data[9];
+      if (data[10] != 0 || data[11] != 0) return false;  // compression, filter method
+      png->interlace = data[12];
+      have_header = true;
+    } else if (std::memcmp(type, "IDAT", 4) == 0) {
+      png->idat.emplace_back(data, length);
+    } else if (std::memcmp(type, "IEND", 4) == 0) {
+      ended = true;
+      break;
+    } else {
+      return false;  // any other chunk: libpng decides
+    }
+  }
+  return ended && !png->idat.empty();
+}
+
+struct Decompressor {
+  libdeflate_decompressor* d = libdeflate_alloc_decompressor();
+  ~Decompressor() { libdeflate_free_decompressor(d); }
+};
+
+// Inflates the image data of `png` (header already checked) into `filtered`
+// plus 16 bytes of slack; false unless it is exactly `raw_size` bytes of
+// rows whose filter types are all 0..4.
+bool InflateRows(const PlainPng& png, std::size_t row_bytes, std::vector<std::uint8_t>* filtered) {
+  thread_local Decompressor decompressor;
+  thread_local std::vector<std::uint8_t> joined;
+  if (decompressor.d == nullptr) return false;
+  std::span<const std::uint8_t> stream = png.idat.front();
+  if (png.idat.size() > 1) {
+    joined.clear();
+    for (const auto& part : png.idat) joined.insert(joined.end(), part.begin(), part.end());
+    stream = joined;
+  }
+  // libpng inflates with the window the zlib header declares, so a distance
+  // beyond it is an error there; the fast path takes a smaller window only
+  // where no distance can exceed it (the data fits it, as libpng writes).
+  const std::size_t raw_size = (row_bytes + 1) * png.height;
+  if (stream.size() < 2) return false;
+  const int window_bits = (stream[0] >> 4) + 8;
+  if (window_bits < 15 && raw_size > (std::size_t{1} << window_bits)) return false;
+  if (filtered->size() < raw_size + 16) filtered->resize(raw_size + 16);
+  std::size_t consumed = 0;
+  if (libdeflate_zlib_decompress_ex(decompressor.d, stream.data(), stream.size(), filtered->data(),
+                                    raw_size, &consumed, nullptr) != LIBDEFLATE_SUCCESS ||
+      consumed != stream.size())
+    return false;
+  std::memset(filtered->data() + raw_size, 0, 16);
+  for (std::uint32_t y = 0; y < png.height; ++y)
+    if ((*filtered)[y * (row_bytes + 1)] > 4) return false;
+  return true;
+}
+
+// Header checks shared by both entry points; the bound is DecodePng's
+// decompression-bomb rule, so the fast path never allocates more than libpng would.
+bool PlainGreyHeaderOk(const PlainPng& png, std::size_t file_size) {
+  if (png.color_type != 0 || png.interlace != 0 || (png.bit_depth != 8 && png.bit_depth != 16))
+    return false;
+  // libpng's default user limits.
+  if (png.width == 0 || png.height == 0 || png.width > 1000000 || png.height > 1000000) return false;
+  const std::uint64_t raw = (std::uint64_t{png.width} * png.bit_depth / 8 + 1) * png.height;
+  return raw <= 1032 * std::uint64_t{file_size} + (std::uint64_t{1} << 16);
+}
+
+std::uint8_t Paeth(std::uint8_t a, std::uint8_t b, std::uint8_t c) {
+  const int p = a + b - c;
+  const int pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+  return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+// Unfilters one image in place (row by row), `bpp` bytes per pixel.
+void UnfilterRows(std::uint8_t* data, std::size_t row_bytes, std::uint32_t height, std::size_t bpp) {
+  const std::size_t stride = row_bytes + 1;
+  for (std::uint32_t y = 0; y < height; ++y) {
+    std::uint8_t* row = data + y * stride + 1;
+    const std::uint8_t* prev = y > 0 ? data + (y - 1) * stride + 1 : nullptr;
+    const std::uint8_t filter = row[-1];
+    switch (filter) {
+      case 1:
+        for (std::size_t i = bpp; i < row_bytes; ++i) row[i] = static_cast<std::uint8_t>(row[i] + row[i - bpp]);
+        break;
+      case 2:
+        if (prev)
+          for (std::size_t i = 0; i < row_bytes; ++i) row[i] = static_cast<std::uint8_t>(row[i] + prev[i]);
+        break;
+      case 3:
+        for (std::size_t i = 0; i < row_bytes; ++i) {
+          const int left = i >= bpp ? row[i - bpp] : 0;
+          row[i] = static_cast<std::uint8_t>(row[i] + ((left + (prev ? prev[i] : 0)) >> 1));
+        }
+        break;
+      case 4:
+        for (std::size_t i = 0; i < row_bytes; ++i) {
+          const std::uint8_t a = i >= bpp ? row[i - bpp] : 0;
+          const std::uint8_t b = prev ? prev[i] : 0;
+          const std::uint8_t c = prev && i >= bpp ? prev[i - bpp] : 0;
+          row[i] = static_cast<std::uint8_t>(row[i] + Paeth(a, b, c));
+        }
+        break;
+      default:
+        break;
+    }
+  }
+}
+
+bool DecodePlainGrey(std::span<const std::uint8_t> bytes, PngExpect expect, Image* image) {
+  PlainPng png;
+  if (!ParsePlainPng(bytes, &png) || !PlainGreyHeaderOk(png, bytes.size())) return false;
+  if ((expect.width > 0 && png.width != static_cast<std::uint32_t>(expect.width)) ||
+      (expect.height > 0 && png.height != static_cast<std::uint32_t>(expect.height)))
+    return false;
+  const std::size_t bpp = static_cast<std::size_t>(png.bit_depth) / 8;
+  const std::size_t row_bytes = png.width * bpp;
+  thread_local std::vector<std::uint8_t> filtered;
+  if (!InflateRows(png, row_bytes, &filtered)) return false;
+  UnfilterRows(filtered.data(), row_bytes, png.height, bpp);
+  image->width = static_cast<int>(png.width);
+  image->height = static_cast<int>(png.height);
+  image->channels = 1;
+  image->bit_depth = png.bit_depth;
+  image->samples.resize(std::size_t{png.width} * png.height);
+  std::uint16_t* out = image->samples.data();
+  for (std::uint32_t y = 0; y < png.height; ++y) {
+    const std::uint8_t* row = filtered.data() + y * (row_bytes + 1) + 1;
+    if (bpp == 2)
+      for (std::uint32_t x = 0; x < png.width; ++x) *out++ = static_cast<std::uint16_t>(row[2 * x] << 8 | row[2 * x + 1]);
+    else
+      for (std::uint32_t x = 0; x < png.width; ++x) *out++ = row[x];
+  }
+  return true;
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int width,
@@ -82,10 +255,12 @@ std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int w
 Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source, PngExpect expect) {
   if (bytes.size() < 8 || png_sig_cmp(bytes.data(), 0, 8) != 0)
     throw InputError(source, "not a PNG file");
+  Image image;
+  // Labels and score maps: plain greyscale, decoded without libpng.
+  if (DecodePlainGrey(bytes, expect, &image)) return image;
   png_structp png =
       png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, ThrowPngError, IgnoreWarning);
   png_infop info = png_create_info_struct(png);
-  Image image;
   try {
     ReadCursor cursor{bytes, 0};
     png_set_read_fn(png, &cursor, ReadBytes);
@@ -144,6 +319,129 @@ Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source, 
   }
   png_destroy_read_struct(&png, &info, nullptr);
   return image;
+}
+
+bool InflatePlainGreyPng(std::span<const std::uint8_t> bytes, int width, int height, int bit_depth,
+                         std::vector<std::uint8_t>* filtered) {
+  PlainPng png;
+  if (!ParsePlainPng(bytes, &png) || !PlainGreyHeaderOk(png, bytes.size())) return false;
+  if (png.width != static_cast<std::uint32_t>(width) || png.height != static_cast<std::uint32_t>(height) ||
+      png.bit_depth != bit_depth)
+    return false;
+  return InflateRows(png, png.width * static_cast<std::size_t>(bit_depth / 8), filtered);
+}
+
+namespace {
+
+#if defined(__SSE2__)
+// Transposes 16 x 16 bytes: out[j] byte k = in[k] byte j.
+void Transpose16(const __m128i in[16], __m128i out[16]) {
+  __m128i a[16], b[16];
+  for (int i = 0; i < 8; ++i) {
+    a[2 * i] = _mm_unpacklo_epi8(in[2 * i], in[2 * i + 1]);
+    a[2 * i + 1] = _mm_unpackhi_epi8(in[2 * i], in[2 * i + 1]);
+  }
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 2; ++j) {
+      b[4 * i + 2 * j] = _mm_unpacklo_epi16(a[4 * i + j], a[4 * i + j + 2]);
+      b[4 * i + 2 * j + 1] = _mm_unpackhi_epi16(a[4 * i + j], a[4 * i + j + 2]);
+    }
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 4; ++j) {
+      a[8 * i + 2 * j] = _mm_unpacklo_epi32(b[8 * i + j], b[8 * i + j + 4]);
+      a[8 * i + 2 * j + 1] = _mm_unpackhi_epi32(b[8 * i + j], b[8 * i + j + 4]);
+    }
+  for (int j = 0; j < 8; ++j) {
+    out[2 * j] = _mm_unpacklo_epi64(a[j], a[j + 8]);
+    out[2 * j + 1] = _mm_unpackhi_epi64(a[j], a[j + 8]);
+  }
+}
+
+__m128i LessEqual(__m128i u, __m128i v) { return _mm_cmpeq_epi8(_mm_min_epu8(u, v), u); }
+__m128i AbsDiff(__m128i u, __m128i v) { return _mm_or_si128(_mm_subs_epu8(u, v), _mm_subs_epu8(v, u)); }
+__m128i Select(__m128i mask, __m128i yes, __m128i no) {
+  return _mm_or_si128(_mm_and_si128(mask, yes), _mm_andnot_si128(mask, no));
+}
+#endif
+
+}  // namespace
+
+void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int width, int height,
+                              std::uint8_t* out, std::size_t stride) {
+  const std::size_t n = filtered.size();
+  const std::size_t w = static_cast<std::size_t>(width);
+  const std::size_t row_stride = w + 1;
+#if defined(__SSE2__)
+  static const std::uint8_t kZeros[32] = {};
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i one = _mm_set1_epi8(1);
+  for (std::size_t y = 0; y < static_cast<std::size_t>(height); ++y) {
+    // Per lane, the row's filter type as a mask per kind.
+    alignas(16) std::uint8_t types[16] = {};
+    for (std::size_t k = 0; k < n; ++k) types[k] = filtered[k][y * row_stride];
+    const __m128i type = _mm_load_si128(reinterpret_cast<const __m128i*>(types));
+    const __m128i is_sub = _mm_cmpeq_epi8(type, _mm_set1_epi8(1));
+    const __m128i is_up = _mm_cmpeq_epi8(type, _mm_set1_epi8(2));
+    const __m128i is_avg = _mm_cmpeq_epi8(type, _mm_set1_epi8(3));
+    const __m128i is_paeth = _mm_cmpeq_epi8(type, _mm_set1_epi8(4));
+    // Lanes without an image read zeros: filter 0, residual 0.
+    const std::uint8_t* rows[16];
+    for (std::size_t k = 0; k < 16; ++k) rows[k] = k < n ? filtered[k] + y * row_stride + 1 : kZeros;
+    std::uint8_t* out_row = out + y * w * stride;
+    const std::uint8_t* prev_row = y > 0 ? out_row - w * stride : nullptr;
+    __m128i a = zero, c = zero;
+    for (std::size_t x0 = 0; x0 < w; x0 += 16) {
+      __m128i in[16], residual[16];
+      for (std::size_t k = 0; k < 16; ++k)
+        in[k] = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rows[k] + (k < n ? x0 : 0)));
+      Transpose16(in, residual);
+      const std::size_t steps = std::min<std::size_t>(16, w - x0);
+      for (std::size_t j = 0; j < steps; ++j) {
+        const std::size_t x = x0 + j;
+        const __m128i b = prev_row ? _mm_loadu_si128(reinterpret_cast<const __m128i*>(prev_row + x * stride)) : zero;
+        // Paeth in bytes: pa = |b - c|, pb = |a - c|, pc = |(b - c) + (a - c)|,
+        // which is pa + pb (saturated: only compared with pa and pb) when
+        // both differences have one sign, else |pa - pb|.
+        const __m128i pa = AbsDiff(b, c);
+        const __m128i pb = AbsDiff(a, c);
+        const __m128i b_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(b, c), b);
+        const __m128i a_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(a, c), a);
+        const __m128i same_sign = _mm_cmpeq_epi8(b_ge_c, a_ge_c);
+        const __m128i pc = Select(same_sign, _mm_adds_epu8(pa, pb), AbsDiff(pa, pb));
+        const __m128i take_a = _mm_and_si128(LessEqual(pa, pb), LessEqual(pa, pc));
+        const __m128i take_b = LessEqual(pb, pc);
+        const __m128i paeth = Select(take_a, a, Select(take_b, b, c));
+        // Average rounds down; _mm_avg_epu8 rounds up.
+        const __m128i avg = _mm_sub_epi8(_mm_avg_epu8(a, b), _mm_and_si128(_mm_xor_si128(a, b), one));
+        __m128i predicted = _mm_and_si128(is_sub, a);
+        predicted = _mm_or_si128(predicted, _mm_and_si128(is_up, b));
+        predicted = _mm_or_si128(predicted, _mm_and_si128(is_avg, avg));
+        predicted = _mm_or_si128(predicted, _mm_and_si128(is_paeth, paeth));
+        const __m128i value = _mm_add_epi8(residual[j], predicted);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out_row + x * stride), value);
+        a = value;
+        c = b;
+      }
+    }
+  }
+#else
+  for (std::size_t y = 0; y < static_cast<std::size_t>(height); ++y) {
+    std::uint8_t* out_row = out + y * w * stride;
+    for (std::size_t x = 0; x < w; ++x)
+      for (std::size_t k = n; k < 16; ++k) out_row[x * stride + k] = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint8_t* row = filtered[k] + y * row_stride + 1;
+      const std::uint8_t filter = row[-1];
+      for (std::size_t x = 0; x < w; ++x) {
+        const std::uint8_t a = x > 0 ? out_row[(x - 1) * stride + k] : 0;
+        const std::uint8_t b = y > 0 ? out_row[x * stride + k - w * stride] : 0;
+        const std::uint8_t c = x > 0 && y > 0 ? out_row[(x - 1) * stride + k - w * stride] : 0;
+        const std::uint8_t predicted = filter == 1 ? a : filter == 2 ? b : filter == 3 ? static_cast<std::uint8_t>((a + b) >> 1) : filter == 4 ? Paeth(a, b, c) : 0;
+        out_row[x * stride + k] = static_cast<std::uint8_t>(row[x] + predicted);
+      }
+    }
+  }
+#endif
 }
 
 Image ReadPng(const std::filesystem::path& path, PngExpect expect) {

@@ -40,4 +40,23 @@ Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source,
                 PngExpect expect = {});
 Image ReadPng(const std::filesystem::path& path, PngExpect expect = {});
 
+// The fast path under DecodePng, for callers that unfilter themselves. Takes
+// only a plain greyscale PNG: IHDR (`bit_depth` 8 or 16, not interlaced,
+// `width` x `height`), IDAT..., IEND and no other chunk, every CRC right, a
+// zlib stream that inflates (libdeflate) to exactly the image data with a
+// right Adler-32, and every row's filter type in 0..4. Writes the filtered
+// image data (per row a filter byte, then the row's bytes) to `filtered`,
+// followed by 16 bytes of slack, and returns true. Returns false for anything
+// else, which DecodePng (libpng) then decodes, or refuses naming the problem.
+bool InflatePlainGreyPng(std::span<const std::uint8_t> bytes, int width, int height, int bit_depth,
+                         std::vector<std::uint8_t>* filtered);
+
+// Unfilters up to 16 8-bit images of one size at once, one per vector lane
+// (PNG filters 0..4; the Paeth recurrence runs along a row, so one image
+// cannot use the lanes): `filtered[k]` as InflatePlainGreyPng wrote it, pixel
+// (x, y) of image k to out[(y * width + x) * stride + k]; lanes k >=
+// filtered.size() of each 16 are set to 0. stride >= 16.
+void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int width, int height,
+                              std::uint8_t* out, std::size_t stride);
+
 }  // namespace bev::imageio
