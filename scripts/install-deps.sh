@@ -12,6 +12,7 @@ packages=(
   libcli11-dev         # the command line
   libopencv-imgproc-dev  # cv::fillConvexPoly, for pixel-exact reference compatibility
   libpng-dev           # 16-bit label PNGs
+  libdeflate-dev       # inflating plain greyscale PNGs (labels, eval score maps) ≈3x faster than zlib
   libjpeg62-turbo-dev  # camera JPEGs (synthetic data, viewer)
   libarchive-dev       # tar shards
   libgtest-dev libgmock-dev libbenchmark-dev

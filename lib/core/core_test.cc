@@ -11,6 +11,7 @@
 #include "core/files.h"
 #include "core/grid.h"
 #include "core/input_error.h"
+#include "core/npy.h"
 #include "core/rounding.h"
 #include "testing/testing.h"
 
@@ -160,6 +161,76 @@ TEST(FilesTest, PlainFileNames) {
   for (const std::string& name :
        std::vector<std::string>{"", ".", "..", "../evil.tar", "a/b", "/etc", std::string("a\0b", 3)})
     EXPECT_FALSE(IsPlainFileName(name)) << name;
+}
+
+}  // namespace
+}  // namespace bev
+
+namespace bev {
+namespace {
+
+// What numpy 1.24's np.save writes for these shapes (bytes taken from it).
+std::string NumpyHeader(const std::string& dict) {
+  std::string padded = dict + std::string(128 - 10 - dict.size() - 1, ' ') + "\n";
+  return std::string("\x93NUMPY\x01\x00", 8) + static_cast<char>(padded.size()) + '\0' + padded;
+}
+
+std::vector<std::uint8_t> Bytes(const std::string& s) { return {s.begin(), s.end()}; }
+
+TEST(NpyTest, EncodesNumpysBytesForLabelShapes) {
+  const std::size_t label[] = {196, 200}, scores[] = {14, 196, 200}, line[] = {5};
+  EXPECT_EQ(EncodeNpyHeader("<u4", label),
+            Bytes(NumpyHeader("{'descr': '<u4', 'fortran_order': False, 'shape': (196, 200), }")));
+  EXPECT_EQ(EncodeNpyHeader("<f2", scores),
+            Bytes(NumpyHeader("{'descr': '<f2', 'fortran_order': False, 'shape': (14, 196, 200), }")));
+  EXPECT_EQ(EncodeNpyHeader("<f2", line),
+            Bytes(NumpyHeader("{'descr': '<f2', 'fortran_order': False, 'shape': (5,), }")));
+}
+
+TEST(NpyTest, ParsesWhatNumpyWrites) {
+  std::vector<std::uint8_t> file =
+      Bytes(NumpyHeader("{'descr': '<f2', 'fortran_order': False, 'shape': (14, 196, 200), }"));
+  file.resize(file.size() + 14 * 196 * 200 * 2);
+  const NpyHeader npy = ParseNpyHeader(file, "s.npy");
+  EXPECT_EQ(npy.dtype.kind, 'f');
+  EXPECT_EQ(npy.dtype.item_size, 2);
+  EXPECT_EQ(npy.shape, (std::vector<std::size_t>{14, 196, 200}));
+  EXPECT_FALSE(npy.fortran_order);
+  EXPECT_EQ(npy.header_bytes, 128u);
+  EXPECT_EQ(npy.num_items(), 14u * 196 * 200);
+  // Keys in another order, a Fortran-order scalar of one byte.
+  const NpyHeader scalar = ParseNpyHeader(
+      Bytes(NumpyHeader("{'shape': (), 'fortran_order': True, 'descr': '|u1', }") + "x"), "x.npy");
+  EXPECT_TRUE(scalar.shape.empty());
+  EXPECT_TRUE(scalar.fortran_order);
+  EXPECT_EQ(scalar.num_items(), 1u);
+}
+
+TEST(NpyTest, MalformedHeadersNameTheField) {
+  auto field_of = [](const std::string& file) {
+    try {
+      ParseNpyHeader(Bytes(file), "bad.npy");
+    } catch (const InputError& e) {
+      return e.field();
+    }
+    return std::string("(accepted)");
+  };
+  const std::string ok = "{'descr': '<u4', 'fortran_order': False, 'shape': (2,), }";
+  EXPECT_EQ(field_of(NumpyHeader(ok) + std::string(8, '\0')), "(accepted)");
+  EXPECT_EQ(field_of("\x93NUMPX" + NumpyHeader(ok).substr(6)), "magic");
+  std::string minor = NumpyHeader(ok) + std::string(8, '\0');
+  minor[7] = 1;
+  EXPECT_EQ(field_of(minor), "version");
+  EXPECT_EQ(field_of(NumpyHeader(ok) + std::string(7, '\0')), "shape");  // truncated body
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '>u4', 'fortran_order': False, 'shape': (2,), }")), "descr");
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '<u3', 'fortran_order': False, 'shape': (2,), }")), "descr");
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '<u4', 'shape': (0,), }")), "fortran_order");
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '<u4', 'descr': '<u4', 'fortran_order': False, 'shape': (0,), }")), "descr");
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '<u4', 'fortran_order': False, 'shape': (-1,), }")), "shape");
+  EXPECT_EQ(field_of(NumpyHeader("{'descr': '<u4', 'fortran_order': False, 'shape': (0,), 'x': 1}")), "x");
+  EXPECT_EQ(field_of(NumpyHeader(
+                "{'descr': '<u4', 'fortran_order': False, 'shape': (4294967296, 4294967296, 4294967296), }")),
+            "shape");  // the item count overflows
 }
 
 }  // namespace

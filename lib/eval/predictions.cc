@@ -6,6 +6,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "core/npy.h"
 #include "imageio/png.h"
 #include "records/tar_shards.h"
 
@@ -129,15 +130,23 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     throw InputError(where, key, "predictions", "more than one of .npy, binary label and per-layer PNGs");
 
   if (npy) {
-    const records::NpyHeader header = records::ParseNpyHeader(npy->second, where + "." + npy->first);
-    if (header.descr[1] == 'u') {
+    const std::string member = where + "." + npy->first;
+    const NpyHeader header = ParseNpyHeader(npy->second, member);
+    if (header.dtype.kind == 'u') {
       // A uint .npy is a binary label in the npy encoding.
-      records::DecodeLabel(npy->second, spec, where + "." + npy->first, scratch);
+      records::DecodeLabel(npy->second, spec, member, scratch);
       BinaryLevels(*scratch, spec, levels);
       return &byte_cuts;
     }
-    if (header.descr[1] != 'f' || (header.item_bytes != 2 && header.item_bytes != 4))
-      throw InputError(where + ".npy", key, "dtype", "expected float16 or float32 scores, got " + header.descr);
+    const std::size_t item_bytes = static_cast<std::size_t>(header.dtype.item_size);
+    if (header.dtype.kind != 'f' || (item_bytes != 2 && item_bytes != 4))
+      throw InputError(where + ".npy", key, "dtype", "expected float16 or float32 scores, got " + header.dtype.descr);
+    if (header.fortran_order)
+      throw InputError(member, "npy header", "fortran_order", "only C order is supported");
+    if (npy->second.size() - header.header_bytes != header.num_items() * item_bytes)
+      throw InputError(member, "npy header", "shape",
+                       "data size " + std::to_string(npy->second.size() - header.header_bytes) +
+                           " bytes does not match the shape");
     if (header.shape.size() != 3 || header.shape[0] != static_cast<std::size_t>(layers) ||
         header.shape[1] != static_cast<std::size_t>(spec.rows) ||
         header.shape[2] != static_cast<std::size_t>(spec.cols)) {
@@ -149,7 +158,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                            got + ")");
     }
     levels->resize(cells * stride);
-    const std::uint8_t* data = npy->second.data() + header.data_offset;
+    const std::uint8_t* data = npy->second.data() + header.header_bytes;
     // Cell by cell, all layers: the writes are sequential, the reads are
     // `layers` sequential streams.
     for (std::size_t i = 0; i < cells; ++i) {
@@ -157,7 +166,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
       for (int c = 0; c < layers; ++c) {
         const std::size_t at = static_cast<std::size_t>(c) * cells + i;
         float score;
-        if (header.item_bytes == 2) {
+        if (item_bytes == 2) {
           // float16: one table look-up gives the level (or says it is no score).
           std::uint16_t half;
           std::memcpy(&half, data + 2 * at, 2);

@@ -7,6 +7,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "core/npy.h"
 #include "imageio/png.h"
 #include "records/shard_manifest.h"
 
@@ -71,95 +72,7 @@ LabelSetSpec ParseV2(const nlohmann::json& j, const std::filesystem::path& sourc
   return spec;
 }
 
-std::size_t DescrItemBytes(const std::string& descr) {
-  if (descr.size() < 3) return 0;
-  const char type = descr[1];
-  if (type != 'f' && type != 'u' && type != 'i' && type != 'b') return 0;
-  try {
-    return std::stoul(descr.substr(2));
-  } catch (const std::exception&) {
-    return 0;
-  }
-}
-
-// The value of `'name': ...` in a .npy header dict (a Python literal).
-std::string HeaderField(const std::string& header, const std::string& name, const std::string& source) {
-  const std::size_t at = header.find("'" + name + "'");
-  if (at == std::string::npos) throw InputError(source, "npy header", name, "missing");
-  std::size_t start = header.find(':', at);
-  if (start == std::string::npos) throw InputError(source, "npy header", name, "malformed");
-  ++start;
-  while (start < header.size() && header[start] == ' ') ++start;
-  std::size_t end = start;
-  if (start < header.size() && (header[start] == '\'' || header[start] == '(')) {
-    const char close = header[start] == '\'' ? '\'' : ')';
-    end = header.find(close, start + 1);
-    if (end == std::string::npos) throw InputError(source, "npy header", name, "malformed");
-    return header.substr(start + 1, end - start - 1);
-  }
-  end = header.find_first_of(",}", start);
-  return header.substr(start, end - start);
-}
-
 }  // namespace
-
-std::size_t NpyHeader::num_items() const {
-  std::size_t n = 1;
-  for (std::size_t d : shape) n *= d;
-  return n;
-}
-
-NpyHeader ParseNpyHeader(std::span<const std::uint8_t> bytes, const std::string& source) {
-  static const std::uint8_t kMagic[6] = {0x93, 'N', 'U', 'M', 'P', 'Y'};
-  if (bytes.size() < 10 || std::memcmp(bytes.data(), kMagic, 6) != 0)
-    throw InputError(source, "not a .npy file");
-  const int major = bytes[6];
-  std::size_t header_len = 0;
-  std::size_t header_start = 0;
-  if (major == 1) {
-    header_len = bytes[8] | static_cast<std::size_t>(bytes[9]) << 8;
-    header_start = 10;
-  } else if (major == 2 || major == 3) {
-    if (bytes.size() < 12) throw InputError(source, "truncated .npy header");
-    header_len = bytes[8] | static_cast<std::size_t>(bytes[9]) << 8 |
-                 static_cast<std::size_t>(bytes[10]) << 16 | static_cast<std::size_t>(bytes[11]) << 24;
-    header_start = 12;
-  } else {
-    throw InputError(source, "unsupported .npy version " + std::to_string(major));
-  }
-  if (header_start + header_len > bytes.size()) throw InputError(source, "truncated .npy header");
-  const std::string header(reinterpret_cast<const char*>(bytes.data()) + header_start, header_len);
-  NpyHeader npy;
-  npy.descr = HeaderField(header, "descr", source);
-  npy.item_bytes = DescrItemBytes(npy.descr);
-  if (npy.item_bytes == 0) throw InputError(source, "npy header", "descr", "unsupported dtype " + npy.descr);
-  if (npy.item_bytes > 1 && npy.descr[0] == '>')
-    throw InputError(source, "npy header", "descr", "big-endian arrays are not supported");
-  if (HeaderField(header, "fortran_order", source).find("True") != std::string::npos)
-    throw InputError(source, "npy header", "fortran_order", "only C order is supported");
-  const std::string shape = HeaderField(header, "shape", source);
-  std::size_t pos = 0;
-  while (pos < shape.size()) {
-    const std::size_t comma = shape.find(',', pos);
-    std::string item = shape.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    item.erase(std::remove(item.begin(), item.end(), ' '), item.end());
-    if (!item.empty()) {
-      try {
-        npy.shape.push_back(std::stoul(item));
-      } catch (const std::exception&) {
-        throw InputError(source, "npy header", "shape", "not a tuple of integers: (" + shape + ")");
-      }
-    }
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  npy.data_offset = header_start + header_len;
-  if (bytes.size() - npy.data_offset != npy.num_items() * npy.item_bytes)
-    throw InputError(source, "npy header", "shape",
-                     "data size " + std::to_string(bytes.size() - npy.data_offset) +
-                         " bytes does not match the shape");
-  return npy;
-}
 
 LabelSetSpec ParseLabelSetSpec(const std::string& json_text, const std::filesystem::path& source) {
   nlohmann::json j;
@@ -259,17 +172,24 @@ void DecodeLabel(std::span<const std::uint8_t> bytes, const LabelSetSpec& spec,
     for (std::size_t i = 0; i < count; ++i) (*cells)[i] = image.samples[i];
   } else {
     const NpyHeader npy = ParseNpyHeader(bytes, source);
-    if (npy.descr[1] != 'u' || (npy.item_bytes != 2 && npy.item_bytes != 4 && npy.item_bytes != 8))
-      throw InputError(source, "label", "dtype", "expected <u2, <u4 or <u8, got " + npy.descr);
+    const std::size_t item_bytes = static_cast<std::size_t>(npy.dtype.item_size);
+    if (npy.dtype.kind != 'u' || (item_bytes != 2 && item_bytes != 4 && item_bytes != 8))
+      throw InputError(source, "label", "dtype", "expected <u2, <u4 or <u8, got " + npy.dtype.descr);
+    if (npy.fortran_order)
+      throw InputError(source, "npy header", "fortran_order", "only C order is supported");
+    if (bytes.size() - npy.header_bytes != npy.num_items() * item_bytes)
+      throw InputError(source, "npy header", "shape",
+                       "data size " + std::to_string(bytes.size() - npy.header_bytes) +
+                           " bytes does not match the shape");
     if (npy.shape.size() != 2 || npy.shape[0] != static_cast<std::size_t>(spec.rows) ||
         npy.shape[1] != static_cast<std::size_t>(spec.cols))
       throw InputError(source, "label", "shape",
                        "expected (" + std::to_string(spec.rows) + ", " + std::to_string(spec.cols) + ")");
-    const std::uint8_t* data = bytes.data() + npy.data_offset;
+    const std::uint8_t* data = bytes.data() + npy.header_bytes;
     for (std::size_t i = 0; i < count; ++i) {
       std::uint64_t word = 0;
-      for (std::size_t b = 0; b < npy.item_bytes; ++b)
-        word |= static_cast<std::uint64_t>(data[i * npy.item_bytes + b]) << (8 * b);
+      for (std::size_t b = 0; b < item_bytes; ++b)
+        word |= static_cast<std::uint64_t>(data[i * item_bytes + b]) << (8 * b);
       (*cells)[i] = word;
     }
   }

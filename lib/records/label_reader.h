@@ -83,16 +83,4 @@ std::string LabelKeyOfPath(const std::filesystem::path& relative_path);
 void DecodeLabel(std::span<const std::uint8_t> bytes, const LabelSetSpec& spec,
                  const std::string& source, std::vector<std::uint64_t>* cells);
 
-// The header of a .npy array (format versions 1-3, C order only).
-struct NpyHeader {
-  std::string descr;  // "<f4", "<f2", "<u4", "|u1", ...
-  std::vector<std::size_t> shape;
-  std::size_t data_offset = 0;  // where the array bytes start
-  std::size_t item_bytes = 0;   // from descr
-  std::size_t num_items() const;
-};
-// Throws InputError naming `source` on a malformed header, Fortran order or a
-// data size that does not match the shape.
-NpyHeader ParseNpyHeader(std::span<const std::uint8_t> bytes, const std::string& source);
-
 }  // namespace bev::records

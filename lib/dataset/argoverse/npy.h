@@ -10,16 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "core/npy.h"
+
 namespace bev::dataset::argoverse {
 
-// The element type of an .npy array: numpy's kind letter ('b' bool, 'u'
-// unsigned, 'i' signed, 'f' float) and item size in bytes. Only little-endian
-// (or byte-order-free) descrs are accepted.
-struct NpyDtype {
-  char kind = 'u';
-  int item_size = 1;
-  std::string descr;  // as written, e.g. "|u1", "<f8"
-};
+using NpyDtype = bev::NpyDtype;
 
 // A read-only .npy array (format versions 1.0, 2.0, 3.0). From a file the data is
 // memory-mapped (RAII: unmapped when the last copy goes), so a city raster of
