@@ -520,7 +520,7 @@ int RunView(const ViewFlags& flags) {
   for (std::size_t i = 0; i < items.size(); ++i) {
     const Item& item = items[i];
     const viewer::Label label = viewer::ReadLabel(item.png, info);
-    viewer::Accumulate(viewer::CountClasses(label, info.num_classes()), &stats);
+    stats += viewer::CountClasses(label, info.num_classes());
     if (!want_figures) continue;
     std::optional<viewer::CameraModel> camera;
     viewer::GroundMarkers markers;

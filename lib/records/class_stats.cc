@@ -4,58 +4,17 @@
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "core/files.h"
 #include "core/input_error.h"
-#include "records/json_integer.h"
-#include "imageio/png.h"
-#include "records/label_png.h"
-#include "records/shard_manifest.h"
+#include "core/check.h"
+#include "records/label_reader.h"
 #include "records/tar_shards.h"
 
 namespace bev::records {
 namespace {
-
-struct LabelSetInfo {
-  std::vector<std::string> class_names;
-  GridSpec grid;
-};
-
-LabelSetInfo ReadLabelSetInfo(const std::filesystem::path& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFileText(path));
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, std::string("not valid JSON: ") + e.what());
-  }
-  LabelSetInfo info;
-  // Integers through JsonInteger: get<int>() of 1e300 is undefined behaviour.
-  const auto integer = [&path](const nlohmann::json& value, const char* field) {
-    const std::optional<int> v = internal::JsonInteger<int>(value);
-    if (!v) throw InputError(path, "labels", field, "expected an integer in range");
-    return *v;
-  };
-  try {
-    const nlohmann::json& classes = j.at("classes");
-    for (std::size_t i = 0; i < classes.size(); ++i) {
-      if (integer(classes[i].at("bit"), "bit") != static_cast<int>(i))
-        throw InputError(path, i, "bit", "classes must be listed in bit order");
-      info.class_names.push_back(classes[i].at("name").get<std::string>());
-    }
-    if (integer(j.at("invalid_bit"), "invalid_bit") != static_cast<int>(info.class_names.size()))
-      throw InputError(path, "labels", "invalid_bit", "expected the bit after the last class");
-    const nlohmann::json& grid = j.at("grid");
-    info.grid.x_min_m = grid.at("x_min_m").get<double>();
-    info.grid.z_min_m = grid.at("z_min_m").get<double>();
-    info.grid.resolution_m = grid.at("resolution_m").get<double>();
-    info.grid.rows = integer(grid.at("rows"), "rows");
-    info.grid.cols = integer(grid.at("cols"), "cols");
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, "labels", "classes/grid", e.what());
-  }
-  return info;
-}
 
 // Fixed notation so the files are byte-identical across runs and platforms.
 std::string Number(double value) {
@@ -66,20 +25,27 @@ std::string Number(double value) {
 
 }  // namespace
 
-void AddLabel(const LabelBits& label, ClassCounts* counts) {
+void AddLabel(std::span<const std::uint64_t> cells, ClassCounts* counts) {
   const std::size_t num_classes = counts->class_names.size();
   counts->positive.resize(num_classes, 0);
-  const std::uint16_t invalid = static_cast<std::uint16_t>(1u << num_classes);
-  const std::size_t cells = label.size();
-  const std::uint16_t* data = label.data();
-  for (std::size_t i = 0; i < cells; ++i) {
-    const std::uint16_t value = data[i];
+  const std::uint64_t invalid = std::uint64_t{1} << num_classes;
+  for (const std::uint64_t value : cells) {
     if (value & invalid) continue;
     ++counts->visible_cells;
     for (std::size_t c = 0; c < num_classes; ++c) counts->positive[c] += (value >> c) & 1u;
   }
-  counts->total_cells += cells;
+  counts->total_cells += cells.size();
   ++counts->labels;
+}
+
+ClassCounts& ClassCounts::operator+=(const ClassCounts& more) {
+  if (positive.empty()) positive.assign(more.positive.size(), 0);
+  BEV_CHECK(positive.size() == more.positive.size());
+  for (std::size_t c = 0; c < positive.size(); ++c) positive[c] += more.positive[c];
+  visible_cells += more.visible_cells;
+  total_cells += more.total_cells;
+  labels += more.labels;
+  return *this;
 }
 
 ClassStats ComputeClassStats(const ClassCounts& counts) {
@@ -96,46 +62,32 @@ ClassStats ComputeClassStats(const ClassCounts& counts) {
 }
 
 ClassCounts CountOutputDir(const std::filesystem::path& dir, bool* from_shards) {
-  const LabelSetInfo info = ReadLabelSetInfo(dir / "labels.json");
+  const LabelSetSpec spec = ReadLabelSetSpec(dir / "labels.json");
   ClassCounts counts;
-  counts.class_names = info.class_names;
-  const std::filesystem::path manifest_path = dir / "shards" / "manifest.json";
-  const bool shards = std::filesystem::exists(manifest_path);
-  if (from_shards) *from_shards = shards;
-  if (shards) {
-    const ShardManifest manifest = ReadShardManifest(manifest_path);
-    for (const ShardEntry& entry : manifest.shards) {
-      const std::filesystem::path path = dir / "shards" / entry.url;
-      for (const ShardSample& sample : GroupTarSamples(path, ReadTar(path)))
-        for (const ShardMember& member : sample.members) {
-          if (member.suffix != "labels.png") continue;
-          const std::string source = path.string() + ":" + sample.key + ".labels.png";
-          const imageio::Image image =
-              imageio::DecodePng(member.bytes, source, {info.grid.cols, info.grid.rows});
-          if (image.channels != 1 || image.bit_depth != 16 || image.width != info.grid.cols ||
-              image.height != info.grid.rows)
-            throw InputError(path, sample.key, "labels.png", "not a label of the grid in labels.json");
-          LabelBits label(info.grid);
-          std::copy(image.samples.begin(), image.samples.end(), label.data());
-          AddLabel(label, &counts);
-        }
+  counts.class_names = spec.layer_names;
+  const LabelListing listing = ListLabels(dir, spec);
+  if (from_shards) *from_shards = listing.from_shards;
+  std::vector<std::uint64_t> cells;
+  if (!listing.from_shards) {
+    std::vector<std::uint8_t> bytes;
+    for (const LabelLocation& label : listing.labels) {
+      ReadFileInto(label.file, &bytes);
+      DecodeLabel(bytes, spec, label.file.string(), &cells);
+      AddLabel(cells, &counts);
     }
     return counts;
   }
-  // Sorted paths: the walk order must not depend on the file system.
-  std::vector<std::filesystem::path> pngs;
-  for (auto it = std::filesystem::recursive_directory_iterator(dir);
-       it != std::filesystem::recursive_directory_iterator(); ++it) {
-    const std::string name = it->path().filename().string();
-    if (it->is_directory() && (name.starts_with(".") || name == "shards")) {
-      it.disable_recursion_pending();
-      continue;
-    }
-    if (it->is_regular_file() && it->path().extension() == ".png" && !IsAtomicTempName(it->path()))
-      pngs.push_back(it->path());
-  }
-  std::sort(pngs.begin(), pngs.end());
-  for (const auto& path : pngs) AddLabel(ReadLabelPng(path, info.grid), &counts);
+  // Each shard read once, its labels in member order (the counts are sums).
+  const std::string label_member = "labels." + spec.file_extension();
+  std::set<std::filesystem::path> shards;
+  for (const LabelLocation& label : listing.labels) shards.insert(label.file);
+  for (const std::filesystem::path& path : shards)
+    for (const ShardSample& sample : GroupTarSamples(path, ReadTar(path)))
+      for (const ShardMember& member : sample.members) {
+        if (member.suffix != label_member) continue;
+        DecodeLabel(member.bytes, spec, path.string() + ":" + sample.key + "." + label_member, &cells);
+        AddLabel(cells, &counts);
+      }
   return counts;
 }
 

@@ -3,10 +3,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
-#include "core/grid.h"
 
 namespace bev::records {
 
@@ -18,10 +18,21 @@ struct ClassCounts {
   std::uint64_t visible_cells = 0;
   std::uint64_t total_cells = 0;
   std::size_t labels = 0;
+
+  double VisibleFraction() const {
+    return total_cells == 0 ? 0.0 : static_cast<double>(visible_cells) / total_cells;
+  }
+  // Fraction of visible cells in class c (0 when nothing is visible).
+  double ClassFraction(std::size_t c) const {
+    return visible_cells == 0 ? 0.0 : static_cast<double>(positive[c]) / visible_cells;
+  }
+  // Adds `more` (the same classes).
+  ClassCounts& operator+=(const ClassCounts& more);
 };
 
-// Adds one label; bit `class_names.size()` is INVALID.
-void AddLabel(const LabelBits& label, ClassCounts* counts);
+// Adds one label, one word per cell (records/label_reader.h DecodeLabel);
+// bit `class_names.size()` is INVALID.
+void AddLabel(std::span<const std::uint64_t> cells, ClassCounts* counts);
 
 // What the paper's config takes: prior = frequency = positive / visible, and
 // class weight = sqrt(1 / frequency). A class with no positive cell has
@@ -33,10 +44,11 @@ struct ClassStats {
 };
 ClassStats ComputeClassStats(const ClassCounts& counts);
 
-// Counts every label of an output dir: from its shards when
-// <dir>/shards/manifest.json exists (`from_shards` says which), else from every
-// *.png under <dir> outside hidden folders and shards/. Classes and grid come
-// from <dir>/labels.json. Throws InputError naming a bad file.
+// Counts every label of an output dir (any view and encoding), the labels
+// records/label_reader.h ListLabels finds: from its shards when
+// <dir>/shards/manifest.json exists (`from_shards` says which), else from the
+// PNG / .npy layout. Layers and grid come from <dir>/labels.json. Throws
+// InputError naming a bad file.
 ClassCounts CountOutputDir(const std::filesystem::path& dir, bool* from_shards = nullptr);
 
 // The table printed by `bevforge stats`, and the two files it writes.

@@ -1,6 +1,7 @@
 #include "records/label_reader.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -14,92 +15,195 @@
 namespace bev::records {
 namespace {
 
-void ReadLayers(const nlohmann::json& list, const char* field, const std::filesystem::path& source,
-                LabelSetSpec* spec) {
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    if (list[i].at("bit").get<std::size_t>() != i)
-      throw InputError(source, i, field, "layers must be listed in bit order 0, 1, ...");
-    spec->layer_names.push_back(list[i].at("name").get<std::string>());
+using nlohmann::json;
+
+const json& Require(const json& object, const char* field, const std::filesystem::path& source,
+                    const std::string& record) {
+  const auto it = object.find(field);
+  if (it == object.end()) throw InputError(source, record, field, "missing");
+  return *it;
+}
+
+double RequireNumber(const json& object, const char* field, const std::filesystem::path& source,
+                     const std::string& record) {
+  const json& value = Require(object, field, source, record);
+  if (!value.is_number()) throw InputError(source, record, field, "expected a number");
+  return value.get<double>();
+}
+
+int RequireInt(const json& object, const char* field, const std::filesystem::path& source,
+               const std::string& record) {
+  const json& value = Require(object, field, source, record);
+  // is_number_integer: get<int>() of a double such as 1e300 would be undefined.
+  if (!value.is_number_integer()) throw InputError(source, record, field, "expected an integer");
+  return value.get<int>();
+}
+
+std::string RequireString(const json& object, const char* field,
+                          const std::filesystem::path& source, const std::string& record) {
+  const json& value = Require(object, field, source, record);
+  if (!value.is_string()) throw InputError(source, record, field, "expected a string");
+  return value.get<std::string>();
+}
+
+std::string OptionalString(const json& object, const char* field,
+                           const std::filesystem::path& source, const std::string& record) {
+  return object.contains(field) ? RequireString(object, field, source, record) : "";
+}
+
+// The layer list of either format: "classes" (v1) or "layers" (v2), each
+// {name, bit} with bits 0..n-1 in order.
+void ParseLayers(const json& root, const char* field, const std::filesystem::path& source,
+                 LabelSetSpec* spec) {
+  const json& layers = Require(root, field, source, "labels");
+  if (!layers.is_array() || layers.empty())
+    throw InputError(source, "labels", field, "expected a non-empty array");
+  for (std::size_t i = 0; i < layers.size(); ++i) {
+    const std::string record = std::string(field) + "[" + std::to_string(i) + "]";
+    if (!layers[i].is_object()) throw InputError(source, record, "", "expected an object");
+    const std::string name = RequireString(layers[i], "name", source, record);
+    const int bit = RequireInt(layers[i], "bit", source, record);
+    if (bit != static_cast<int>(i))
+      throw InputError(source, record, "bit",
+                       "expected " + std::to_string(i) + " (" + field + " in bit order), found " +
+                           std::to_string(bit));
+    spec->layer_names.push_back(name);
+    if (spec->format_version == 2) {
+      // An object layer has box sources and nothing else.
+      bool boxes = false;
+      bool other = false;
+      if (const auto sources = layers[i].find("sources");
+          sources != layers[i].end() && sources->is_object()) {
+        for (const auto& [kind, list] : sources->items()) {
+          const bool some = list.is_array() && !list.empty();
+          if (kind == "boxes") boxes = boxes || some;
+          else other = other || some;
+        }
+      }
+      spec->object_layer.push_back(boxes && !other);
+    }
   }
 }
 
-LabelSetSpec ParseV1(const nlohmann::json& j, const std::filesystem::path& source) {
-  LabelSetSpec spec;
-  spec.format_version = 1;
-  spec.frame = "camera";
-  const nlohmann::json& grid = j.at("grid");
+void CheckSide(int cells, const char* field, const std::filesystem::path& source,
+               const std::string& record) {
+  // 4096 cells a side is far beyond any BEV grid (generate refuses more
+  // without --force-grid); the bound keeps readers and figures sane.
+  if (cells <= 0 || cells > 4096) throw InputError(source, record, field, "must be in 1..4096");
+}
+
+void ParseV1Grid(const json& root, const std::filesystem::path& source, LabelSetSpec* spec) {
+  const json& grid = Require(root, "grid", source, "labels");
+  if (!grid.is_object()) throw InputError(source, "labels", "grid", "expected an object");
   // Rows run along depth z, columns along camera x.
-  spec.row_min_m = grid.at("z_min_m").get<double>();
-  spec.col_min_m = grid.at("x_min_m").get<double>();
-  spec.resolution_m = grid.at("resolution_m").get<double>();
-  spec.rows = grid.at("rows").get<int>();
-  spec.cols = grid.at("cols").get<int>();
-  ReadLayers(j.at("classes"), "classes", source, &spec);
-  spec.file_kind = LabelFileKind::kPng16;
-  spec.word_bytes = 2;
-  return spec;
+  spec->frame = "camera";
+  spec->col_min_m = RequireNumber(grid, "x_min_m", source, "grid");
+  spec->row_min_m = RequireNumber(grid, "z_min_m", source, "grid");
+  spec->resolution_m = RequireNumber(grid, "resolution_m", source, "grid");
+  spec->rows = RequireInt(grid, "rows", source, "grid");
+  spec->cols = RequireInt(grid, "cols", source, "grid");
+  if (!(spec->resolution_m > 0)) throw InputError(source, "grid", "resolution_m", "must be positive");
+  CheckSide(spec->rows, "rows", source, "grid");
+  CheckSide(spec->cols, "cols", source, "grid");
+  spec->file_kind = LabelFileKind::kPng16;
+  spec->word_bytes = 2;
 }
 
-LabelSetSpec ParseV2(const nlohmann::json& j, const std::filesystem::path& source) {
-  LabelSetSpec spec;
-  spec.format_version = 2;
-  const nlohmann::json& view = j.at("view");
-  spec.frame = view.at("frame").get<std::string>();
-  if (spec.frame != "ego" && spec.frame != "lidar" && spec.frame != "camera")
-    throw InputError(source, "view", "frame", "expected ego, lidar or camera, got " + spec.frame);
-  spec.row_min_m = view.at("x_min_m").get<double>();
-  spec.col_min_m = view.at("y_min_m").get<double>();
-  spec.resolution_m = view.at("resolution_m").get<double>();
-  spec.rows = view.at("nx").get<int>();
-  spec.cols = view.at("ny").get<int>();
-  ReadLayers(j.at("layers"), "layers", source, &spec);
-  const nlohmann::json& encoding = j.at("encoding");
-  const std::string kind = encoding.at("kind").get<std::string>();
-  const std::string dtype = encoding.value("dtype", kind == "png16" ? "uint16" : "");
+void ParseV2View(const json& root, const std::filesystem::path& source, LabelSetSpec* spec) {
+  const json& view = Require(root, "view", source, "labels");
+  if (!view.is_object()) throw InputError(source, "labels", "view", "expected an object");
+  spec->frame = RequireString(view, "frame", source, "view");
+  if (spec->frame != "ego" && spec->frame != "lidar" && spec->frame != "camera")
+    throw InputError(source, "view", "frame", "'" + spec->frame + "' is not ego, lidar or camera");
+  const double x_min = RequireNumber(view, "x_min_m", source, "view");
+  const double x_max = RequireNumber(view, "x_max_m", source, "view");
+  const double y_min = RequireNumber(view, "y_min_m", source, "view");
+  const double y_max = RequireNumber(view, "y_max_m", source, "view");
+  const double resolution = RequireNumber(view, "resolution_m", source, "view");
+  const int nx = RequireInt(view, "nx", source, "view");
+  const int ny = RequireInt(view, "ny", source, "view");
+  if (!(resolution > 0)) throw InputError(source, "view", "resolution_m", "must be positive");
+  CheckSide(nx, "nx", source, "view");
+  CheckSide(ny, "ny", source, "view");
+  // nx cells of resolution_m must span [x_min, x_max) (to a micrometre).
+  if (std::abs(x_min + nx * resolution - x_max) > 1e-6)
+    throw InputError(source, "view", "nx",
+                     std::to_string(nx) + " cells of " + std::to_string(resolution) +
+                         " m do not span x_min_m..x_max_m");
+  if (std::abs(y_min + ny * resolution - y_max) > 1e-6)
+    throw InputError(source, "view", "ny",
+                     std::to_string(ny) + " cells of " + std::to_string(resolution) +
+                         " m do not span y_min_m..y_max_m");
+  // Row = i along x, col = j along y.
+  spec->row_min_m = x_min;
+  spec->col_min_m = y_min;
+  spec->resolution_m = resolution;
+  spec->rows = nx;
+  spec->cols = ny;
+
+  const json& encoding = Require(root, "encoding", source, "labels");
+  if (!encoding.is_object()) throw InputError(source, "labels", "encoding", "expected an object");
+  const std::string kind = RequireString(encoding, "kind", source, "encoding");
+  const std::string dtype = encoding.contains("dtype") || kind != "png16"
+                                ? RequireString(encoding, "dtype", source, "encoding")
+                                : "uint16";
   if (kind == "png16") {
-    spec.file_kind = LabelFileKind::kPng16;
-    spec.word_bytes = 2;
-    if (dtype != "uint16") throw InputError(source, "encoding", "dtype", "png16 labels are uint16");
+    spec->file_kind = LabelFileKind::kPng16;
+    if (dtype != "uint16")
+      throw InputError(source, "encoding", "dtype", "png16 labels are uint16, not " + dtype);
+    spec->word_bytes = 2;
   } else if (kind == "npy") {
-    spec.file_kind = LabelFileKind::kNpy;
-    if (dtype == "uint16") spec.word_bytes = 2;
-    else if (dtype == "uint32") spec.word_bytes = 4;
-    else if (dtype == "uint64") spec.word_bytes = 8;
-    else throw InputError(source, "encoding", "dtype", "expected uint16, uint32 or uint64, got " + dtype);
+    spec->file_kind = LabelFileKind::kNpy;
+    if (dtype == "uint16") spec->word_bytes = 2;
+    else if (dtype == "uint32") spec->word_bytes = 4;
+    else if (dtype == "uint64") spec->word_bytes = 8;
+    else throw InputError(source, "encoding", "dtype", "'" + dtype + "' is not uint16, uint32 or uint64");
   } else {
-    throw InputError(source, "encoding", "kind", "expected png16 or npy, got " + kind);
+    throw InputError(source, "encoding", "kind", "'" + kind + "' is not png16 or npy");
   }
-  return spec;
+  if (spec->invalid_bit >= spec->word_bytes * 8)
+    throw InputError(source, "encoding", "dtype",
+                     spec->dtype() + " cannot hold " + std::to_string(spec->num_layers()) +
+                         " layers and INVALID");
 }
 
 }  // namespace
 
-LabelSetSpec ParseLabelSetSpec(const std::string& json_text, const std::filesystem::path& source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(source, std::string("not valid JSON: ") + e.what());
-  }
+LabelSetSpec ParseLabelSetSpec(std::string_view json_text, const std::filesystem::path& source) {
+  const json root = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
+  if (root.is_discarded()) throw InputError(source, "not valid JSON");
+  if (!root.is_object()) throw InputError(source, "expected a JSON object");
   LabelSetSpec spec;
-  try {
-    const std::string format = j.at("format").get<std::string>();
-    if (format == "bevforge-labels-v1") spec = ParseV1(j, source);
-    else if (format == "bevforge-labels-v2") spec = ParseV2(j, source);
-    else throw InputError(source, "labels", "format", "unknown format " + format);
-    spec.dataset = j.value("dataset", "");
-    spec.dataset_version = j.value("dataset_version", "");
-    spec.semantics = j.value("semantics", "");
-    spec.invalid_bit = j.at("invalid_bit").get<int>();
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(source, "labels", "view/grid/layers", e.what());
+  // Hand-written v1 files may lack "format"; they are read as v1.
+  if (root.contains("format")) {
+    const std::string format = RequireString(root, "format", source, "labels");
+    if (format == "bevforge-labels-v2") spec.format_version = 2;
+    else if (format != "bevforge-labels-v1")
+      throw InputError(source, "labels", "format",
+                       "unknown format '" + format + "': this reader takes bevforge-labels-v1 and -v2");
   }
+  spec.dataset = OptionalString(root, "dataset", source, "labels");
+  spec.dataset_version = OptionalString(root, "dataset_version", source, "labels");
+  spec.semantics = OptionalString(root, "semantics", source, "labels");
+  if (const auto cameras = root.find("cameras"); cameras != root.end() && cameras->is_array())
+    for (const json& camera : *cameras)
+      if (camera.is_string()) spec.cameras.push_back(camera.get<std::string>());
+  if (spec.format_version == 1) {
+    ParseV1Grid(root, source, &spec);
+    ParseLayers(root, "classes", source, &spec);
+  } else {
+    ParseLayers(root, "layers", source, &spec);
+  }
+  spec.invalid_bit = RequireInt(root, "invalid_bit", source, "labels");
   if (spec.invalid_bit != spec.num_layers())
-    throw InputError(source, "labels", "invalid_bit", "expected the bit after the last layer");
-  if (spec.invalid_bit >= spec.word_bytes * 8)
-    throw InputError(source, "labels", "invalid_bit", "does not fit the label's word size");
-  if (spec.rows <= 0 || spec.cols <= 0 || !(spec.resolution_m > 0))
-    throw InputError(source, "labels", "grid", "empty grid or resolution <= 0");
+    throw InputError(source, "labels", "invalid_bit",
+                     "expected " + std::to_string(spec.num_layers()) + " (after the last class)");
+  if (spec.format_version == 1) {
+    if (spec.invalid_bit > 15)
+      throw InputError(source, "labels", "invalid_bit", "does not fit a 16-bit label");
+  } else {
+    ParseV2View(root, source, &spec);
+  }
   return spec;
 }
 

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace bev::records {
@@ -36,20 +37,29 @@ struct LabelSetSpec {
   int invalid_bit = 0;                   // == layer_names.size()
   LabelFileKind file_kind = LabelFileKind::kPng16;
   int word_bytes = 2;  // 2 (png16), 4 or 8 (npy <u4 / <u8)
+  // v2: per layer, true when it is drawn from boxes only (objects), which a
+  // figure draws over map and raster layers. v1: empty.
+  std::vector<bool> object_layer;
+  std::vector<std::string> cameras;  // "cameras", as written
 
   int num_layers() const { return static_cast<int>(layer_names.size()); }
   std::size_t num_cells() const { return static_cast<std::size_t>(rows) * cols; }
   // "png" or "npy": the label file's extension, and the shard member suffix
   // after "labels.".
   std::string file_extension() const { return file_kind == LabelFileKind::kPng16 ? "png" : "npy"; }
+  std::string dtype() const { return word_bytes == 2 ? "uint16" : word_bytes == 4 ? "uint32" : "uint64"; }
   double RowCentreM(int row) const { return row_min_m + (row + 0.5) * resolution_m; }
   double ColCentreM(int col) const { return col_min_m + (col + 0.5) * resolution_m; }
 };
 
-// Parses labels.json text (v1 or v2). Throws InputError naming `source`, the
-// record and the field: unknown format, layers not in bit order, invalid_bit
-// not after the last layer, a shape or encoding that does not fit.
-LabelSetSpec ParseLabelSetSpec(const std::string& json_text, const std::filesystem::path& source);
+// Parses labels.json text: the one reader of it (eval, stats, the viewer).
+// Throws InputError naming `source`, the record and the field when a field
+// is missing or wrong: classes/layers must carry bits 0..n-1 in order,
+// invalid_bit must be n; v1 (or no "format"): n + 1 bits must fit 16, sides
+// 1..4096; v2: the view's nx, ny must match its extent and resolution, the
+// encoding must hold n + 1 bits (png16, npy uint16 / uint32 / uint64).
+// Another "format" (a newer major version) is refused by name.
+LabelSetSpec ParseLabelSetSpec(std::string_view json_text, const std::filesystem::path& source);
 LabelSetSpec ReadLabelSetSpec(const std::filesystem::path& labels_json);
 
 // One label of an output: its key and where its bytes are.

@@ -289,11 +289,8 @@ TEST(ShardManifestTest, MergeFailsOnGapsAndDuplicates) {
 }
 
 TEST(ClassStatsTest, CountsVisibleCellsOnly) {
-  const GridSpec grid{.x_min_m = 0, .z_min_m = 0, .resolution_m = 1, .rows = 2, .cols = 3};
-  LabelBits label(grid);
   // 2 classes, bit 2 = INVALID. Cells: {0}, {0,1}, {1}, {}, {0|INVALID}, {INVALID}.
-  const std::uint16_t values[] = {1, 3, 2, 0, 1 | 4, 4};
-  std::copy(std::begin(values), std::end(values), label.data());
+  const std::vector<std::uint64_t> label = {1, 3, 2, 0, 1 | 4, 4};
   ClassCounts counts;
   counts.class_names = {"a", "b"};
   AddLabel(label, &counts);
@@ -309,8 +306,7 @@ TEST(ClassStatsTest, CountsVisibleCellsOnly) {
 TEST(ClassStatsTest, AbsentClassGetsZeroWeight) {
   ClassCounts counts;
   counts.class_names = {"a", "b"};
-  LabelBits label(GridSpec{.x_min_m = 0, .z_min_m = 0, .resolution_m = 1, .rows = 1, .cols = 4});
-  label.data()[0] = 1;
+  const std::vector<std::uint64_t> label = {1, 0, 0, 0};
   AddLabel(label, &counts);
   const ClassStats stats = ComputeClassStats(counts);
   EXPECT_DOUBLE_EQ(stats.frequency[0], 0.25);
@@ -331,8 +327,8 @@ TEST(ClassStatsTest, PngDirAndShardsGiveTheSameCounts) {
   const std::uint16_t vb[] = {2, 256 | 1, 256, 128};
   std::copy(std::begin(va), std::end(va), a.data());
   std::copy(std::begin(vb), std::end(vb), b.data());
-  WriteLabelPng(dir / "x" / "a.png", a);
-  WriteLabelPng(dir / "x" / "b.png", b);
+  WriteLabelPng(dir / "a.png", a);  // the PNG layout: <out>/<key>.png
+  WriteLabelPng(dir / "b.png", b);
   bool from_shards = true;
   const ClassCounts png_counts = CountOutputDir(dir, &from_shards);
   EXPECT_FALSE(from_shards);

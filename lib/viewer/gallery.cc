@@ -262,7 +262,7 @@ std::string GalleryHtml(const GalleryPage& page) {
   html += "<h1>" + EscapeHtml(page.title) + "</h1>\n";
 
   html += "<section id=\"stats\">\n<h2>Classes in this set</h2>\n<p>" +
-          std::to_string(page.stats.num_labels) + " labels, " +
+          std::to_string(page.stats.labels) + " labels, " +
           std::to_string(page.stats.visible_cells) + " of " +
           std::to_string(page.stats.total_cells) + " cells visible (" +
           Percent(page.stats.VisibleFraction()) +
@@ -270,14 +270,14 @@ std::string GalleryHtml(const GalleryPage& page) {
   html += "<table>\n<tr><th>bit</th><th class=\"name\">class</th><th>cells</th>"
           "<th>fraction of visible</th></tr>\n";
   for (int c = 0; c < num_classes; ++c) {
-    const std::int64_t cells = c < static_cast<int>(page.stats.class_cells.size())
-                                   ? page.stats.class_cells[static_cast<std::size_t>(c)]
-                                   : 0;
+    const std::uint64_t cells = c < static_cast<int>(page.stats.positive.size())
+                                    ? page.stats.positive[static_cast<std::size_t>(c)]
+                                    : 0;
     html += "<tr class=\"class-row\" data-bit=\"" + std::to_string(c) + "\"><td>" +
             std::to_string(c) + "</td><td class=\"name\"><span class=\"swatch\" style=\"background:" +
             CssColor(ClassColor(c)) + "\"></span>" + EscapeHtml(page.class_names[c]) +
             "</td><td>" + std::to_string(cells) + "</td><td class=\"fraction\">" +
-            (page.stats.visible_cells > 0 ? Percent(page.stats.ClassFraction(c)) : "-") +
+            (page.stats.visible_cells > 0 ? Percent(page.stats.ClassFraction(static_cast<std::size_t>(c))) : "-") +
             "</td></tr>\n";
   }
   html += "</table>\n</section>\n";

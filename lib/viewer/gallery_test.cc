@@ -34,10 +34,10 @@ TEST(GalleryTest, WritesFiguresThumbnailsAndASelfContainedPage) {
   page.title = "labels <test>";
   page.grid = GridSpec{};
   page.class_names = {"a", "b", "c", "d", "car"};
-  page.stats.num_labels = 1;
+  page.stats.labels = 1;
   page.stats.total_cells = 4;
   page.stats.visible_cells = 2;
-  page.stats.class_cells = {0, 0, 0, 0, 1};
+  page.stats.positive = {0, 0, 0, 0, 1};
   page.entries.push_back(WriteGalleryFigure(dir, 0, "x/y", label, figure));
   WriteGalleryPage(dir, page);
 

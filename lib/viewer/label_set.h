@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/grid.h"
+#include "records/label_reader.h"
 
 namespace bev::viewer {
 
@@ -24,7 +25,7 @@ enum class LabelFrame {
 };
 std::string_view LabelFrameName(LabelFrame frame);  // "camera" | "ego" | "lidar"
 
-enum class LabelFileKind { kPng16, kNpy };
+using LabelFileKind = records::LabelFileKind;
 
 // What a viewer needs from <out>/labels.json (records/labels_json.h writes it),
 // for both formats: bevforge-labels-v1 (the paper's camera grid + classes) and
@@ -53,12 +54,8 @@ struct LabelSetInfo {
   const char* extension() const { return file_kind == LabelFileKind::kNpy ? ".npy" : ".png"; }
 };
 
-// Parses labels.json text. Throws InputError naming `source`, the record and
-// the field when a field is missing or wrong: classes/layers must carry bits
-// 0..n-1 in order, invalid_bit must be n; v1 (or no "format"): n + 1 bits must
-// fit 16; v2: the view's nx, ny must match its extent and resolution, the
-// encoding must hold n + 1 bits (png16 <= 16, npy uint32 <= 32, uint64 <= 64).
-// Another "format" (a newer major version) is refused by name.
+// Parses labels.json text with records::ParseLabelSetSpec (the one reader;
+// its errors name the file, record and field).
 LabelSetInfo ParseLabelSetJson(std::string_view json_text, const std::filesystem::path& source);
 LabelSetInfo ReadLabelSetJson(const std::filesystem::path& path);
 

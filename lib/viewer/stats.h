@@ -1,36 +1,22 @@
 #pragma once
 
-#include <cstdint>
 #include <span>
 #include <string>
-#include <vector>
 
-#include "core/grid.h"
+#include "records/class_stats.h"
 #include "viewer/label_set.h"
 
 namespace bev::viewer {
 
-// Cell counts of one label or a set of labels. A cell is visible when its
+// Cell counts of one label or a set of labels: records' ClassCounts (the one
+// counting rule, shared with `bevforge stats`). A cell is visible when its
 // INVALID bit is clear; class counts are over visible cells only, so
-// class_cells[c] / visible_cells is the fraction a trainer learns from.
-struct ClassStats {
-  std::int64_t num_labels = 0;
-  std::int64_t total_cells = 0;
-  std::int64_t visible_cells = 0;
-  std::vector<std::int64_t> class_cells;  // per class, visible cells with the bit set
+// positive[c] / visible_cells is the fraction a trainer learns from. Sets add
+// with +=.
+using ClassStats = records::ClassCounts;
 
-  double VisibleFraction() const {
-    return total_cells == 0 ? 0.0 : static_cast<double>(visible_cells) / total_cells;
-  }
-  // Fraction of visible cells in class c (0 when nothing is visible).
-  double ClassFraction(int c) const {
-    return visible_cells == 0 ? 0.0 : static_cast<double>(class_cells[c]) / visible_cells;
-  }
-};
-
+// The counts of one label of `num_classes` classes (bit num_classes = INVALID).
 ClassStats CountClasses(const Label& label, int num_classes);
-// Adds `more` into `*total` (same number of classes).
-void Accumulate(const ClassStats& more, ClassStats* total);
 
 // A fixed-width text table: one line per class (bit, name, cells, fraction of
 // visible cells), then INVALID and visible totals.

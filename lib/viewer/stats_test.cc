@@ -18,20 +18,20 @@ TEST(CountClassesTest, CountsOnlyVisibleCells) {
   for (int col = 0; col < 20; ++col) label.at(1, col) = kInvalid | 1u << 0;  // hidden road
   label.at(2, 0) = kInvalid;
   const ClassStats stats = CountClasses(label, kNum);
-  EXPECT_EQ(stats.total_cells, 39200);
-  EXPECT_EQ(stats.visible_cells, 39200 - 21);
-  EXPECT_EQ(stats.class_cells[0], 10);
-  EXPECT_EQ(stats.class_cells[4], 5);
-  EXPECT_EQ(stats.class_cells[13], 0);
+  EXPECT_EQ(stats.total_cells, 39200u);
+  EXPECT_EQ(stats.visible_cells, 39200u - 21);
+  EXPECT_EQ(stats.positive[0], 10u);
+  EXPECT_EQ(stats.positive[4], 5u);
+  EXPECT_EQ(stats.positive[13], 0u);
   EXPECT_DOUBLE_EQ(stats.ClassFraction(4), 5.0 / 39179);
   EXPECT_DOUBLE_EQ(stats.VisibleFraction(), 39179.0 / 39200);
 
   ClassStats total;
-  Accumulate(stats, &total);
-  Accumulate(stats, &total);
-  EXPECT_EQ(total.num_labels, 2);
-  EXPECT_EQ(total.visible_cells, 2 * 39179);
-  EXPECT_EQ(total.class_cells[0], 20);
+  total += stats;
+  total += stats;
+  EXPECT_EQ(total.labels, 2u);
+  EXPECT_EQ(total.visible_cells, 2u * 39179);
+  EXPECT_EQ(total.positive[0], 20u);
 }
 
 TEST(FormatStatsTableTest, OneLinePerClassWithCounts) {
