@@ -1,6 +1,7 @@
-// <out>/labels.json, through both of its readers: the viewer's
-// (viewer/label_set.h) and the one `bevforge stats` uses (records/class_stats.h,
-// which reads it before counting the labels of an output directory).
+// <out>/labels.json through its one reader (records/label_reader.h
+// ParseLabelSetSpec), as the viewer maps it (viewer/label_set.h) and as
+// `bevforge stats` uses it before counting an output directory's labels
+// (records/class_stats.h).
 #include "fuzz_support.h"
 #include "records/class_stats.h"
 #include "viewer/label_set.h"
@@ -9,7 +10,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   bev::fuzz::ExpectOnlyInputErrors([&] {
     const bev::viewer::LabelSetInfo info =
         bev::viewer::ParseLabelSetJson(bev::fuzz::AsText(data, size), "labels.json");
-    if (info.invalid_bit() > 15 || info.grid.rows <= 0 || info.grid.cols <= 0) std::abort();
+    const int max_invalid_bit = info.format_version == 1 ? 15 : 63;
+    if (info.invalid_bit() > max_invalid_bit || info.grid.rows <= 0 || info.grid.cols <= 0) std::abort();
   });
   static const std::filesystem::path out_dir = [] {
     const std::filesystem::path dir = bev::fuzz::ScratchDir() / "out";

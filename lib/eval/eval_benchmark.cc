@@ -1,10 +1,16 @@
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <string>
 #include <random>
 #include <vector>
 
 #include "eval/metrics.h"
+#include "eval/predictions.h"
+#include "imageio/png.h"
+#include "records/label_reader.h"
 
 namespace bev::eval {
 namespace {
@@ -59,6 +65,73 @@ void BM_CountAllWithPrCurves(benchmark::State& state) { Count(state, {.bevfusion
 BENCHMARK(BM_CountPon)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CountPonAndBevFusion)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CountAllWithPrCurves)->Unit(benchmark::kMicrosecond);
+
+// Box blur of radius r (edges clamped), as scripts/bench_eval.py's scores.
+std::vector<double> Blur(const std::vector<double>& plane, int rows, int cols, int r) {
+  std::vector<double> out(plane.size());
+  for (int y = 0; y < rows; ++y)
+    for (int x = 0; x < cols; ++x) {
+      double sum = 0;
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx)
+          sum += plane[std::clamp(y + dy, 0, rows - 1) * cols + std::clamp(x + dx, 0, cols - 1)];
+      out[y * cols + x] = sum / ((2 * r + 1) * (2 * r + 1));
+    }
+  return out;
+}
+
+// One key end to end as `eval --protocol pon` scores it, from bytes in
+// memory: the 16-bit label PNG decoded, the 14 per-class 8-bit score PNGs
+// (the bench's "smooth" scores, a blurred label plus blurred noise, written
+// with libpng's adaptive filters as PIL writes them) decoded into levels,
+// then counted. File reads are not included.
+void BM_DecodeAndCountPonFromLayerPngs(benchmark::State& state) {
+  const BusyLabel busy;
+  constexpr int kRows = BusyLabel::kRows, kCols = BusyLabel::kCols, kClasses = BusyLabel::kClasses;
+  records::LabelSetSpec spec;
+  spec.rows = kRows;
+  spec.cols = kCols;
+  spec.resolution_m = 0.25;
+  for (int k = 0; k < kClasses; ++k) spec.layer_names.push_back("class" + std::to_string(k));
+  spec.invalid_bit = kClasses;
+  std::vector<std::uint16_t> words(busy.label.begin(), busy.label.end());
+  const std::vector<std::uint8_t> label_png = imageio::EncodePng16(words, kCols, kRows);
+  PredictionMembers members;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::size_t png_bytes = 0;
+  for (int k = 0; k < kClasses; ++k) {
+    std::vector<double> gt(busy.label.size()), noise(busy.label.size());
+    for (std::size_t i = 0; i < gt.size(); ++i) {
+      gt[i] = static_cast<double>((busy.label[i] >> k) & 1);
+      noise[i] = uniform(rng);
+    }
+    const std::vector<double> a = Blur(gt, kRows, kCols, 2), b = Blur(noise, kRows, kCols, 3);
+    std::vector<std::uint8_t> grey(gt.size());
+    for (std::size_t i = 0; i < gt.size(); ++i)
+      grey[i] = static_cast<std::uint8_t>(std::lround(std::clamp(0.85 * a[i] + 0.15 * b[i], 0.0, 1.0) * 255));
+    members.emplace_back(spec.layer_names[k] + ".png", imageio::EncodePngGrey8(grey, kCols, kRows));
+    png_bytes += members.back().second.size();
+  }
+  const ScoreCuts byte_cuts = ByteScoreCuts(0.5), float_cuts = FloatScoreCuts(0.5);
+  CountTotals totals;
+  totals.Resize(kClasses, busy.plan.num_bins);
+  std::vector<std::uint64_t> label, scratch_words;
+  std::vector<std::uint8_t> levels, scratch;
+  std::vector<ClassCounts> sample;
+  for (auto _ : state) {
+    records::DecodeLabel(label_png, spec, "label.png", &label);
+    const ScoreCuts* cuts = DecodePredictionLevels(members, "key", "bench", spec, byte_cuts, float_cuts,
+                                                   &levels, &scratch_words);
+    CountSample(label, kClasses, kClasses, levels, *cuts, busy.plan, {.bevfusion = false, .pr_histogram = false},
+                &totals, &sample, &scratch);
+    benchmark::DoNotOptimize(totals.classes.data());
+  }
+  state.counters["score_png_bytes"] = static_cast<double>(png_bytes) / kClasses;
+  state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                  benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_DecodeAndCountPonFromLayerPngs)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace bev::eval

@@ -41,7 +41,7 @@ void ReadBytes(png_structp png, png_bytep data, png_size_t length) {
 void IgnoreWarning(png_structp, png_const_charp) {}
 
 std::vector<std::uint8_t> Encode(const std::uint8_t* rows_bytes, int width, int height,
-                                 int color_type, int bit_depth, int row_stride) {
+                                 int color_type, int bit_depth, int row_stride, bool adaptive = false) {
   std::vector<std::uint8_t> out;
   png_structp png =
       png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, ThrowPngError, IgnoreWarning);
@@ -52,8 +52,12 @@ std::vector<std::uint8_t> Encode(const std::uint8_t* rows_bytes, int width, int 
     // gives the size of default deflate at well under its time (see
     // imageio/png_benchmark.cc). Fixed settings: the same bytes on every run.
     png_set_compression_level(png, 6);
-    png_set_filter(png, 0, PNG_FILTER_UP);
-    png_set_compression_strategy(png, Z_RLE);
+    if (adaptive) {
+      png_set_filter(png, 0, PNG_ALL_FILTERS);
+    } else {
+      png_set_filter(png, 0, PNG_FILTER_UP);
+      png_set_compression_strategy(png, Z_RLE);
+    }
     png_set_IHDR(png, info, width, height, bit_depth, color_type, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
@@ -246,6 +250,10 @@ std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int
     big_endian[2 * i + 1] = static_cast<std::uint8_t>(pixels[i] & 0xff);
   }
   return Encode(big_endian.data(), width, height, PNG_COLOR_TYPE_GRAY, 16, width * 2);
+}
+
+std::vector<std::uint8_t> EncodePngGrey8(std::span<const std::uint8_t> grey, int width, int height) {
+  return Encode(grey.data(), width, height, PNG_COLOR_TYPE_GRAY, 8, width, /*adaptive=*/true);
 }
 
 std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int width, int height) {

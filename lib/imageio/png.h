@@ -21,6 +21,9 @@ struct Image {
 // reads). Deterministic: fixed zlib level and no timestamp chunk.
 std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int width,
                                       int height);
+// Encodes an 8-bit greyscale PNG with libpng's adaptive row filters (what
+// PIL and OpenCV write for a score map; benchmarks and tests of readers).
+std::vector<std::uint8_t> EncodePngGrey8(std::span<const std::uint8_t> grey, int width, int height);
 // Encodes an 8-bit RGB PNG (figures).
 std::vector<std::uint8_t> EncodePngRgb8(std::span<const std::uint8_t> rgb, int width, int height);
 

@@ -10,6 +10,7 @@
 #include "core/input_error.h"
 #include "core/npy.h"
 #include "imageio/png.h"
+#include "records/json_integer.h"
 #include "records/shard_manifest.h"
 
 namespace bev::records {
@@ -33,10 +34,10 @@ double RequireNumber(const json& object, const char* field, const std::filesyste
 
 int RequireInt(const json& object, const char* field, const std::filesystem::path& source,
                const std::string& record) {
-  const json& value = Require(object, field, source, record);
-  // is_number_integer: get<int>() of a double such as 1e300 would be undefined.
-  if (!value.is_number_integer()) throw InputError(source, record, field, "expected an integer");
-  return value.get<int>();
+  // Not get<int>(): a double such as 1e300 would be undefined, 2^32 + 196 wrap to 196.
+  const std::optional<int> value = internal::JsonInteger<int>(Require(object, field, source, record));
+  if (!value) throw InputError(source, record, field, "expected an integer in range");
+  return *value;
 }
 
 std::string RequireString(const json& object, const char* field,
