@@ -140,7 +140,8 @@ TEST(PngTest, PlainGreyscaleOfEveryFilterDecodesToItsPixels) {
 }
 
 TEST(PngTest, InterleavedUnfilterPutsImageKInLaneK) {
-  const int width = 45, height = 9;  // not a multiple of 16 wide
+  for (const int height : {9, 8, 1}) {
+  const int width = 45;  // not a multiple of 16 wide
   for (int count : {1, 14, 16}) {
     std::vector<std::vector<std::uint16_t>> pixels;
     std::vector<std::vector<std::uint8_t>> filtered(count);
@@ -162,6 +163,7 @@ TEST(PngTest, InterleavedUnfilterPutsImageKInLaneK) {
       for (std::size_t k = 16; k < stride; ++k) ASSERT_EQ(out[i * stride + k], 0xAB);  // untouched
     }
   }
+  }  // heights: odd, even (rows in pairs) and one row
 }
 
 TEST(PngTest, AnythingButPlainGreyscaleIsLeftToLibpng) {

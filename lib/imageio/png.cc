@@ -383,53 +383,94 @@ void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int
   static const std::uint8_t kZeros[32] = {};
   const __m128i zero = _mm_setzero_si128();
   const __m128i one = _mm_set1_epi8(1);
-  for (std::size_t y = 0; y < static_cast<std::size_t>(height); ++y) {
-    // Per lane, the row's filter type as a mask per kind.
+  // One row's residuals transposed (lane k = image k) and its filter masks.
+  struct Row {
+    std::vector<__m128i> residual;
+    __m128i is_sub, is_up, is_avg, is_paeth;
+  };
+  auto prepare = [&](std::size_t y, Row* row) {
     alignas(16) std::uint8_t types[16] = {};
     for (std::size_t k = 0; k < n; ++k) types[k] = filtered[k][y * row_stride];
     const __m128i type = _mm_load_si128(reinterpret_cast<const __m128i*>(types));
-    const __m128i is_sub = _mm_cmpeq_epi8(type, _mm_set1_epi8(1));
-    const __m128i is_up = _mm_cmpeq_epi8(type, _mm_set1_epi8(2));
-    const __m128i is_avg = _mm_cmpeq_epi8(type, _mm_set1_epi8(3));
-    const __m128i is_paeth = _mm_cmpeq_epi8(type, _mm_set1_epi8(4));
+    row->is_sub = _mm_cmpeq_epi8(type, _mm_set1_epi8(1));
+    row->is_up = _mm_cmpeq_epi8(type, _mm_set1_epi8(2));
+    row->is_avg = _mm_cmpeq_epi8(type, _mm_set1_epi8(3));
+    row->is_paeth = _mm_cmpeq_epi8(type, _mm_set1_epi8(4));
     // Lanes without an image read zeros: filter 0, residual 0.
     const std::uint8_t* rows[16];
     for (std::size_t k = 0; k < 16; ++k) rows[k] = k < n ? filtered[k] + y * row_stride + 1 : kZeros;
-    std::uint8_t* out_row = out + y * w * stride;
-    const std::uint8_t* prev_row = y > 0 ? out_row - w * stride : nullptr;
-    __m128i a = zero, c = zero;
+    row->residual.resize((w + 15) / 16 * 16);
     for (std::size_t x0 = 0; x0 < w; x0 += 16) {
-      __m128i in[16], residual[16];
+      __m128i in[16];
       for (std::size_t k = 0; k < 16; ++k)
         in[k] = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rows[k] + (k < n ? x0 : 0)));
-      Transpose16(in, residual);
-      const std::size_t steps = std::min<std::size_t>(16, w - x0);
-      for (std::size_t j = 0; j < steps; ++j) {
-        const std::size_t x = x0 + j;
-        const __m128i b = prev_row ? _mm_loadu_si128(reinterpret_cast<const __m128i*>(prev_row + x * stride)) : zero;
-        // Paeth in bytes: pa = |b - c|, pb = |a - c|, pc = |(b - c) + (a - c)|,
-        // which is pa + pb (saturated: only compared with pa and pb) when
-        // both differences have one sign, else |pa - pb|.
-        const __m128i pa = AbsDiff(b, c);
-        const __m128i pb = AbsDiff(a, c);
-        const __m128i b_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(b, c), b);
-        const __m128i a_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(a, c), a);
-        const __m128i same_sign = _mm_cmpeq_epi8(b_ge_c, a_ge_c);
-        const __m128i pc = Select(same_sign, _mm_adds_epu8(pa, pb), AbsDiff(pa, pb));
-        const __m128i take_a = _mm_and_si128(LessEqual(pa, pb), LessEqual(pa, pc));
-        const __m128i take_b = LessEqual(pb, pc);
-        const __m128i paeth = Select(take_a, a, Select(take_b, b, c));
-        // Average rounds down; _mm_avg_epu8 rounds up.
-        const __m128i avg = _mm_sub_epi8(_mm_avg_epu8(a, b), _mm_and_si128(_mm_xor_si128(a, b), one));
-        __m128i predicted = _mm_and_si128(is_sub, a);
-        predicted = _mm_or_si128(predicted, _mm_and_si128(is_up, b));
-        predicted = _mm_or_si128(predicted, _mm_and_si128(is_avg, avg));
-        predicted = _mm_or_si128(predicted, _mm_and_si128(is_paeth, paeth));
-        const __m128i value = _mm_add_epi8(residual[j], predicted);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out_row + x * stride), value);
-        a = value;
-        c = b;
+      Transpose16(in, row->residual.data() + x0);
+    }
+  };
+  // One pixel of every lane: its residual plus the prediction its row's
+  // filter makes from a (left), b (up) and c (up-left).
+  auto step = [&](const Row& row, std::size_t x, __m128i a, __m128i b, __m128i c) {
+    // Paeth in bytes: pa = |b - c|, pb = |a - c|, pc = |(b - c) + (a - c)|,
+    // which is pa + pb (saturated: only compared with pa and pb) when
+    // both differences have one sign, else |pa - pb|.
+    const __m128i pa = AbsDiff(b, c);
+    const __m128i pb = AbsDiff(a, c);
+    const __m128i b_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(b, c), b);
+    const __m128i a_ge_c = _mm_cmpeq_epi8(_mm_max_epu8(a, c), a);
+    const __m128i same_sign = _mm_cmpeq_epi8(b_ge_c, a_ge_c);
+    const __m128i pc = Select(same_sign, _mm_adds_epu8(pa, pb), AbsDiff(pa, pb));
+    const __m128i take_a = _mm_and_si128(LessEqual(pa, pb), LessEqual(pa, pc));
+    const __m128i take_b = LessEqual(pb, pc);
+    const __m128i paeth = Select(take_a, a, Select(take_b, b, c));
+    // Average rounds down; _mm_avg_epu8 rounds up.
+    const __m128i avg = _mm_sub_epi8(_mm_avg_epu8(a, b), _mm_and_si128(_mm_xor_si128(a, b), one));
+    __m128i predicted = _mm_and_si128(row.is_sub, a);
+    predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_up, b));
+    predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_avg, avg));
+    predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_paeth, paeth));
+    return _mm_add_epi8(row.residual[x], predicted);
+  };
+  auto store = [&](std::size_t y, std::size_t x, __m128i v) {
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + (y * w + x) * stride), v);
+  };
+  auto above = [&](std::size_t y, std::size_t x) {
+    return y == 0 ? zero : _mm_loadu_si128(reinterpret_cast<const __m128i*>(out + ((y - 1) * w + x) * stride));
+  };
+  // Two rows at once, the second one pixel behind: its up neighbour is the
+  // pixel the first row made one step before, so the two recurrences are
+  // independent within a step and run side by side.
+  Row first, second;
+  std::size_t y = 0;
+  for (; y + 1 < static_cast<std::size_t>(height); y += 2) {
+    prepare(y, &first);
+    prepare(y + 1, &second);
+    __m128i a0 = zero, c0 = zero, a1 = zero;
+    __m128i up1 = zero, up_left1 = zero;  // row y at x - 1 and x - 2
+    for (std::size_t x = 0; x <= w; ++x) {
+      __m128i value0 = zero;
+      if (x < w) {
+        const __m128i b0 = above(y, x);
+        value0 = step(first, x, a0, b0, c0);
+        store(y, x, value0);
+        a0 = value0;
+        c0 = b0;
       }
+      if (x > 0) {
+        a1 = step(second, x - 1, a1, up1, up_left1);
+        store(y + 1, x - 1, a1);
+      }
+      up_left1 = up1;
+      up1 = value0;
+    }
+  }
+  if (y < static_cast<std::size_t>(height)) {
+    prepare(y, &first);
+    __m128i a = zero, c = zero;
+    for (std::size_t x = 0; x < w; ++x) {
+      const __m128i b = above(y, x);
+      a = step(first, x, a, b, c);
+      store(y, x, a);
+      c = b;
     }
   }
 #else
