@@ -231,10 +231,13 @@ struct BitBytes {
 };
 const BitBytes kBitBytes;
 
+// Counts cells [begin, end) into one distance bin's byte lanes, flushed into
+// `per_class` every 255 cells of the bin (`pending` carries over between the
+// bin's runs, so short runs cost no flush each).
 template <bool kBev>
 void CountRunVector(const std::uint64_t* label, const std::uint8_t* levels, std::uint32_t begin,
                     std::uint32_t end, int num_classes, int invalid_bit, const ScoreCuts& cuts,
-                    ClassCounts* per_class) {
+                    LaneCounters& lanes, std::uint32_t& pending, ClassCounts* per_class) {
   // A threshold of 256 (no 8-bit level passes) becomes an all-false compare.
   const bool pon_never = cuts.pon_min > 255;
   const Bytes16 pon_min = Splat(static_cast<std::uint8_t>(pon_never ? 255 : cuts.pon_min));
@@ -245,8 +248,6 @@ void CountRunVector(const std::uint64_t* label, const std::uint8_t* levels, std:
     bev_min[t] = Splat(static_cast<std::uint8_t>(bev_never[t] ? 255 : cuts.bev_min[t]));
   }
   const Bytes16 one = Splat(1);
-  LaneCounters lanes;
-  std::uint32_t pending = 0;
   for (std::uint32_t i = begin; i < end; ++i) {
     const std::uint64_t word = label[i];
     std::uint64_t spread[2] = {kBitBytes.table[word & 0xff], kBitBytes.table[(word >> 8) & 0xff]};
@@ -275,7 +276,6 @@ void CountRunVector(const std::uint64_t* label, const std::uint8_t* levels, std:
       pending = 0;
     }
   }
-  if (pending) Flush(lanes, num_classes, kBev, pending, per_class);
 }
 
 // More than 16 classes (v2 layer sets up to 63 layers): one cell and class
@@ -322,18 +322,24 @@ void CountSample(std::span<const std::uint64_t> label, int num_classes, int inva
   // Per distance bin, this sample's counts; then added to the totals and
   // summed into the sample's own.
   std::vector<ClassCounts> bins(plan.num_bins * num_classes);
+  std::vector<LaneCounters> lanes(num_classes <= 16 ? plan.num_bins : 0);
+  std::vector<std::uint32_t> pending(lanes.size(), 0);
   for (const DistanceRun& run : plan.runs) {
     ClassCounts* per_class = bins.data() + static_cast<std::size_t>(run.bin) * num_classes;
     if (num_classes <= 16) {
       if (options.bevfusion)
-        CountRunVector<true>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts, per_class);
+        CountRunVector<true>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts,
+                             lanes[run.bin], pending[run.bin], per_class);
       else
-        CountRunVector<false>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts, per_class);
+        CountRunVector<false>(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts,
+                              lanes[run.bin], pending[run.bin], per_class);
     } else {
       CountRunScalar(label.data(), levels.data(), run.begin, run.end, num_classes, invalid_bit, cuts,
                      options.bevfusion, per_class);
     }
   }
+  for (std::size_t b = 0; b < lanes.size(); ++b)
+    if (pending[b]) Flush(lanes[b], num_classes, options.bevfusion, pending[b], bins.data() + b * num_classes);
   for (std::size_t b = 0; b < plan.num_bins; ++b)
     for (int c = 0; c < num_classes; ++c) {
       const ClassCounts& k = bins[b * num_classes + c];
