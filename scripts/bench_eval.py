@@ -5,7 +5,7 @@ it exists, makes predictions for --labels N of its camera labels and times
 `bevforge eval` end to end (wall clock, process start included), best of
 --repeat. Predictions per class: "smooth" = a box-blurred copy of the label
 plus box-blurred noise (what an upsampling decoder's sigmoid looks like; 8-bit
-PNGs of ~4 KB), "noisy" = plus independent per-cell noise of up to 0.08 (the
+PNGs of ~11 KB as PIL writes them), "noisy" = plus independent per-cell noise of up to 0.08 (the
 worst case for PNG: ~25 KB each); as an 8-bit PNG per layer
 (<key>.<layer>.png) and as float16 .npy.
 

@@ -384,8 +384,11 @@ void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int
   const __m128i zero = _mm_setzero_si128();
   const __m128i one = _mm_set1_epi8(1);
   // One row's residuals transposed (lane k = image k) and its filter masks.
+  struct Lanes {
+    __m128i v;  // wrapped: a vector of __m128i itself drops its alignment attribute
+  };
   struct Row {
-    std::vector<__m128i> residual;
+    std::vector<Lanes> residual;
     __m128i is_sub, is_up, is_avg, is_paeth;
   };
   auto prepare = [&](std::size_t y, Row* row) {
@@ -404,7 +407,9 @@ void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int
       __m128i in[16];
       for (std::size_t k = 0; k < 16; ++k)
         in[k] = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rows[k] + (k < n ? x0 : 0)));
-      Transpose16(in, row->residual.data() + x0);
+      __m128i columns[16];
+      Transpose16(in, columns);
+      for (std::size_t j = 0; j < 16; ++j) row->residual[x0 + j].v = columns[j];
     }
   };
   // One pixel of every lane: its residual plus the prediction its row's
@@ -428,7 +433,7 @@ void UnfilterGrey8Interleaved(std::span<const std::uint8_t* const> filtered, int
     predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_up, b));
     predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_avg, avg));
     predicted = _mm_or_si128(predicted, _mm_and_si128(row.is_paeth, paeth));
-    return _mm_add_epi8(row.residual[x], predicted);
+    return _mm_add_epi8(row.residual[x].v, predicted);
   };
   auto store = [&](std::size_t y, std::size_t x, __m128i v) {
     _mm_storeu_si128(reinterpret_cast<__m128i*>(out + (y * w + x) * stride), v);
