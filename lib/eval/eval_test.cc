@@ -335,6 +335,44 @@ TEST(EvalTest, V1PngLabelsWithBinaryPngPredictions) {
   EXPECT_DOUBLE_EQ(r.spec.ColCentreM(0), -1.5);
 }
 
+// Per-layer 8-bit PNGs go to lane c of each cell (LevelStride), 16 layers at
+// a time: 17 layers fill lanes 0..15 of one group and lane 0 of the next.
+TEST(PredictionLevelsTest, PerLayerPngsLandInTheirLanes) {
+  records::LabelSetSpec spec;
+  spec.rows = 3;
+  spec.cols = 5;
+  spec.resolution_m = 1;
+  for (int c = 0; c < 17; ++c) spec.layer_names.push_back("l" + std::to_string(c));
+  spec.invalid_bit = 17;
+  spec.file_kind = records::LabelFileKind::kNpy;
+  spec.word_bytes = 4;
+  auto value = [](int c, int i) { return static_cast<std::uint8_t>((c * 37 + i * 11) % 256); };
+  PredictionMembers members;
+  for (int c = 0; c < 17; ++c) {
+    std::vector<std::uint8_t> grey(15);
+    for (int i = 0; i < 15; ++i) grey[i] = value(c, i);
+    members.emplace_back("l" + std::to_string(c) + ".png", imageio::EncodePngGrey8(grey, 5, 3));
+  }
+  const ScoreCuts byte_cuts = ByteScoreCuts(0.5), float_cuts = FloatScoreCuts(0.5);
+  std::vector<std::uint8_t> levels;
+  std::vector<std::uint64_t> scratch;
+  EXPECT_EQ(DecodePredictionLevels(members, "k", "P", spec, byte_cuts, float_cuts, &levels, &scratch),
+            &byte_cuts);
+  ASSERT_EQ(levels.size(), 15u * 32);
+  for (int i = 0; i < 15; ++i)
+    for (int c = 0; c < 17; ++c) ASSERT_EQ(levels[i * 32 + c], value(c, i)) << "cell " << i << " layer " << c;
+  // A layer that is no 8-bit greyscale PNG is named, whatever the others are.
+  const std::vector<std::uint8_t> rgb(15 * 3, 7);
+  members[5].second = imageio::EncodePngRgb8(rgb, 5, 3);
+  try {
+    DecodePredictionLevels(members, "k", "P", spec, byte_cuts, float_cuts, &levels, &scratch);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("l5.png"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("8-bit greyscale"), std::string::npos) << e.what();
+  }
+}
+
 TEST(EvalPlotTest, FiguresHaveTheDocumentedSizeAndAreNotBlank) {
   const fs::path root = testing::MakeTempDir("eval_plots");
   WriteV2Labels(root / "labels", {"k1"});
