@@ -6,6 +6,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "core/npy.h"
 #include "imageio/png.h"
 #include "records/tar_shards.h"
 
@@ -129,15 +130,23 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     throw InputError(where, key, "predictions", "more than one of .npy, binary label and per-layer PNGs");
 
   if (npy) {
-    const records::NpyHeader header = records::ParseNpyHeader(npy->second, where + "." + npy->first);
-    if (header.descr[1] == 'u') {
+    const std::string member = where + "." + npy->first;
+    const NpyHeader header = ParseNpyHeader(npy->second, member);
+    if (header.dtype.kind == 'u') {
       // A uint .npy is a binary label in the npy encoding.
-      records::DecodeLabel(npy->second, spec, where + "." + npy->first, scratch);
+      records::DecodeLabel(npy->second, spec, member, scratch);
       BinaryLevels(*scratch, spec, levels);
       return &byte_cuts;
     }
-    if (header.descr[1] != 'f' || (header.item_bytes != 2 && header.item_bytes != 4))
-      throw InputError(where + ".npy", key, "dtype", "expected float16 or float32 scores, got " + header.descr);
+    const std::size_t item_bytes = static_cast<std::size_t>(header.dtype.item_size);
+    if (header.dtype.kind != 'f' || (item_bytes != 2 && item_bytes != 4))
+      throw InputError(where + ".npy", key, "dtype", "expected float16 or float32 scores, got " + header.dtype.descr);
+    if (header.fortran_order)
+      throw InputError(member, "npy header", "fortran_order", "only C order is supported");
+    if (npy->second.size() - header.header_bytes != header.num_items() * item_bytes)
+      throw InputError(member, "npy header", "shape",
+                       "data size " + std::to_string(npy->second.size() - header.header_bytes) +
+                           " bytes does not match the shape");
     if (header.shape.size() != 3 || header.shape[0] != static_cast<std::size_t>(layers) ||
         header.shape[1] != static_cast<std::size_t>(spec.rows) ||
         header.shape[2] != static_cast<std::size_t>(spec.cols)) {
@@ -149,7 +158,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                            got + ")");
     }
     levels->resize(cells * stride);
-    const std::uint8_t* data = npy->second.data() + header.data_offset;
+    const std::uint8_t* data = npy->second.data() + header.header_bytes;
     // Cell by cell, all layers: the writes are sequential, the reads are
     // `layers` sequential streams.
     for (std::size_t i = 0; i < cells; ++i) {
@@ -157,7 +166,7 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
       for (int c = 0; c < layers; ++c) {
         const std::size_t at = static_cast<std::size_t>(c) * cells + i;
         float score;
-        if (header.item_bytes == 2) {
+        if (item_bytes == 2) {
           // float16: one table look-up gives the level (or says it is no score).
           std::uint16_t half;
           std::memcpy(&half, data + 2 * at, 2);
@@ -185,11 +194,24 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
     return &byte_cuts;
   }
   levels->resize(cells * stride);
+  // Plain greyscale PNGs (what PIL, OpenCV and libpng write) are inflated
+  // here and unfiltered 16 layers at a time straight into the cell-major
+  // levels; any other PNG goes through DecodePng, layer by layer in order,
+  // so the first bad layer is the one named.
+  thread_local std::vector<std::vector<std::uint8_t>> filtered;
+  thread_local std::vector<std::uint8_t> blank;  // filter 0, residual 0: a plane of zeros
+  if (filtered.size() < static_cast<std::size_t>(layers)) filtered.resize(layers);
+  std::vector<imageio::Image> decoded(layers);
+  std::vector<bool> inflated(layers, false);
   for (int c = 0; c < layers; ++c) {
     if (!layer_pngs[c])
       throw InputError(where, key, spec.layer_names[c] + ".png", "no PNG for this layer");
+    if (imageio::InflatePlainGreyPng(*layer_pngs[c], spec.cols, spec.rows, 8, &filtered[c])) {
+      inflated[c] = true;
+      continue;
+    }
     const std::string member = where + "." + spec.layer_names[c] + ".png";
-    const imageio::Image image = imageio::DecodePng(*layer_pngs[c], member);
+    imageio::Image image = imageio::DecodePng(*layer_pngs[c], member);
     if (image.channels != 1 || image.bit_depth != 8)
       throw InputError(member, key, "png", "expected an 8-bit greyscale PNG");
     CheckLevelsSize(key, member, image.samples.size(), cells,
@@ -197,8 +219,19 @@ const ScoreCuts* DecodePredictionLevels(const PredictionMembers& members, const 
                         ", got " + std::to_string(image.width) + "x" + std::to_string(image.height));
     if (image.width != spec.cols)
       throw InputError(member, key, "shape", "expected width " + std::to_string(spec.cols));
+    decoded[c] = std::move(image);
+  }
+  if (blank.size() < cells + spec.rows + 16) blank.assign(cells + spec.rows + 16, 0);
+  for (int group = 0; group < layers; group += 16) {
+    std::vector<const std::uint8_t*> planes;
+    for (int c = group; c < std::min(layers, group + 16); ++c)
+      planes.push_back(inflated[c] ? filtered[c].data() : blank.data());
+    imageio::UnfilterGrey8Interleaved(planes, spec.cols, spec.rows, levels->data() + group, stride);
+  }
+  for (int c = 0; c < layers; ++c) {
+    if (inflated[c]) continue;
     std::uint8_t* out = levels->data() + c;
-    for (std::size_t i = 0; i < cells; ++i) out[i * stride] = static_cast<std::uint8_t>(image.samples[i]);
+    for (std::size_t i = 0; i < cells; ++i) out[i * stride] = static_cast<std::uint8_t>(decoded[c].samples[i]);
   }
   return &byte_cuts;
 }
