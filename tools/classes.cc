@@ -32,6 +32,10 @@ void RegisterClasses(CLI::App& app, Action* action) {
           if (!s.map_polygons.empty()) std::cout << "  map: " << join(s.map_polygons);
           if (!s.boxes.empty()) std::cout << "  boxes: " << join(s.boxes);
           if (!s.rasters.empty()) std::cout << "  raster: " << join(s.rasters);
+          if (!s.map_lines.empty()) std::cout << "  lines: " << join(s.map_lines);
+          if (!s.map_polygon_boundaries.empty())
+            std::cout << "  boundary of: " << join(s.map_polygon_boundaries);
+          if (s.draws_lines()) std::cout << "  (" << s.line_width_m << " m wide)";
           std::cout << '\n';
         }
         std::cout << "  bit " << set.invalid_bit() << "  INVALID\n";

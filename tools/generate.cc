@@ -34,6 +34,9 @@ struct CommonFlags {
   std::string classes_file;
   std::string fov = "none";
   bool force_grid = false;
+  double line_width_m = 0;
+  bool vectors = false;
+  int vector_points = 0;
 };
 
 void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) {
@@ -71,7 +74,7 @@ void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) 
   sub->add_flag("--embed-images", flags->embed_images, "Put each camera JPEG into the shards as <key>.jpg");
   sub->add_option("--preset", flags->preset,
                   "pon: the paper's camera grid and classes; lss: ego-centred 100 m x 100 m at "
-                  "0.5 m (Lift-Splat-Shoot / CVT layers)")
+                  "0.5 m (Lift-Splat-Shoot / CVT layers); bevfusion-map, hdmapnet (nuScenes)")
       ->capture_default_str();
   sub->add_option("--view", flags->view, "camera | ego | lidar: the label's frame (overrides the preset)")
       ->check(CLI::IsMember({"camera", "ego", "lidar"}));
@@ -85,6 +88,14 @@ void AddCommonFlags(CLI::App* sub, CommonFlags* flags, const std::string& unit) 
                   "view INVALID; 'none' (default) keeps the LiDAR rule only")
       ->check(CLI::IsMember({"none", "cameras"}));
   sub->add_flag("--force-grid", flags->force_grid, "Allow a grid of more than 4096 x 4096 cells");
+  sub->add_option("--line-width", flags->line_width_m,
+                  "Width in metres of every line and boundary layer (default: the layer set's width_m)")
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("--vectors", flags->vectors,
+                "Also write each label's map elements as polylines: <key>.vectors.json (ego/lidar views)");
+  sub->add_option("--vector-points", flags->vector_points,
+                  "With --vectors: resample each element to N equally spaced points")
+      ->check(CLI::Range(2, 100000));
   sub->add_option("--partition", flags->partition,
                   "I/N: label only worker I's share of N (whole " + unit +
                       "s, round-robin over sorted names); merge with `bevforge merge`")
@@ -100,8 +111,11 @@ void ApplyCommonFlags(const CommonFlags& flags, const std::string& dataset,
   if (flags.resolution_m > 0) request.resolution_m = flags.resolution_m;
   if (!flags.classes_file.empty()) request.classes_file = flags.classes_file;
   request.force_grid = flags.force_grid;
+  if (flags.line_width_m > 0) request.line_width_m = flags.line_width_m;
   run->spec = pipeline::ResolveLabelSpec(request, dataset);
   run->fov_of_cameras = flags.fov == "cameras";
+  run->vectors = flags.vectors;
+  run->vector_options.points_per_element = flags.vector_points;
   run->out_dir = flags.out_dir;
   run->cameras = flags.cameras;
   run->parallel = {.jobs = flags.jobs, .keep_going = flags.keep_going};

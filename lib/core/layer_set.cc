@@ -74,7 +74,10 @@ std::vector<std::string> Sources(const std::vector<Layer>& layers,
 }  // namespace
 
 std::vector<std::string> LayerSet::MapPolygonSources() const {
-  return Sources(layers, &LayerSources::map_polygons);
+  std::vector<std::string> names = Sources(layers, &LayerSources::map_polygons);
+  for (const std::string& name : Sources(layers, &LayerSources::map_polygon_boundaries))
+    if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+  return names;
 }
 std::vector<std::string> LayerSet::MapLineSources() const {
   return Sources(layers, &LayerSources::map_lines);

@@ -21,11 +21,18 @@ struct LayerSources {
   std::vector<std::string> rasters;
   // Map line layers (road_divider, lane_divider), drawn line_width_m wide.
   std::vector<std::string> map_lines;
+  // Map polygon layers whose UNION's boundary (exterior and hole rings) is
+  // drawn as a line line_width_m wide: HDMapNet's road boundary
+  // (road_segment + lane), a ped crossing's outline.
+  std::vector<std::string> map_polygon_boundaries;
   double line_width_m = 1.0;
 
   bool empty() const {
-    return map_polygons.empty() && boxes.empty() && rasters.empty() && map_lines.empty();
+    return map_polygons.empty() && boxes.empty() && rasters.empty() && map_lines.empty() &&
+           map_polygon_boundaries.empty();
   }
+  // Whether line_width_m applies: the layer draws lines or boundaries.
+  bool draws_lines() const { return !map_lines.empty() || !map_polygon_boundaries.empty(); }
 };
 
 struct Layer {
@@ -55,7 +62,9 @@ struct LayerSet {
   std::uint64_t MapPolygonLayers(std::string_view layer) const;
   std::uint64_t RasterLayers(std::string_view layer) const;
   std::uint64_t MapLineLayers(std::string_view layer) const;
-  // Every map polygon / line layer name some layer uses, in first-use order.
+  // Every map polygon / line layer name some layer uses, in first-use order
+  // (polygon sources include the layers of map_polygon_boundaries: both need
+  // the polygons read).
   std::vector<std::string> MapPolygonSources() const;
   std::vector<std::string> MapLineSources() const;
   // True when every cell value fits the paper's 16-bit PNG (<= 15 layers).

@@ -8,6 +8,7 @@
 
 #include "core/check.h"
 #include "geom/geos_context.h"
+#include "geom/geos_geometry.h"
 
 namespace bev::geom {
 namespace {
@@ -122,6 +123,14 @@ GEOSGeometry* EnvelopeBox(GEOSContextHandle_t ctx, const Ring& ring) {
 }
 
 }  // namespace
+
+GEOSGeometry* MakeGeosPolygon(GEOSContextHandle_t ctx, const Polygon2& polygon) {
+  return MakePolygon(ctx, polygon);
+}
+Ring ReadGeosRing(GEOSContextHandle_t ctx, const GEOSGeometry* ring) { return ReadRing(ctx, ring); }
+void CollectGeosPolygons(GEOSContextHandle_t ctx, const GEOSGeometry* g, std::vector<Polygon2>* out) {
+  CollectPolygons(ctx, g, out);
+}
 
 struct PolygonIndex::Impl {
   // Per class: the tree of valid polygons and the tree of skipped ones (kept

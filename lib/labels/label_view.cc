@@ -6,6 +6,7 @@
 
 #include "core/check.h"
 #include "geom/bev_frame.h"
+#include "labels/map_vectors.h"
 #include "raster/fill_line.h"
 #include "raster/fill_polygon.h"
 #include "visibility/field_of_view.h"
@@ -210,6 +211,7 @@ MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<s
       layer_names_.push_back(p.layer);
     }
     indexed.push_back({p.world, group, p.valid});
+    polygon_tokens_.push_back(p.token);
   }
   index_ = std::make_unique<geom::PolygonIndex>(indexed);
 }
@@ -377,6 +379,23 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
           for (const geom::Point2& p : line->world) plane.push_back(plane_from_world(p));
           canvas.Line(plane, sources.line_width_m, std::uint64_t{1} << k);
         }
+    }
+  }
+
+  // Outlines of polygon unions (map_polygon_boundaries), drawn as lines: the
+  // outline within the grid grown by half the width, so a ring just outside
+  // still sets the cells it reaches and no cut edge of the union is drawn.
+  if (context_.map != nullptr) {
+    for (int k = 0; k < layers.num_layers(); ++k) {
+      const LayerSources& sources = layers.layers[k].sources;
+      if (sources.map_polygon_boundaries.empty()) continue;
+      const geom::Rect window =
+          geom::Rect{spec.x_min_m, spec.z_min_m, spec.x_max_m(), spec.z_max_m()}.Grown(0.5 * sources.line_width_m);
+      for (MapElement& element : LayerElementsInWindow(*context_.map, sources, k, view, window,
+                                                       {.lines = false, .boundaries = true})) {
+        if (element.line.closed) element.line.points.push_back(element.line.points.front());
+        canvas.Line(element.line.points, sources.line_width_m, std::uint64_t{1} << k);
+      }
     }
   }
 

@@ -63,6 +63,8 @@ class MapIndex {
   explicit MapIndex(const std::vector<scene::MapPolygon>& polygons,
                     std::vector<scene::MapLine> lines = {});
   const geom::PolygonIndex& polygons() const { return *index_; }
+  // The map record token of polygon `id` of polygons() (may be empty).
+  const std::string& polygon_token(int id) const { return polygon_tokens_[id]; }
   // The index group of map layer `name`, or -1 when this map has none.
   int LayerGroup(std::string_view name) const;
   int num_invalid() const { return index_->num_invalid(); }
@@ -75,6 +77,7 @@ class MapIndex {
     double x_min, y_min, x_max, y_max;
   };
   std::vector<std::string> layer_names_;  // group g = layer_names_[g]
+  std::vector<std::string> polygon_tokens_;  // by polygon id (input order)
   std::unique_ptr<geom::PolygonIndex> index_;
   // Lines by layer name. A box test per line per label: a location's few
   // thousand dividers cost microseconds, no tree needed.

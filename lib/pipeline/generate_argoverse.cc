@@ -1,6 +1,7 @@
 #include "pipeline/generate_argoverse.h"
 
 #include <algorithm>
+#include <stdexcept>
 #include <atomic>
 #include <chrono>
 
@@ -33,6 +34,8 @@ std::filesystem::path LabelPath(const std::filesystem::path& out, const av::Log&
 GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
   const LabelRunOptions& run = options.run;
   CheckRunOptions(run);
+  if (run.vectors)
+    throw std::invalid_argument("--vectors: the Argoverse reader has no vector map (nuScenes only)");
   GenerateSummary summary;
   const auto load_start = std::chrono::steady_clock::now();
 

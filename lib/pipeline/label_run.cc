@@ -12,6 +12,7 @@
 #include "pipeline/progress.h"
 #include "records/label_npy.h"
 #include "records/label_png.h"
+#include "records/map_vectors_json.h"
 #include "records/md5.h"
 #include "records/shard_manifest.h"
 
@@ -53,7 +54,9 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
     bool complete = !shards || shards->ItemPacked(i);
     if (options.format.png)
       for (const auto& path : paths)
-        if (!(complete = complete && is_complete(path))) break;
+        if (!(complete = complete && is_complete(path) &&
+                         (!options.vectors || std::filesystem::is_regular_file(std::filesystem::symlink_status(records::VectorsPathOf(path))))))
+          break;
     if (complete) {
       already_done += paths.size();
       if (shards) shards->SubmitNothing(i);
@@ -63,6 +66,10 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
     std::vector<LabelOutput> outputs = jobs.build(i, &stats);
     std::vector<records::ShardSample> samples;
     for (LabelOutput& output : outputs) {
+      // The vectors first: a label on disk vouches for its vectors on resume.
+      if (options.format.png && options.vectors)
+        WriteFileAtomic(records::VectorsPathOf(output.path), output.vectors_json,
+                        Durability::kProcessCrashSafe);
       if (options.format.png)
         WriteFileAtomic(output.path, output.encoded, Durability::kProcessCrashSafe);
       if (shards) {
@@ -70,6 +77,9 @@ void RunLabelJobs(const LabelJobs& jobs, const LabelRunOptions& options, Generat
         sample.members.push_back({label_member, std::move(output.encoded)});
         sample.members.push_back(
             {"json", std::vector<std::uint8_t>(output.metadata_json.begin(), output.metadata_json.end())});
+        if (options.vectors)
+          sample.members.push_back({"vectors.json", std::vector<std::uint8_t>(output.vectors_json.begin(),
+                                                                              output.vectors_json.end())});
         if (shards->embeds_images())
           for (const EmbeddedImage& image : output.images)
             sample.members.push_back({image.member, shards->ImageBytes(image.path)});
@@ -181,6 +191,11 @@ void CheckRunOptions(const LabelRunOptions& options) {
         "--compat roddick has no map lines: the reference scripts draw polygons and boxes only");
   if (options.fov_of_cameras && options.spec.is_camera())
     throw std::invalid_argument("--fov cameras is for ego/lidar views (a camera view has its own)");
+  if (options.vectors && options.spec.is_camera())
+    throw std::invalid_argument("--vectors is for ego/lidar views (--preset hdmapnet, bevfusion-map, lss)");
+  const int points = options.vector_options.points_per_element;
+  if (points != 0 && !options.vectors) throw std::invalid_argument("--vector-points needs --vectors");
+  if (points != 0 && points < 2) throw std::invalid_argument("--vector-points: at least 2 points");
 }
 
 records::LabelSetDescription DescribeLabels(const LabelRunOptions& options,
@@ -203,6 +218,11 @@ records::LabelSetDescription DescribeLabels(const LabelRunOptions& options,
         .preset = spec.preset, .frame = spec.frame, .ground = spec.ground, .camera_grid = spec.camera_grid};
     if (!spec.is_camera())
       d.options.push_back(std::string("fov=") + (options.fov_of_cameras ? "cameras" : "none"));
+    // Only when asked for: labels.json of a run without vectors is unchanged.
+    if (options.vectors)
+      d.options.push_back("vectors=" + (options.vector_options.points_per_element >= 2
+                                            ? std::to_string(options.vector_options.points_per_element) + " points"
+                                            : std::string("as clipped")));
   }
   return d;
 }
@@ -222,6 +242,29 @@ SampleRecordContext RecordContext(const records::LabelSetDescription& descriptio
                              .view = ground_view,
                              .encoding = description.encoding()};
 }
+
+namespace {
+
+// <key>.vectors.json of a ground view: the map's elements in the view (none
+// without a map), named by the layer set.
+std::string VectorsJson(const std::string& key, const LabelSpec& spec, const labels::LabelContext& context,
+                        const geom::View& view, const labels::VectorOptions& vector_options) {
+  std::vector<records::VectorElement> elements;
+  if (context.map != nullptr)
+    for (labels::MapElement& e : labels::MapVectorsInView(*context.map, spec.layers, view, vector_options))
+      elements.push_back({spec.layers.layers[e.layer].name, e.layer, e.line.closed, std::move(e.line.points),
+                          std::move(e.tokens)});
+  const records::VectorsHeader header{.frame = spec.frame,
+                                      .x_min_m = spec.ground.x_min_m,
+                                      .x_max_m = spec.ground.x_max_m,
+                                      .y_min_m = spec.ground.y_min_m,
+                                      .y_max_m = spec.ground.y_max_m,
+                                      .classes = spec.layers.LayerNames(),
+                                      .points_per_element = vector_options.points_per_element};
+  return records::MapVectorsJson(key, header, elements);
+}
+
+}  // namespace
 
 std::vector<LabelOutput> LabelSampleOutputs(
     const scene::Sample& sample, const std::string& sample_key, const LabelRunOptions& options,
@@ -249,13 +292,15 @@ std::vector<LabelOutput> LabelSampleOutputs(
       const scene::Camera& camera = sample.cameras[c];
       outputs.push_back({path_of(camera.key, &camera), encode(c, c), camera.key,
                          options.format.shards ? SampleMetadataJson(sample, camera, records) : "",
-                         {{"jpg", camera.image_path}}});
+                         "", {{"jpg", camera.image_path}}});
     }
   } else {
     LabelOutput output{path_of(sample_key, nullptr), encode(0, -1), sample_key,
                        options.format.shards
                            ? GroundSampleMetadataJson(sample, sample_key, views[0], records)
                            : "",
+                       options.vectors ? VectorsJson(sample_key, spec, context, views[0], options.vector_options)
+                                       : "",
                        {}};
     // One member per camera, named by its channel: webdataset decodes by the
     // last extension, so <key>.CAM_FRONT.jpg is a JPEG.

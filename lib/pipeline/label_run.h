@@ -9,6 +9,7 @@
 
 #include "core/grid.h"
 #include "labels/label_view.h"
+#include "labels/map_vectors.h"
 #include "pipeline/label_spec.h"
 #include "pipeline/output_dir.h"
 #include "pipeline/parallel.h"
@@ -29,6 +30,10 @@ struct LabelRunOptions {
   visibility::VisibilityRule visibility = visibility::VisibilityRule::kShadow;
   ParallelOptions parallel;
   bool show_progress = true;
+  // --vectors: each label's map elements as polylines, <key>.vectors.json
+  // beside it and a vectors.json member in the shards (ego/lidar views).
+  bool vectors = false;
+  labels::VectorOptions vector_options;  // --vector-points
   OutputFormat format;   // PNG layout and/or tar shards
   ShardOptions shards;   // used when format.shards
 };
@@ -63,6 +68,7 @@ struct LabelOutput {
   std::vector<std::uint8_t> encoded;  // the label file's bytes (PNG or .npy)
   std::string key;                    // scene::Camera::key / the sample's key
   std::string metadata_json;          // <key>.json of the shards (when format.shards)
+  std::string vectors_json;           // <key>.vectors.json (options.vectors), else empty
   std::vector<EmbeddedImage> images;  // --embed-images
 };
 
@@ -109,7 +115,8 @@ std::string FailureReport(const GenerateSummary& summary, bool keep_going);
 labels::LabelContext BaseLabelContext(const LabelRunOptions& options);
 
 // Refuses option combinations no protocol defines (std::invalid_argument):
-// --compat roddick outside the camera view, --fov cameras on a camera view.
+// --compat roddick outside the camera view, --fov cameras on a camera view,
+// --vectors on a camera view, --vector-points without --vectors or below 2.
 void CheckRunOptions(const LabelRunOptions& options);
 
 // labels.json's description of the run's labels: v1 for the paper's label,

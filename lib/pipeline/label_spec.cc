@@ -108,18 +108,22 @@ LayerSet ReadLayerSetFile(const std::filesystem::path& path, const std::string& 
         layer.sources.rasters = NameArray(value, path, record, key);
       } else if (key == "map_lines") {
         layer.sources.map_lines = NameArray(value, path, record, key);
+      } else if (key == "map_polygon_boundaries") {
+        layer.sources.map_polygon_boundaries = NameArray(value, path, record, key);
       } else if (key == "width_m") {
         if (!value.is_number() || !(value.get<double>() > 0 && value.get<double>() <= 100))
           throw InputError(path, record, key, "expected a line width in metres, 0 < w <= 100");
         layer.sources.line_width_m = value.get<double>();
       } else {
         throw InputError(path, record, key,
-                         "unknown key (expected name, map_polygons, map_lines, width_m, boxes, rasters)");
+                         "unknown key (expected name, map_polygons, map_lines, map_polygon_boundaries, "
+                         "width_m, boxes, rasters)");
       }
     }
     if (layer.name.empty()) throw InputError(path, record, "name", "missing");
-    if (entry.contains("width_m") && layer.sources.map_lines.empty())
-      throw InputError(path, record, "width_m", "a width needs map_lines to apply to");
+    if (entry.contains("width_m") && !layer.sources.draws_lines())
+      throw InputError(path, record, "width_m",
+                       "a width needs map_lines or map_polygon_boundaries to apply to");
     if (layer.sources.empty())
       throw InputError(path, record, "sources", "layer '" + layer.name + "' has no source");
     if (set.IndexOf(layer.name) >= 0)
@@ -161,9 +165,14 @@ LabelSpec ResolveLabelSpec(const LabelSpecRequest& request, const std::string& d
     spec.frame = geom::ViewFrame::kLidar;
     spec.ground = geom::GroundGrid{-50, 50, -50, 50, 0.5};
     layer_set = "nuscenes-bevfusion-map";
+  } else if (request.preset == "hdmapnet" && dataset == "nuscenes") {
+    // HDMapNet's semantic map: ego frame, 60 m x 30 m at 0.15 m (400 x 200).
+    spec.frame = geom::ViewFrame::kEgo;
+    spec.ground = geom::GroundGrid{-30, 30, -15, 15, 0.15};
+    layer_set = "nuscenes-hdmapnet";
   } else {
     throw std::invalid_argument("--preset: unknown preset '" + request.preset + "' for " + dataset +
-                                " (pon, lss" + (dataset == "nuscenes" ? ", bevfusion-map" : "") + ")");
+                                " (pon, lss" + (dataset == "nuscenes" ? ", bevfusion-map, hdmapnet" : "") + ")");
   }
   const bool customised = request.view || request.extent || request.resolution_m || request.classes_file;
   if (request.view) {
@@ -215,8 +224,23 @@ LabelSpec ResolveLabelSpec(const LabelSpecRequest& request, const std::string& d
                                 "); check --extent/--resolution or pass --force-grid");
   spec.layers = request.classes_file ? ReadLayerSetFile(*request.classes_file, dataset)
                                      : ShippedLayerSet(layer_set, dataset);
+  if (request.line_width_m) {
+    const double w = *request.line_width_m;
+    if (!(w > 0 && w <= 100)) throw std::invalid_argument("--line-width: expected metres, 0 < w <= 100");
+    bool applied = false;
+    for (Layer& layer : spec.layers.layers)
+      if (layer.sources.draws_lines()) {
+        layer.sources.line_width_m = w;
+        applied = true;
+      }
+    if (!applied)
+      throw std::invalid_argument("--line-width: layer set '" + spec.layers.name +
+                                  "' has no line or boundary layer to apply it to");
+  }
   // A preset with its view or classes changed is no longer that preset (the
-  // paper's label stays "pon" when the overrides restate its defaults).
+  // paper's label stays "pon" when the overrides restate its defaults). The
+  // line width is a knob of the preset (hdmapnet's): it is recorded in the
+  // layers' sources, not in the preset's name.
   if (customised && !spec.is_paper_label()) spec.preset = "custom";
   return spec;
 }

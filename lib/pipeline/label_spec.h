@@ -50,6 +50,9 @@ struct LabelSpecRequest {
   std::optional<std::string> extent; // "x0,x1,y0,y1" (camera view: x = depth z, y = camera x)
   std::optional<double> resolution_m;
   std::optional<std::filesystem::path> classes_file;
+  // Width of every line and boundary layer (--line-width), replacing the
+  // layer set's width_m; refused for a set without such layers.
+  std::optional<double> line_width_m;
   bool force_grid = false;
 };
 

@@ -73,10 +73,9 @@ ojson LayersJson(const LayerSet& layers) {
     if (!s.map_polygons.empty()) sources["map_polygons"] = s.map_polygons;
     if (!s.boxes.empty()) sources["boxes"] = s.boxes;
     if (!s.rasters.empty()) sources["rasters"] = s.rasters;
-    if (!s.map_lines.empty()) {
-      sources["map_lines"] = s.map_lines;
-      sources["width_m"] = s.line_width_m;
-    }
+    if (!s.map_lines.empty()) sources["map_lines"] = s.map_lines;
+    if (!s.map_polygon_boundaries.empty()) sources["map_polygon_boundaries"] = s.map_polygon_boundaries;
+    if (s.draws_lines()) sources["width_m"] = s.line_width_m;
     out.push_back({{"name", layers.layers[k].name}, {"bit", k}, {"sources", sources}});
   }
   return out;

@@ -62,6 +62,7 @@ struct MapPolygon {
   std::string layer;  // the map's layer name: drivable_area, ped_crossing, carpark_area, ...
   geom::Polygon2 world;
   bool valid = true;  // false: self-intersecting or otherwise invalid (GEOS isValid)
+  std::string token;  // the map record's token (its layer's record, not the polygon's); may be empty
 };
 
 // A map line (lane or road divider) of one map layer, in world x, y: an open
@@ -69,6 +70,7 @@ struct MapPolygon {
 struct MapLine {
   std::string layer;  // road_divider, lane_divider, ...
   std::vector<geom::Point2> world;
+  std::string token;  // the map record's token (road_divider / lane_divider record); may be empty
 };
 
 // A class raster in world coordinates (Argoverse drivable area): pixel (col, row)

@@ -85,6 +85,17 @@ od::value RequireField(od::object& object, const char* name, Cursor* at) {
   return value;
 }
 
+// The record's own token, for the vector output's source tokens; absent = ""
+// (the labels do not need it, so a map without record tokens still reads).
+std::string RecordToken(od::object& object, Cursor* at) {
+  at->field = "token";
+  od::value value;
+  const simdjson::error_code error = object.find_field_unordered("token").get(value);
+  if (error == simdjson::NO_SUCH_FIELD) return "";
+  if (error) at->Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+  return std::string(RequireString(value, *at));
+}
+
 std::vector<std::string> RequireStringArray(od::value value, const Cursor& at) {
   od::array array;
   if (value.get_array().get(array)) at.Fail("expected an array of tokens");
@@ -245,24 +256,27 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
     });
 
     const ValidityChecker checker;
-    const auto emit = [&](const std::string& polygon_token, const char* layer) {
+    const auto emit = [&](const std::string& polygon_token, const char* layer, std::string_view record_token) {
       const auto it = polygons.find(polygon_token);
       if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
       scene::MapPolygon polygon;
       polygon.layer = layer;
       polygon.world = it->second;
       polygon.valid = checker.IsValid(polygon.world);
+      polygon.token = record_token;
       out.push_back(std::move(polygon));
     };
     ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
+      const std::string record_token = RecordToken(record, &at);
       const std::vector<std::string> tokens =
           RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
-      for (const std::string& token : tokens) emit(token, "drivable_area");
+      for (const std::string& token : tokens) emit(token, "drivable_area", record_token);
     });
     for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+        const std::string record_token = RecordToken(record, &at);
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer);
+        emit(token, layer, record_token);
       });
     }
     // The other polygon layers, read only when asked for: a lane or road
@@ -273,8 +287,9 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
           !HasLayer(top, layer))
         continue;
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+        const std::string record_token = RecordToken(record, &at);
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer);
+        emit(token, layer, record_token);
       });
     }
     if (!request.line_layers.empty() && HasLayer(top, "line")) {
@@ -298,11 +313,12 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
             !HasLayer(top, layer))
           continue;
         ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
+          const std::string record_token = RecordToken(record, &at);
           const std::string token(RequireString(RequireField(record, "line_token", &at), at));
           const auto it = lines.find(token);
           if (it == lines.end()) at.Fail("token " + token + " names no record in layer line");
           if (it->second.empty()) return;  // a line with no node draws nothing
-          line_out.push_back({layer, it->second});
+          line_out.push_back({layer, it->second, record_token});
         });
       }
     }

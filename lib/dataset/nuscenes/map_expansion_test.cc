@@ -96,6 +96,12 @@ void ExpectHandMapPolygons(const std::vector<scene::MapPolygon>& polygons) {
   EXPECT_EQ(polygons[5].layer, "carpark_area");
   EXPECT_EQ(polygons[5].world.exterior.size(), 6u);
   EXPECT_TRUE(polygons[5].valid);
+  // Each polygon carries its layer record's token (the vector output's source).
+  EXPECT_EQ(polygons[0].token, "d0");
+  EXPECT_EQ(polygons[1].token, "d0");
+  EXPECT_EQ(polygons[2].token, "d1");
+  EXPECT_EQ(polygons[3].token, "pc0");
+  EXPECT_EQ(polygons[5].token, "c0");
 }
 
 TEST(MapExpansionTest, Version10WithoutVersionKey) {
