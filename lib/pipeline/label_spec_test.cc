@@ -135,7 +135,7 @@ TEST(ResolveLabelSpecTest, PresetsAndOverrides) {
   huge.force_grid = true;
   EXPECT_EQ(ResolveLabelSpec(huge, "nuscenes").label_grid().rows, 10000);
   LabelSpecRequest unknown;
-  unknown.preset = "hdmapnet";
+  unknown.preset = "maptr";
   EXPECT_THROW(ResolveLabelSpec(unknown, "nuscenes"), std::invalid_argument);
   LabelSpecRequest bevfusion;
   bevfusion.preset = "bevfusion-map";
@@ -147,6 +147,45 @@ TEST(ResolveLabelSpecTest, PresetsAndOverrides) {
   EXPECT_EQ(map.layers.MapLineLayers("lane_divider"), 1u << 5);
   EXPECT_DOUBLE_EQ(map.layers.layers[5].sources.line_width_m, 1.0);
   EXPECT_THROW(ResolveLabelSpec(bevfusion, "argoverse"), std::invalid_argument);
+}
+
+TEST(LabelSpecTest, HdMapNetPresetAndLineWidth) {
+  LabelSpecRequest request;
+  request.preset = "hdmapnet";
+  LabelSpec spec = ResolveLabelSpec(request, "nuscenes");
+  EXPECT_EQ(spec.frame, geom::ViewFrame::kEgo);
+  EXPECT_EQ(spec.preset, "hdmapnet");
+  // x in [-30, 30), y in [-15, 15) at 0.15 m: 400 x 200.
+  EXPECT_EQ(spec.label_grid().rows, 400);
+  EXPECT_EQ(spec.label_grid().cols, 200);
+  EXPECT_EQ(spec.layers.LayerNames(), (std::vector<std::string>{"divider", "ped_crossing", "boundary"}));
+  EXPECT_EQ(spec.layers.layers[2].sources.map_polygon_boundaries,
+            (std::vector<std::string>{"road_segment", "lane"}));
+  EXPECT_EQ(spec.layers.MapLineSources(), (std::vector<std::string>{"road_divider", "lane_divider"}));
+  // The reader must load every polygon layer an outline is made of.
+  EXPECT_EQ(spec.layers.MapPolygonSources(), (std::vector<std::string>{"ped_crossing", "road_segment", "lane"}));
+  for (const Layer& layer : spec.layers.layers) EXPECT_DOUBLE_EQ(layer.sources.line_width_m, 0.75);
+  request.line_width_m = 0.3;
+  spec = ResolveLabelSpec(request, "nuscenes");
+  EXPECT_EQ(spec.preset, "hdmapnet") << "the width is the preset's own knob";
+  for (const Layer& layer : spec.layers.layers) EXPECT_DOUBLE_EQ(layer.sources.line_width_m, 0.3);
+  LabelSpecRequest pon;
+  pon.line_width_m = 0.5;  // the paper's set has no line to widen
+  EXPECT_THROW(ResolveLabelSpec(pon, "nuscenes"), std::invalid_argument);
+  EXPECT_THROW(ResolveLabelSpec(request, "argoverse"), std::invalid_argument);
+}
+
+TEST(LayerSetFileTest, BoundarySourcesAreReadAndWidthNeedsALineKind) {
+  const auto dir = testing::MakeTempDir("layerset");
+  WriteFileAtomic(dir / "set.json", R"({"format": "bevforge-layer-set-v1", "name": "b", "layers": [
+      {"name": "edge", "map_polygon_boundaries": ["road_segment"], "width_m": 0.4}]})");
+  const LayerSet set = ReadLayerSetFile(dir / "set.json", "nuscenes");
+  EXPECT_EQ(set.layers[0].sources.map_polygon_boundaries, std::vector<std::string>{"road_segment"});
+  EXPECT_DOUBLE_EQ(set.layers[0].sources.line_width_m, 0.4);
+  EXPECT_NE(ErrorOf(R"({"format": "bevforge-layer-set-v1", "name": "b", "layers": [
+      {"name": "edge", "map_polygons": ["road_segment"], "width_m": 0.4}]})").find("width_m"), std::string::npos);
+  EXPECT_NE(ErrorOf(R"({"format": "bevforge-layer-set-v1", "name": "b", "layers": [
+      {"name": "edge", "map_polygon_boundaries": []}]})").find("map_polygon_boundaries"), std::string::npos);
 }
 
 }  // namespace
