@@ -25,6 +25,14 @@ multi-camera trainer (Lift-Splat-Shoot, CVT, BEVFusion) reads:
 * ``intrinsics`` float32 N x 3 x 3; ``ego_from_camera`` float32 N x 4 x 4;
   ``world_from_ego`` float32 4 x 4 (the ego pose at the LiDAR keyframe).
 
+With ``bevforge generate --vectors`` the dict also holds ``vectors``: the
+sample's map elements (``<key>.vectors.json``, ``bevforge-vectors-v1``), a list
+of dicts ``{"class": str, "class_index": int, "closed": bool, "points":
+float32 tensor P x 2 ([x, y] in the view's frame, metres), "tokens": [str]}``.
+Elements have different lengths unless ``--vector-points N`` made them all N,
+so batch them with your own ``collate_fn``. ``read_vectors(path)`` reads a
+``<key>.vectors.json`` of the PNG layout the same way.
+
 Labels of more than 15 layers come as ``<key>.labels.npy`` ('<u4' or '<u8')
 instead of the 16-bit PNG; both decode the same way (bit k = layer k, the bit
 after the last layer = INVALID). Only numpy, Pillow and torch are needed.
@@ -41,11 +49,13 @@ from PIL import Image
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 __all__ = ["ShardDataset", "ManifestDataset", "decode_label_png", "decode_label_npy",
-           "decode_labels", "read_index", "SAMPLE_FORMATS"]
+           "decode_labels", "decode_vectors", "read_vectors", "read_index", "SAMPLE_FORMATS",
+           "VECTOR_FORMATS"]
 
 # The <key>.json formats this reader understands; a newer major version is
 # refused rather than misread.
 SAMPLE_FORMATS = ("bevforge-sample-v1", "bevforge-sample-v2")
+VECTOR_FORMATS = ("bevforge-vectors-v1",)
 
 
 def read_index(path):
@@ -86,6 +96,27 @@ def decode_label_npy(data):
     return value
 
 
+def decode_vectors(data):
+    """The elements of a ``<key>.vectors.json`` (bytes or str) as a list of dicts
+    with ``points`` as a float32 P x 2 tensor; a format it does not know is refused."""
+    doc = json.loads(data)
+    fmt = doc.get("format")
+    if fmt not in VECTOR_FORMATS:
+        raise ValueError(f"vectors format {fmt!r} is not one this reader knows ({', '.join(VECTOR_FORMATS)})")
+    elements = []
+    for e in doc["elements"]:
+        points = torch.tensor(e["points"], dtype=torch.float32).reshape(-1, 2)
+        elements.append({"class": e["class"], "class_index": int(e["class_index"]),
+                         "closed": bool(e["closed"]), "points": points, "tokens": list(e["tokens"])})
+    return elements
+
+
+def read_vectors(path):
+    """``decode_vectors`` of a file (the PNG layout's ``<key>.vectors.json``)."""
+    with open(path, "rb") as f:
+        return decode_vectors(f.read())
+
+
 def _decode_image(data):
     with Image.open(io.BytesIO(data)) as image:
         rgb = np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
@@ -122,6 +153,8 @@ def _make_ground_sample(key, members, meta, return_meta):
                                         dtype=torch.float32).reshape(-1, 4, 4),
         "world_from_ego": torch.tensor(meta["world_from_ego"], dtype=torch.float32),
     }
+    if "vectors.json" in members:
+        sample["vectors"] = decode_vectors(members["vectors.json"])
     if return_meta:
         sample["meta"] = meta
     return sample
