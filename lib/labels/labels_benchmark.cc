@@ -1,11 +1,13 @@
 #include <benchmark/benchmark.h>
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <vector>
 
 #include "labels/label_view.h"
+#include "labels/map_vectors.h"
 
 namespace bev::labels {
 namespace {
@@ -172,6 +174,114 @@ void BM_LabelEgo(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_LabelEgo)->Unit(benchmark::kMillisecond);
+
+// A street grid for the line and outline layers: blocks of 80 m, streets 12 m
+// wide (a road_segment per street stretch and per intersection, two lanes of
+// 6 m along each stretch), four 3 m ped crossings per intersection, and a
+// lane divider (20 vertices) plus a road divider along every stretch, over
+// 480 m x 480 m around the ego.
+struct StreetMap {
+  std::vector<scene::MapPolygon> polygons;
+  std::vector<scene::MapLine> lines;
+};
+
+StreetMap MakeStreets(const Eigen::Vector2d& ego) {
+  StreetMap m;
+  const auto rect = [&](const char* layer, double x0, double y0, double x1, double y1) {
+    scene::MapPolygon p;
+    p.layer = layer;
+    p.token = layer + std::to_string(m.polygons.size());
+    p.world.exterior = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+    m.polygons.push_back(std::move(p));
+  };
+  const auto line = [&](const char* layer, Eigen::Vector2d a, Eigen::Vector2d b) {
+    scene::MapLine l{layer, {}, layer + std::to_string(m.lines.size())};
+    for (int k = 0; k < 20; ++k) l.world.push_back(a + (b - a) * (k / 19.0));
+    m.lines.push_back(std::move(l));
+  };
+  constexpr double kBlock = 80, kHalf = 6;
+  for (int i = -3; i <= 3; ++i)
+    for (int j = -3; j <= 3; ++j) {
+      const double cx = ego.x() + i * kBlock + 7, cy = ego.y() + j * kBlock - 11;
+      rect("road_segment", cx - kHalf, cy - kHalf, cx + kHalf, cy + kHalf);  // the intersection
+      for (const auto& [x0, y0, x1, y1] : {std::array{cx - kHalf - 3, cy - kHalf, cx - kHalf, cy + kHalf},
+                                            std::array{cx + kHalf, cy - kHalf, cx + kHalf + 3, cy + kHalf},
+                                            std::array{cx - kHalf, cy - kHalf - 3, cx + kHalf, cy - kHalf},
+                                            std::array{cx - kHalf, cy + kHalf, cx + kHalf, cy + kHalf + 3}})
+        rect("ped_crossing", x0, y0, x1, y1);
+      // The stretch east and the stretch north of the intersection.
+      const double ex0 = cx + kHalf, ex1 = cx + kBlock - kHalf, ny0 = cy + kHalf, ny1 = cy + kBlock - kHalf;
+      rect("road_segment", ex0, cy - kHalf, ex1, cy + kHalf);
+      rect("lane", ex0, cy - kHalf, ex1, cy);
+      rect("lane", ex0, cy, ex1, cy + kHalf);
+      rect("road_segment", cx - kHalf, ny0, cx + kHalf, ny1);
+      rect("lane", cx - kHalf, ny0, cx, ny1);
+      rect("lane", cx, ny0, cx + kHalf, ny1);
+      line("road_divider", {ex0, cy}, {ex1, cy});
+      line("lane_divider", {ex0, cy + 3}, {ex1, cy + 3});
+      line("road_divider", {cx, ny0}, {cx, ny1});
+      line("lane_divider", {cx - 3, ny0}, {cx - 3, ny1});
+    }
+  return m;
+}
+
+LayerSet HdMapNetLayers() {
+  LayerSet set;
+  set.layers = {{"divider", {.map_lines = {"road_divider", "lane_divider"}, .line_width_m = 0.75}},
+                {"ped_crossing", {.map_polygon_boundaries = {"ped_crossing"}, .line_width_m = 0.75}},
+                {"boundary", {.map_polygon_boundaries = {"road_segment", "lane"}, .line_width_m = 0.75}}};
+  return set;
+}
+
+// The map part of an hdmapnet label (400 x 200 at 0.15 m; the trace, shared
+// with nothing, is built once outside the loop): dividers, crossing and road
+// outlines (GEOS clip + union per label).
+void BM_LabelHdMapNetMap(benchmark::State& state) {
+  const Scene s = MakeScene();
+  const StreetMap streets = MakeStreets(Eigen::Vector2d(500, 300));
+  const MapIndex index(streets.polygons, streets.lines);
+  const LayerSet layers = HdMapNetLayers();
+  LabelContext context;
+  context.layers = &layers;
+  context.map = &index;
+  scene::Sample sample = s.sample;
+  sample.world_from_ego = sample.sweep.world_from_points;
+  sample.world_from_ego.translation().z() = 0;
+  const geom::View views[] = {
+      GroundViewOf(sample, geom::ViewFrame::kEgo, geom::GroundGrid{-30, 30, -15, 15, 0.15})};
+  LabelStats stats;
+  const SampleLabeler labeler(sample, context, views, &stats);
+  for (auto _ : state) {
+    LabelBits label = labeler.Label<std::uint16_t>(0, -1);
+    benchmark::DoNotOptimize(label.data());
+  }
+  state.counters["labels/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_LabelHdMapNetMap)->Unit(benchmark::kMillisecond);
+
+// `--vectors` of the same view: clip, union and outline, with and without
+// resampling to 20 points.
+void BM_MapVectors(benchmark::State& state) {
+  const StreetMap streets = MakeStreets(Eigen::Vector2d(500, 300));
+  const MapIndex index(streets.polygons, streets.lines);
+  const LayerSet layers = HdMapNetLayers();
+  scene::Sample sample;
+  sample.world_from_ego.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  sample.world_from_ego.translation() = Eigen::Vector3d(500, 300, 0);
+  const geom::View view = GroundViewOf(sample, geom::ViewFrame::kEgo, geom::GroundGrid{-30, 30, -15, 15, 0.15});
+  const VectorOptions options{.points_per_element = static_cast<int>(state.range(0))};
+  std::size_t elements = 0;
+  for (auto _ : state) {
+    const std::vector<MapElement> vectors = MapVectorsInView(index, layers, view, options);
+    elements = vectors.size();
+    benchmark::DoNotOptimize(vectors.data());
+  }
+  state.counters["elements"] = static_cast<double>(elements);
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_MapVectors)->Arg(0)->Arg(20)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace bev::labels
