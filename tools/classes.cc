@@ -16,7 +16,7 @@ void RegisterClasses(CLI::App& app, Action* action) {
       if (!file.empty()) {
         sets.push_back(pipeline::ReadLayerSetFile(file, ""));
       } else {
-        for (const char* name : {"nuscenes-pon", "nuscenes-lss", "argoverse-pon"})
+        for (const char* name : {"nuscenes-pon", "nuscenes-lss", "nuscenes-hdmapnet", "argoverse-pon"})
           sets.push_back(pipeline::ShippedLayerSet(name, ""));
       }
       const auto join = [](const std::vector<std::string>& names) {
