@@ -83,4 +83,23 @@ std::vector<std::string> LayerSet::MapLineSources() const {
   return Sources(layers, &LayerSources::map_lines);
 }
 
+std::vector<std::string> LayerSet::RecordFilterFields() const {
+  std::vector<std::string> names;
+  for (const Layer& layer : layers)
+    for (const RecordFilter& filter : layer.sources.where)
+      if (std::find(names.begin(), names.end(), filter.field) == names.end()) names.push_back(filter.field);
+  return names;
+}
+
+bool LayerSources::MatchesRecord(std::span<const RecordField> fields) const {
+  for (const RecordFilter& filter : where) {
+    const auto field = std::find_if(fields.begin(), fields.end(),
+                                    [&](const RecordField& f) { return f.name == filter.field; });
+    if (field == fields.end() ||
+        std::find(filter.values.begin(), filter.values.end(), *field) == filter.values.end())
+      return false;
+  }
+  return true;
+}
+
 }  // namespace bev

@@ -2,10 +2,27 @@
 
 #include <cstdint>
 #include <string>
+#include <span>
 #include <string_view>
 #include <vector>
 
 namespace bev {
+
+// A scalar field of a map record (nuScenes: stop_line_type, lane_type,
+// is_intersection), kept for the layer sets that filter on it.
+struct RecordField {
+  std::string name;
+  std::string value;     // the string, or "true" / "false"
+  bool boolean = false;  // the JSON value was a boolean
+  friend bool operator==(const RecordField&, const RecordField&) = default;
+};
+
+// A condition on a map record: its field `name` holds one of `values`
+// (strings and booleans, compared with their JSON type).
+struct RecordFilter {
+  std::string field;
+  std::vector<RecordField> values;  // each value's name is `field`
+};
 
 // What feeds one output layer. A layer may list several sources (a union):
 // `divider` = road_divider ∪ lane_divider, `vehicle` = every vehicle.* box.
@@ -26,6 +43,13 @@ struct LayerSources {
   // (road_segment + lane), a ped crossing's outline.
   std::vector<std::string> map_polygon_boundaries;
   double line_width_m = 1.0;
+  // Conditions every map record of this layer's map sources (polygons, lines,
+  // boundaries) must meet to be drawn, all of them (`where` in a layer set
+  // file); a record without the field does not meet it. Empty: every record.
+  std::vector<RecordFilter> where;
+
+  // Whether a map record with these fields passes `where`.
+  bool MatchesRecord(std::span<const RecordField> fields) const;
 
   bool empty() const {
     return map_polygons.empty() && boxes.empty() && rasters.empty() && map_lines.empty() &&
@@ -67,6 +91,8 @@ struct LayerSet {
   // the polygons read).
   std::vector<std::string> MapPolygonSources() const;
   std::vector<std::string> MapLineSources() const;
+  // Every record field some layer's `where` names, in first-use order.
+  std::vector<std::string> RecordFilterFields() const;
   // True when every cell value fits the paper's 16-bit PNG (<= 15 layers).
   bool FitsSixteenBits() const { return num_layers() + 1 <= 16; }
 };

@@ -212,6 +212,7 @@ MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<s
     }
     indexed.push_back({p.world, group, p.valid});
     polygon_tokens_.push_back(p.token);
+    polygon_fields_.push_back(p.fields);
   }
   index_ = std::make_unique<geom::PolygonIndex>(indexed);
 }
@@ -349,7 +350,9 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
         const geom::PolygonQuery query = index.Query(group, window);
         stats_->polygons_skipped_invalid += query.num_invalid;
         const std::uint64_t bit = std::uint64_t{1} << k;
+        const LayerSources& sources = layers.layers[k].sources;
         for (int id : query.ids) {
+          if (!sources.where.empty() && !sources.MatchesRecord(context_.map->polygon_fields(id))) continue;
           if (exact) {  // no clipping needed: the exact fill ignores what is off the grid
             canvas.MapPolygon(MapPolygon(index.polygon(id), plane_from_world), bit);
           } else {
@@ -374,6 +377,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
       const geom::Quad window = WorldWindow(grown, world_from_plane);
       for (const std::string& source : sources.map_lines)
         for (const scene::MapLine* line : context_.map->LinesNear(source, window)) {
+          if (!sources.MatchesRecord(line->fields)) continue;
           raster::Polyline plane;
           plane.reserve(line->world.size());
           for (const geom::Point2& p : line->world) plane.push_back(plane_from_world(p));

@@ -65,6 +65,8 @@ class MapIndex {
   const geom::PolygonIndex& polygons() const { return *index_; }
   // The map record token of polygon `id` of polygons() (may be empty).
   const std::string& polygon_token(int id) const { return polygon_tokens_[id]; }
+  // The record fields of polygon `id` (what a layer's `where` tests).
+  const std::vector<RecordField>& polygon_fields(int id) const { return polygon_fields_[id]; }
   // The index group of map layer `name`, or -1 when this map has none.
   int LayerGroup(std::string_view name) const;
   int num_invalid() const { return index_->num_invalid(); }
@@ -78,6 +80,7 @@ class MapIndex {
   };
   std::vector<std::string> layer_names_;  // group g = layer_names_[g]
   std::vector<std::string> polygon_tokens_;  // by polygon id (input order)
+  std::vector<std::vector<RecordField>> polygon_fields_;
   std::unique_ptr<geom::PolygonIndex> index_;
   // Lines by layer name. A box test per line per label: a location's few
   // thousand dividers cost microseconds, no tree needed.

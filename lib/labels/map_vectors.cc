@@ -16,12 +16,13 @@ geom::Quad WorldQuad(const geom::Rect& r, const geom::Affine2& world_from_plane)
 // margin keeps the cut edges out of the window; a metre is far from rounding.
 constexpr double kUnionMarginM = 1.0;
 
-void AddLines(const MapIndex& map, const std::vector<std::string>& sources, int layer,
+void AddLines(const MapIndex& map, const LayerSources& layer_sources, const std::vector<std::string>& sources, int layer,
               const geom::Affine2& plane_from_world, const geom::Quad& world_window,
               const geom::Rect& window, std::vector<MapElement>* out) {
   std::vector<geom::Point2> plane;
   for (const std::string& source : sources)
     for (const scene::MapLine* line : map.LinesNear(source, world_window)) {
+      if (!layer_sources.MatchesRecord(line->fields)) continue;
       plane.clear();
       for (const geom::Point2& p : line->world) plane.push_back(plane_from_world(p));
       for (geom::Polyline2& part : geom::ClipPolylineToRect(plane, false, window)) {
@@ -32,7 +33,7 @@ void AddLines(const MapIndex& map, const std::vector<std::string>& sources, int 
     }
 }
 
-void AddOutlines(const MapIndex& map, const std::vector<std::string>& sources, int layer,
+void AddOutlines(const MapIndex& map, const LayerSources& layer_sources, const std::vector<std::string>& sources, int layer,
                  const geom::Affine2& world_from_plane, const geom::Affine2& plane_from_world,
                  const geom::Rect& window, std::vector<MapElement>* out) {
   const geom::Quad grown = WorldQuad(window.Grown(kUnionMarginM), world_from_plane);
@@ -42,7 +43,8 @@ void AddOutlines(const MapIndex& map, const std::vector<std::string>& sources, i
   for (const std::string& source : sources) {
     const int group = map.LayerGroup(source);
     if (group < 0) continue;
-    for (int id : index.Query(group, grown).ids)
+    for (int id : index.Query(group, grown).ids) {
+      if (!layer_sources.MatchesRecord(map.polygon_fields(id))) continue;
       for (const geom::Polygon2& part : index.ClipToQuad(id, grown)) {
         geom::Polygon2 plane;
         for (const geom::Point2& p : part.exterior) plane.exterior.push_back(plane_from_world(p));
@@ -53,6 +55,7 @@ void AddOutlines(const MapIndex& map, const std::vector<std::string>& sources, i
         pieces.push_back(std::move(plane));
         piece_token.push_back(&map.polygon_token(id));
       }
+    }
   }
   for (const geom::UnionOutline& outline : geom::UnionOutlines(pieces)) {
     std::vector<std::string> tokens;
@@ -75,14 +78,14 @@ std::vector<MapElement> LayerElementsInWindow(const MapIndex& map, const LayerSo
   const geom::Affine2 plane_from_world = world_from_plane.Inverse();
   std::vector<MapElement> out;
   if (which.lines && !sources.map_lines.empty())
-    AddLines(map, sources.map_lines, layer, plane_from_world, WorldQuad(window, world_from_plane), window,
+    AddLines(map, sources, sources.map_lines, layer, plane_from_world, WorldQuad(window, world_from_plane), window,
              &out);
   std::vector<std::string> outlined;
   if (which.boundaries) outlined = sources.map_polygon_boundaries;
   if (which.polygons)
     for (const std::string& name : sources.map_polygons)
       if (std::find(outlined.begin(), outlined.end(), name) == outlined.end()) outlined.push_back(name);
-  if (!outlined.empty()) AddOutlines(map, outlined, layer, world_from_plane, plane_from_world, window, &out);
+  if (!outlined.empty()) AddOutlines(map, sources, outlined, layer, world_from_plane, plane_from_world, window, &out);
   return out;
 }
 

@@ -266,3 +266,71 @@ TEST(MapBoundaryRasterTest, LineWidthWidensTheOutline) {
 
 }  // namespace
 }  // namespace bev::labels
+
+namespace bev::labels {
+namespace {
+
+TEST(RecordFilterTest, WhereKeepsOnlyMatchingRecordsInRastersOutlinesAndVectors) {
+  // Two road segments side by side, one an intersection; two stop lines of
+  // different types; two dividers of different kinds of lane.
+  std::vector<scene::MapPolygon> polygons;
+  const auto rect = [&](const char* layer, const char* token, double x0, double x1, RecordField field) {
+    scene::MapPolygon p;
+    p.layer = layer;
+    p.token = token;
+    p.world.exterior = {{x0, -2}, {x1, -2}, {x1, 2}, {x0, 2}};
+    p.fields = {field};
+    polygons.push_back(std::move(p));
+  };
+  rect("road_segment", "cross", 1, 4, {"is_intersection", "true", true});
+  rect("road_segment", "plain", 4, 8, {"is_intersection", "false", true});
+  rect("stop_line", "ped", -8, -7, {"stop_line_type", "PED_CROSSING", false});
+  rect("stop_line", "light", -6, -5, {"stop_line_type", "TRAFFIC_LIGHT", false});
+  std::vector<scene::MapLine> lines = {{"lane_divider", {{-9, 5}, {9, 5}}, "car", {{"lane_type", "CAR", false}}},
+                                       {"lane_divider", {{-9, -5}, {9, -5}}, "bus", {{"lane_type", "BUS", false}}}};
+  const MapIndex map(polygons, lines);
+  const RecordField yes{"is_intersection", "true", true};
+  LayerSet set;
+  set.layers = {{"intersection", {.map_polygons = {"road_segment"}, .where = {{"is_intersection", {yes}}}}},
+                {"stop", {.map_polygons = {"stop_line"},
+                          .where = {{"stop_line_type", {{"stop_line_type", "PED_CROSSING", false},
+                                                        {"stop_line_type", "TURN_STOP", false}}}}}},
+                {"car_divider", {.map_lines = {"lane_divider"}, .line_width_m = 0.5,
+                                 .where = {{"lane_type", {{"lane_type", "CAR", false}}}}}},
+                {"intersection_edge", {.map_polygon_boundaries = {"road_segment"}, .line_width_m = 0.5,
+                                       .where = {{"is_intersection", {yes}}}}},
+                // The string "true" is not the boolean true.
+                {"typed", {.map_polygons = {"road_segment"},
+                           .where = {{"is_intersection", {{"is_intersection", "true", false}}}}}}};
+  scene::Sample sample;
+  LabelContext context;
+  context.layers = &set;
+  context.map = &map;
+  const geom::View views[] = {GroundViewOf(sample, geom::ViewFrame::kEgo, {-10, 10, -10, 10, 0.5})};
+  LabelStats stats;
+  const LabelBits label = SampleLabeler(sample, context, views, &stats).Label<std::uint16_t>(0, -1);
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) {
+      const double x = -10 + (i + 0.5) * 0.5, y = -10 + (j + 0.5) * 0.5;
+      const bool in_rows = std::abs(y) < 2;
+      EXPECT_EQ(label.at(i, j) & 1, in_rows && x > 1 && x < 4) << x << "," << y;
+      EXPECT_EQ((label.at(i, j) >> 1) & 1, in_rows && x > -8 && x < -7) << x << "," << y;
+      // The CAR divider (-9, 5) -> (9, 5) only, by hand distance.
+      EXPECT_EQ((label.at(i, j) >> 2) & 1, std::hypot(std::max({-9 - x, x - 9, 0.0}), y - 5) <= 0.25)
+          << x << "," << y;
+      // The intersection's outline alone: [1, 4] x [-2, 2], 0.25 m either side.
+      const double dx = std::max({1 - x, x - 4, 0.0}), dy = std::max({-2 - y, y - 2, 0.0});
+      const bool inside = x > 1 && x < 4 && std::abs(y) < 2;
+      const double d = inside ? std::min({x - 1, 4 - x, y + 2, 2 - y}) : std::hypot(dx, dy);
+      EXPECT_EQ((label.at(i, j) >> 3) & 1, d <= 0.25) << x << "," << y;
+      EXPECT_EQ((label.at(i, j) >> 4) & 1, 0) << x << "," << y;
+    }
+  // The vectors follow the same filter.
+  const std::vector<MapElement> vectors = MapVectorsInView(map, set, views[0], {});
+  std::vector<std::string> tokens;
+  for (const MapElement& e : vectors) tokens.insert(tokens.end(), e.tokens.begin(), e.tokens.end());
+  EXPECT_EQ(tokens, (std::vector<std::string>{"cross", "ped", "car", "cross"}));
+}
+
+}  // namespace
+}  // namespace bev::labels

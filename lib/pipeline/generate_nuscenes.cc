@@ -79,7 +79,8 @@ GenerateSummary GenerateNuScenes(const NuScenesGenerateOptions& options) {
     nu::MapLayers map = nu::LoadMapLayers(
         nu::MapExpansionPath(tables.dataroot, location),
         {.polygon_layers = run.spec.layers.MapPolygonSources(),
-         .line_layers = run.spec.layers.MapLineSources()});
+         .line_layers = run.spec.layers.MapLineSources(),
+         .record_fields = run.spec.layers.RecordFilterFields()});
     auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines));
     summary.map_polygons_invalid += index->num_invalid();
     map_indices.emplace(location, std::move(index));

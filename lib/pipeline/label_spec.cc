@@ -32,6 +32,34 @@ std::vector<std::string> NameArray(const json& value, const std::filesystem::pat
   return names;
 }
 
+// One value of a `where` condition: a string or a boolean.
+RecordField FilterValue(const json& value, const std::string& field, const std::filesystem::path& path,
+                        const std::string& record) {
+  if (value.is_string()) return {field, value.get<std::string>(), false};
+  if (value.is_boolean()) return {field, value.get<bool>() ? "true" : "false", true};
+  throw InputError(path, record, "where." + field, "expected a string, a boolean or a non-empty array of them");
+}
+
+// `where`: {"field": value or [values], ...}.
+std::vector<RecordFilter> WhereFilters(const json& value, const std::filesystem::path& path,
+                                       const std::string& record) {
+  if (!value.is_object() || value.empty())
+    throw InputError(path, record, "where", "expected an object of record field -> value(s)");
+  std::vector<RecordFilter> filters;
+  for (const auto& [field, values] : value.items()) {
+    if (field.empty()) throw InputError(path, record, "where", "empty field name");
+    RecordFilter filter{field, {}};
+    if (values.is_array()) {
+      if (values.empty()) throw InputError(path, record, "where." + field, "expected a non-empty array");
+      for (const json& v : values) filter.values.push_back(FilterValue(v, field, path, record));
+    } else {
+      filter.values.push_back(FilterValue(values, field, path, record));
+    }
+    filters.push_back(std::move(filter));
+  }
+  return filters;
+}
+
 // Parses "a,b,c,d" into four numbers.
 std::array<double, 4> ParseExtent(const std::string& text) {
   std::array<double, 4> v{};
@@ -110,6 +138,8 @@ LayerSet ReadLayerSetFile(const std::filesystem::path& path, const std::string& 
         layer.sources.map_lines = NameArray(value, path, record, key);
       } else if (key == "map_polygon_boundaries") {
         layer.sources.map_polygon_boundaries = NameArray(value, path, record, key);
+      } else if (key == "where") {
+        layer.sources.where = WhereFilters(value, path, record);
       } else if (key == "width_m") {
         if (!value.is_number() || !(value.get<double>() > 0 && value.get<double>() <= 100))
           throw InputError(path, record, key, "expected a line width in metres, 0 < w <= 100");
@@ -117,13 +147,16 @@ LayerSet ReadLayerSetFile(const std::filesystem::path& path, const std::string& 
       } else {
         throw InputError(path, record, key,
                          "unknown key (expected name, map_polygons, map_lines, map_polygon_boundaries, "
-                         "width_m, boxes, rasters)");
+                         "width_m, where, boxes, rasters)");
       }
     }
     if (layer.name.empty()) throw InputError(path, record, "name", "missing");
     if (entry.contains("width_m") && !layer.sources.draws_lines())
       throw InputError(path, record, "width_m",
                        "a width needs map_lines or map_polygon_boundaries to apply to");
+    if (!layer.sources.where.empty() && layer.sources.map_polygons.empty() &&
+        !layer.sources.draws_lines())
+      throw InputError(path, record, "where", "a record filter needs map sources to apply to");
     if (layer.sources.empty())
       throw InputError(path, record, "sources", "layer '" + layer.name + "' has no source");
     if (set.IndexOf(layer.name) >= 0)

@@ -188,5 +188,33 @@ TEST(LayerSetFileTest, BoundarySourcesAreReadAndWidthNeedsALineKind) {
       {"name": "edge", "map_polygon_boundaries": []}]})").find("map_polygon_boundaries"), std::string::npos);
 }
 
+TEST(LayerSetFileTest, WhereFiltersKeepTheirValuesAndTypes) {
+  const auto dir = testing::MakeTempDir("layerset");
+  WriteFileAtomic(dir / "set.json", R"({"format": "bevforge-layer-set-v1", "name": "w", "layers": [
+      {"name": "junction", "map_polygons": ["road_segment"], "where": {"is_intersection": true}},
+      {"name": "stops", "map_polygons": ["stop_line"],
+       "where": {"stop_line_type": ["PED_CROSSING", "TURN_STOP"]}}]})");
+  const LayerSet set = ReadLayerSetFile(dir / "set.json", "nuscenes");
+  ASSERT_EQ(set.layers[0].sources.where.size(), 1u);
+  EXPECT_EQ(set.layers[0].sources.where[0].field, "is_intersection");
+  EXPECT_EQ(set.layers[0].sources.where[0].values, (std::vector<RecordField>{{"is_intersection", "true", true}}));
+  EXPECT_EQ(set.layers[1].sources.where[0].values,
+            (std::vector<RecordField>{{"stop_line_type", "PED_CROSSING", false},
+                                      {"stop_line_type", "TURN_STOP", false}}));
+  EXPECT_EQ(set.RecordFilterFields(), (std::vector<std::string>{"is_intersection", "stop_line_type"}));
+  const std::vector<RecordField> junction = {{"is_intersection", "true", true}};
+  const std::vector<RecordField> text_true = {{"is_intersection", "true", false}};
+  EXPECT_TRUE(set.layers[0].sources.MatchesRecord(junction));
+  EXPECT_FALSE(set.layers[0].sources.MatchesRecord(text_true)) << "a string is not a boolean";
+  EXPECT_FALSE(set.layers[0].sources.MatchesRecord({})) << "a record without the field";
+  for (const char* bad : {R"("where": {"lane_type": 3})", R"("where": {"lane_type": []})", R"("where": {})",
+                          R"("where": ["CAR"])"})
+    EXPECT_NE(ErrorOf(std::string(R"({"format": "bevforge-layer-set-v1", "name": "w", "layers": [
+        {"name": "x", "map_polygons": ["lane"], )") + bad + "}]}").find("where"), std::string::npos) << bad;
+  EXPECT_NE(ErrorOf(R"({"format": "bevforge-layer-set-v1", "name": "w", "layers": [
+      {"name": "x", "boxes": ["vehicle.*"], "where": {"lane_type": "CAR"}}]})").find("map sources"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace bev::pipeline

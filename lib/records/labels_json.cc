@@ -76,6 +76,21 @@ ojson LayersJson(const LayerSet& layers) {
     if (!s.map_lines.empty()) sources["map_lines"] = s.map_lines;
     if (!s.map_polygon_boundaries.empty()) sources["map_polygon_boundaries"] = s.map_polygon_boundaries;
     if (s.draws_lines()) sources["width_m"] = s.line_width_m;
+    if (!s.where.empty()) {
+      ojson where = ojson::object();
+      for (const RecordFilter& filter : s.where) {
+        ojson values = ojson::array();
+        for (const RecordField& v : filter.values) {
+          if (v.boolean) {
+            values.push_back(v.value == "true");
+          } else {
+            values.push_back(v.value);
+          }
+        }
+        where[filter.field] = values;
+      }
+      sources["where"] = where;
+    }
     out.push_back({{"name", layers.layers[k].name}, {"bit", k}, {"sources", sources}});
   }
   return out;

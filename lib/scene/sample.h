@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "core/layer_set.h"
 #include "geom/polygon.h"
 #include "geom/pose.h"
 
@@ -63,6 +64,7 @@ struct MapPolygon {
   geom::Polygon2 world;
   bool valid = true;  // false: self-intersecting or otherwise invalid (GEOS isValid)
   std::string token;  // the map record's token (its layer's record, not the polygon's); may be empty
+  std::vector<RecordField> fields;  // the record's fields a layer set filters on
 };
 
 // A map line (lane or road divider) of one map layer, in world x, y: an open
@@ -71,6 +73,7 @@ struct MapLine {
   std::string layer;  // road_divider, lane_divider, ...
   std::vector<geom::Point2> world;
   std::string token;  // the map record's token (road_divider / lane_divider record); may be empty
+  std::vector<RecordField> fields;  // the record's fields a layer set filters on
 };
 
 // A class raster in world coordinates (Argoverse drivable area): pixel (col, row)

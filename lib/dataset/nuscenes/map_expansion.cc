@@ -96,6 +96,28 @@ std::string RecordToken(od::object& object, Cursor* at) {
   return std::string(RequireString(value, *at));
 }
 
+// The requested scalar fields of a record (strings and booleans).
+std::vector<RecordField> RecordFields(od::object& object, const std::vector<std::string>& names, Cursor* at) {
+  std::vector<RecordField> fields;
+  for (const std::string& name : names) {
+    at->field = name;
+    od::value value;
+    const simdjson::error_code error = object.find_field_unordered(name).get(value);
+    if (error == simdjson::NO_SUCH_FIELD) continue;
+    if (error) at->Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+    od::json_type type;
+    if (value.type().get(type)) at->Fail("invalid JSON");
+    if (type == od::json_type::string) {
+      fields.push_back({name, std::string(RequireString(value, *at)), false});
+    } else if (type == od::json_type::boolean) {
+      bool b = false;
+      if (value.get_bool().get(b)) at->Fail("expected a boolean");
+      fields.push_back({name, b ? "true" : "false", true});
+    }
+  }
+  return fields;
+}
+
 std::vector<std::string> RequireStringArray(od::value value, const Cursor& at) {
   od::array array;
   if (value.get_array().get(array)) at.Fail("expected an array of tokens");
@@ -256,7 +278,8 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
     });
 
     const ValidityChecker checker;
-    const auto emit = [&](const std::string& polygon_token, const char* layer, std::string_view record_token) {
+    const auto emit = [&](const std::string& polygon_token, const char* layer, std::string_view record_token,
+                          const std::vector<RecordField>& fields) {
       const auto it = polygons.find(polygon_token);
       if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
       scene::MapPolygon polygon;
@@ -264,19 +287,22 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
       polygon.world = it->second;
       polygon.valid = checker.IsValid(polygon.world);
       polygon.token = record_token;
+      polygon.fields = fields;
       out.push_back(std::move(polygon));
     };
     ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
       const std::string record_token = RecordToken(record, &at);
+      const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
       const std::vector<std::string> tokens =
           RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
-      for (const std::string& token : tokens) emit(token, "drivable_area", record_token);
+      for (const std::string& token : tokens) emit(token, "drivable_area", record_token, fields);
     });
     for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string record_token = RecordToken(record, &at);
+        const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer, record_token);
+        emit(token, layer, record_token, fields);
       });
     }
     // The other polygon layers, read only when asked for: a lane or road
@@ -288,8 +314,9 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         continue;
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string record_token = RecordToken(record, &at);
+        const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
         const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer, record_token);
+        emit(token, layer, record_token, fields);
       });
     }
     if (!request.line_layers.empty() && HasLayer(top, "line")) {
@@ -314,11 +341,12 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
           continue;
         ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
           const std::string record_token = RecordToken(record, &at);
+          std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
           const std::string token(RequireString(RequireField(record, "line_token", &at), at));
           const auto it = lines.find(token);
           if (it == lines.end()) at.Fail("token " + token + " names no record in layer line");
           if (it->second.empty()) return;  // a line with no node draws nothing
-          line_out.push_back({layer, it->second, record_token});
+          line_out.push_back({layer, it->second, record_token, std::move(fields)});
         });
       }
     }

@@ -31,6 +31,10 @@ struct MapLayerRequest {
   // layer's node_tokens; lines with no node are skipped). traffic_light lines
   // are not read.
   std::vector<std::string> line_layers;
+  // Record fields to keep on every polygon and line read (MapPolygon::fields,
+  // MapLine::fields): string and boolean values only; a field that is absent
+  // or of another type is not kept (so no filter matches it).
+  std::vector<std::string> record_fields;
 };
 struct MapLayers {
   std::vector<scene::MapPolygon> polygons;  // the four, then the requested ones

@@ -190,6 +190,42 @@ TEST(MapExpansionTest, MalformedRecordSeenAgainOnWrapAroundIsAnInputError) {
   EXPECT_THROW(LoadMapExpansion(path), InputError);
 }
 
+TEST(MapExpansionTest, RequestedRecordFieldsAndTokensAreKept) {
+  json map = HandMap();
+  map["node"].push_back({{"token", "n_a"}, {"x", 0.0}, {"y", 0.0}});
+  map["node"].push_back({{"token", "n_b"}, {"x", 5.0}, {"y", 0.0}});
+  map["line"] = {{{"token", "line0"}, {"node_tokens", {"n_a", "n_b"}}}};
+  map["road_segment"] = {{{"token", "rs_x"}, {"polygon_token", "tri"}, {"is_intersection", true}},
+                         {{"token", "rs_y"}, {"polygon_token", "L"}, {"is_intersection", false}}};
+  map["stop_line"] = {{{"token", "sl0"}, {"polygon_token", "tri"}, {"stop_line_type", "PED_CROSSING"},
+                       {"ped_crossing_tokens", json::array()}}};
+  map["lane_divider"] = {{{"token", "ld0"}, {"line_token", "line0"}, {"lane_type", 3}}};
+  const MapLayers layers = LoadMapLayers(
+      WriteMap(map), {.polygon_layers = {"road_segment", "stop_line"},
+                      .line_layers = {"lane_divider"},
+                      .record_fields = {"is_intersection", "stop_line_type", "lane_type", "missing"}});
+  // The paper's six, then road_segment x2 and stop_line.
+  ASSERT_EQ(layers.polygons.size(), 9u);
+  EXPECT_EQ(layers.polygons[6].token, "rs_x");
+  EXPECT_EQ(layers.polygons[6].fields, (std::vector<RecordField>{{"is_intersection", "true", true}}));
+  EXPECT_EQ(layers.polygons[7].fields, (std::vector<RecordField>{{"is_intersection", "false", true}}));
+  EXPECT_EQ(layers.polygons[8].fields,
+            (std::vector<RecordField>{{"stop_line_type", "PED_CROSSING", false}}));
+  EXPECT_TRUE(layers.polygons[0].fields.empty()) << "drivable_area has none of them";
+  ASSERT_EQ(layers.lines.size(), 1u);
+  EXPECT_EQ(layers.lines[0].token, "ld0");
+  EXPECT_TRUE(layers.lines[0].fields.empty()) << "a number is not a filterable value";
+  // A record token of the wrong type is an error naming the field.
+  map["road_segment"][0]["token"] = 7;
+  try {
+    LoadMapLayers(WriteMap(map), {.polygon_layers = {"road_segment"}});
+    ADD_FAILURE() << "accepted a numeric token";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("token"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("road_segment 0"), std::string::npos) << e.what();
+  }
+}
+
 TEST(MapExpansionTest, PathFollowsTheDatarootLayout) {
   EXPECT_EQ(MapExpansionPath("/data/nuscenes", "boston-seaport"),
             fs::path("/data/nuscenes/maps/expansion/boston-seaport.json"));
