@@ -249,6 +249,54 @@ def check_bevfusion(data, out, maps):
     assert outlined > 0
 
 
+def check_where(data, tmp, common):
+    """A class file filtering road_segment on is_intersection: the junction layer is the
+    cells inside the intersection records' polygons only (shapely), its vectors their outline."""
+    from shapely import vectorized
+    classes = tmp / "junction.json"
+    classes.write_text(json.dumps({"format": "bevforge-layer-set-v1", "name": "junction", "dataset": "nuscenes",
+                                   "layers": [{"name": "junction", "map_polygons": ["road_segment"],
+                                               "where": {"is_intersection": True}},
+                                              {"name": "stretch", "map_polygons": ["road_segment"],
+                                               "where": {"is_intersection": False}},
+                                              {"name": "road", "map_polygons": ["road_segment"]}]}))
+    out = tmp / "junction"
+    run(*common, "--out", out, "--view", "ego", "--extent", "-30,30,-30,30", "--resolution", "0.5",
+        "--classes", classes, "--vectors")
+    assert json.loads((out / "labels.json").read_text())["layers"][0]["sources"]["where"] == \
+        {"is_intersection": [True]}
+    raw = {p.stem: json.loads(p.read_text()) for p in (data / "maps/expansion").glob("*.json")}
+    centres = -30 + (np.arange(120) + 0.5) * 0.5
+    px, py = np.meshgrid(centres, centres, indexing="ij")
+    junction_cells = road_cells = 0
+    for token, (location, yaw, origin) in frames(data, "ego").items():
+        m = raw[location]
+        nodes = {n["token"]: (n["x"], n["y"]) for n in m["node"]}
+        polys = {p["token"]: p for p in m["polygon"]}
+        def poly(rec):  # noqa: E306
+            p = polys[rec["polygon_token"]]
+            return Polygon(to_frame([nodes[t] for t in p["exterior_node_tokens"]], yaw, origin),
+                           [to_frame([nodes[t] for t in h["node_tokens"]], yaw, origin) for h in p["holes"]])
+        junctions = [poly(r) for r in m["road_segment"] if r.get("is_intersection") is True]
+        stretches = [poly(r) for r in m["road_segment"] if r.get("is_intersection") is False]
+        roads = [poly(r) for r in m["road_segment"]]
+        bits = label_bits(out / f"{token}.png", 120, 120)
+        for k, shapes in ((0, junctions), (1, stretches), (2, roads)):
+            want = np.zeros(px.shape, dtype=bool)
+            for shape in shapes:
+                want |= vectorized.contains(shape, px, py)
+            assert np.array_equal(want, ((bits >> k) & 1).astype(bool)), f"{token} layer {k}"
+        junction_cells += int((bits & 1).sum())
+        road_cells += int(((bits >> 2) & 1).sum())
+        doc = json.loads((out / f"{token}.vectors.json").read_text())
+        wanted = unary_union(junctions).boundary if junctions else MultiLineString()
+        check_elements([e for e in doc["elements"] if e["class"] == "junction"], wanted,
+                       box(-30, -30, 30, 30), f"{token} junction")
+    # (Today's synthetic road segments are all intersections: the stretch layer is
+    # empty and the junction layer the whole road, both by the records' fields.)
+    assert 0 < junction_cells <= road_cells, (junction_cells, road_cells)
+
+
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
@@ -289,6 +337,7 @@ def main():
         out5 = tmp / "bf"
         run(*common, "--out", out5, "--preset", "bevfusion-map", "--vectors", "--format", "shards")
         check_bevfusion(data, out5, maps)
+        check_where(data, tmp, common)
         # Refused: vectors on a camera view, points without vectors, a width with no line layer.
         for extra in (["--vectors"], ["--preset", "hdmapnet", "--vector-points", "5"],
                       ["--preset", "pon", "--line-width", "0.5"], ["--preset", "hdmapnet", "--vectors",
