@@ -338,10 +338,12 @@ def main():
         run(*common, "--out", out5, "--preset", "bevfusion-map", "--vectors", "--format", "shards")
         check_bevfusion(data, out5, maps)
         check_where(data, tmp, common)
-        # Refused: vectors on a camera view, points without vectors, a width with no line layer.
+        # Refused: vectors on a camera view, points without vectors, a width with no line layer,
+        # outlines under the reference protocol.
         for extra in (["--vectors"], ["--preset", "hdmapnet", "--vector-points", "5"],
                       ["--preset", "pon", "--line-width", "0.5"], ["--preset", "hdmapnet", "--vectors",
-                                                                   "--vector-points", "1"]):
+                                                                   "--vector-points", "1"],
+                      ["--preset", "hdmapnet", "--view", "camera", "--compat", "roddick"]):
             proc = run(*common, "--out", tmp / "bad", *extra, check=False)
             assert proc.returncode == 1, (extra, proc.returncode, proc.stderr)
             assert not (tmp / "bad").exists() or not any((tmp / "bad").glob("*.png")), extra

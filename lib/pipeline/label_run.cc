@@ -186,9 +186,11 @@ void CheckRunOptions(const LabelRunOptions& options) {
   if (options.semantics == labels::Semantics::kRoddick && !options.spec.is_camera())
     throw std::invalid_argument(
         "--compat roddick reproduces the paper's camera labels: it needs the camera view");
-  if (options.semantics == labels::Semantics::kRoddick && !options.spec.layers.MapLineSources().empty())
+  const auto& layers = options.spec.layers.layers;
+  if (options.semantics == labels::Semantics::kRoddick &&
+      std::any_of(layers.begin(), layers.end(), [](const Layer& l) { return l.sources.draws_lines(); }))
     throw std::invalid_argument(
-        "--compat roddick has no map lines: the reference scripts draw polygons and boxes only");
+        "--compat roddick has no map lines or outlines: the reference scripts draw polygons and boxes only");
   if (options.fov_of_cameras && options.spec.is_camera())
     throw std::invalid_argument("--fov cameras is for ego/lidar views (a camera view has its own)");
   if (options.vectors && options.spec.is_camera())
