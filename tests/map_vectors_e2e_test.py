@@ -14,12 +14,18 @@ the map expansion JSON with shapely (union, boundary, clipping) and numpy
   schemas/vectors.schema.json; --vector-points N gives N points equally spaced
   by arc length with the ends kept; --jobs 1 and --jobs 2 write the same bytes.
 - bevfusion-map (lidar view) vectors outline drivable_area etc. the same way.
+- where filters (is_intersection) on labels and vectors.
+- when present, the bevfusion-reference fixture's real-schema map (every line and polygon
+  layer): hdmapnet labels and vectors, dividers included. Outlines are compared within a
+  few mm: bevforge snaps the union to 1 mm, the expectation closes slivers by a 1 mm
+  morphological closing.
 - shards: each sample has a vectors.json member equal to the PNG layout's
   file, and python/bevforge_data returns them.
 Exit 77 without torch or shapely."""
 import hashlib
 import json
 import math
+import os
 import pathlib
 import sys
 import tempfile
@@ -42,7 +48,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 from bevforge_data import ShardDataset, read_vectors  # noqa: E402
 from e2e_common import run, tree_digest  # noqa: E402
 
-VERSION = "v1.0-mini"
+VERSION = "v1.0-mini"  # the synthetic dataroot's; the fixture's is set in main()
+FIXTURES = pathlib.Path(os.environ.get("BEV_FIXTURES_DIR", ROOT.parent / "shared" / "fixtures"))
 SCHEMA = json.loads((ROOT / "schemas/vectors.schema.json").read_text())
 
 
@@ -112,7 +119,12 @@ def outline(map_file, layers, yaw, origin):
             if poly.is_valid:
                 parts.append(Polygon(to_frame(poly.exterior.coords, yaw, origin),
                                      [to_frame(h.coords, yaw, origin) for h in poly.interiors]))
-    return unary_union(parts).boundary if parts else MultiLineString()
+    if not parts:
+        return MultiLineString()
+    # A morphological closing by 1 mm (mitred, so corners stay): real maps' T-junctions leave
+    # micron-wide slivers in an exact union, which bevforge closes by snapping to 1 mm.
+    closed = unary_union([p.buffer(1e-3, join_style=2) for p in parts]).buffer(-1e-3, join_style=2)
+    return closed.boundary
 
 
 def dividers(map_file, yaw, origin):
@@ -152,10 +164,12 @@ def check_elements(got, expected, view_box, what):
     want = lines_only(expected.intersection(view_box))
     got_lines = [LineString(e["points"]) for e in got]
     got_len, want_len = sum(l.length for l in got_lines), sum(l.length for l in want)
-    assert abs(got_len - want_len) < 1e-3 * max(1, len(want)), f"{what}: length {got_len} != {want_len}"
+    # Outlines are unions snap-rounded to 1 mm (geom/polyline.h: real maps' T-junctions would
+    # leave micron-wide slivers): within a few mm of shapely's exact union.
+    assert abs(got_len - want_len) < 5e-3 * max(1, len(want)), f"{what}: length {got_len} != {want_len}"
     if want:
         ours, theirs = MultiLineString(got_lines), MultiLineString(want)
-        assert ours.hausdorff_distance(theirs) < 1e-4, f"{what}: {ours.hausdorff_distance(theirs)}"
+        assert ours.hausdorff_distance(theirs) < 5e-3, f"{what}: {ours.hausdorff_distance(theirs)}"
     for e in got:
         if e["closed"]:
             assert e["points"][0] == e["points"][-1], what
@@ -180,7 +194,7 @@ def check_hdmapnet(data, out, width, maps):
     cj = y0 + (np.arange(200) + 0.5) * res
     px, py = np.meshgrid(ci, cj, indexing="ij")
     poses = frames(data, "ego")
-    counts = {"ped_crossing": 0, "boundary": 0, "cells": 0}
+    counts = {"divider": 0, "ped_crossing": 0, "boundary": 0, "cells": 0}
     for token, (location, yaw, origin) in poses.items():
         map_file = maps[location]
         bits = label_bits(out / f"{token}.png", 400, 200)
@@ -206,13 +220,13 @@ def check_hdmapnet(data, out, width, maps):
             d = distance_to(segs, px, py) if len(segs) else np.full(px.shape, np.inf)
             want = d <= width / 2
             have = ((bits >> k) & 1).astype(bool)
-            tie = np.abs(d - width / 2) < 1e-6
+            tie = np.abs(d - width / 2) < 5e-3  # within the outlines' 1 mm snapping
             assert np.array_equal(want[~tie], have[~tie]), \
-                f"{token} {name}: {int((want != have).sum())} cells differ"
+                f"{token} {name}: {int((want != have)[~tie].sum())} cells differ"
             counts["cells"] += int(have.sum())
     # The synthetic map must exercise both outline classes.
     assert counts["ped_crossing"] > 0 and counts["boundary"] > 0 and counts["cells"] > 0, counts
-    return poses
+    return counts
 
 
 def check_resampled(out_clipped, out_points, n):
@@ -297,6 +311,27 @@ def check_where(data, tmp, common):
     assert 0 < junction_cells <= road_cells, (junction_cells, road_cells)
 
 
+def check_fixture(tmp):
+    """The BEVFusion reference dataroot (a real-schema map with every line and polygon layer):
+    hdmapnet labels and vectors, dividers included, against shapely + numpy."""
+    global VERSION
+    data = FIXTURES / "bevfusion-reference" / "dataroot"
+    if not data.is_dir():
+        print("fixture bevfusion-reference absent: skipped that part")
+        return
+    saved, VERSION = VERSION, "v1.0-trainval"
+    try:
+        maps = {p.stem: MapFile(p) for p in (data / "maps/expansion").glob("*.json")}
+        out = tmp / "fixture"
+        run("generate", "nuscenes", "--dataroot", data, "--version", VERSION, "--quiet", "--out", out,
+            "--preset", "hdmapnet", "--vectors")
+        counts = check_hdmapnet(data, out, 0.75, maps)
+        assert counts["divider"] > 0, counts
+        print(f"fixture: {counts}")
+    finally:
+        VERSION = saved
+
+
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
@@ -338,6 +373,7 @@ def main():
         run(*common, "--out", out5, "--preset", "bevfusion-map", "--vectors", "--format", "shards")
         check_bevfusion(data, out5, maps)
         check_where(data, tmp, common)
+        check_fixture(tmp)
         # Refused: vectors on a camera view, points without vectors, a width with no line layer,
         # outlines under the reference protocol.
         for extra in (["--vectors"], ["--preset", "hdmapnet", "--vector-points", "5"],

@@ -156,7 +156,7 @@ std::vector<Point2> ResamplePolyline(const Polyline2& line, int n) {
   return out;
 }
 
-std::vector<UnionOutline> UnionOutlines(std::span<const Polygon2> polygons) {
+std::vector<UnionOutline> UnionOutlines(std::span<const Polygon2> polygons, double grid_m) {
   GEOSContextHandle_t ctx = ThreadGeosContext();
   std::vector<GEOSGeometry*> geoms;
   std::vector<int> index_of;  // geoms[g] is polygons[index_of[g]]
@@ -184,7 +184,7 @@ std::vector<UnionOutline> UnionOutlines(std::span<const Polygon2> polygons) {
   // The collection takes ownership of the polygons.
   GEOSGeometry* collection = GEOSGeom_createCollection_r(ctx, GEOS_GEOMETRYCOLLECTION, geoms.data(),
                                                          static_cast<unsigned>(geoms.size()));
-  GEOSGeometry* merged = collection != nullptr ? GEOSUnaryUnion_r(ctx, collection) : nullptr;
+  GEOSGeometry* merged = collection != nullptr ? GEOSUnaryUnionPrec_r(ctx, collection, grid_m) : nullptr;
   std::vector<Polygon2> parts;
   const int merged_type = merged != nullptr ? GEOSGeomTypeId_r(ctx, merged) : -1;
   // Polygons union to a Polygon or a MultiPolygon, whose parts are the

@@ -49,8 +49,14 @@ struct UnionOutline {
   std::vector<int> members;
 };
 // GEOS unary union of `polygons` (each must be valid; invalid ones are
-// skipped). Where GEOS fails on the union (a topology error) every polygon is
-// its own part, so an outline is never lost, only not merged.
-std::vector<UnionOutline> UnionOutlines(std::span<const Polygon2> polygons);
+// skipped), snap-rounded to a grid of `grid_m` (> 0; GEOS OverlayNG): real
+// maps have T-junctions (a vertex of one polygon on, but by floating point
+// not exactly on, its neighbour's edge) that an exact union turns into
+// sliver holes and spikes a few metres long and microns wide; snapping
+// vertices to a 0.1 mm grid closes them. Output vertices lie on that grid.
+// Where GEOS fails on the union (a topology error) every polygon is its own
+// part, so an outline is never lost, only not merged.
+inline constexpr double kUnionGridM = 1e-3;
+std::vector<UnionOutline> UnionOutlines(std::span<const Polygon2> polygons, double grid_m = kUnionGridM);
 
 }  // namespace bev::geom
