@@ -16,7 +16,7 @@ void RegisterClasses(CLI::App& app, Action* action) {
       if (!file.empty()) {
         sets.push_back(pipeline::ReadLayerSetFile(file, ""));
       } else {
-        for (const char* name : {"nuscenes-pon", "nuscenes-lss", "argoverse-pon"})
+        for (const char* name : {"nuscenes-pon", "nuscenes-lss", "nuscenes-hdmapnet", "argoverse-pon"})
           sets.push_back(pipeline::ShippedLayerSet(name, ""));
       }
       const auto join = [](const std::vector<std::string>& names) {
@@ -32,6 +32,10 @@ void RegisterClasses(CLI::App& app, Action* action) {
           if (!s.map_polygons.empty()) std::cout << "  map: " << join(s.map_polygons);
           if (!s.boxes.empty()) std::cout << "  boxes: " << join(s.boxes);
           if (!s.rasters.empty()) std::cout << "  raster: " << join(s.rasters);
+          if (!s.map_lines.empty()) std::cout << "  lines: " << join(s.map_lines);
+          if (!s.map_polygon_boundaries.empty())
+            std::cout << "  boundary of: " << join(s.map_polygon_boundaries);
+          if (s.draws_lines()) std::cout << "  (" << s.line_width_m << " m wide)";
           std::cout << '\n';
         }
         std::cout << "  bit " << set.invalid_bit() << "  INVALID\n";

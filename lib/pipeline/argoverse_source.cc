@@ -2,6 +2,7 @@
 // learn Argoverse's layout (split folders, log folders, timestamped files,
 // the reference's label paths).
 #include <algorithm>
+#include <stdexcept>
 #include <atomic>
 #include <map>
 
@@ -403,6 +404,8 @@ std::unique_ptr<DatasetSource> MakeArgoverseSource(const ArgoverseGenerateOption
 }
 
 GenerateSummary GenerateArgoverse(const ArgoverseGenerateOptions& options) {
+  if (options.run.vectors)
+    throw std::invalid_argument("--vectors: the Argoverse reader has no vector map (nuScenes only)");
   const std::unique_ptr<DatasetSource> source = MakeArgoverseSource(options);
   return GenerateLabels(*source, options.run);
 }

@@ -97,7 +97,8 @@ class NuScenesSource final : public DatasetSource {
       nu::MapLayers map = nu::LoadMapLayers(
           nu::MapExpansionPath(t.dataroot, location),
           {.polygon_layers = run_->spec.layers.MapPolygonSources(),
-           .line_layers = run_->spec.layers.MapLineSources()});
+           .line_layers = run_->spec.layers.MapLineSources(),
+           .record_fields = run_->spec.layers.RecordFilterFields()});
       auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines),
                                                       run_->semantics == labels::Semantics::kBevfusion);
       summary->map_polygons_invalid += index->num_invalid();
