@@ -1,10 +1,13 @@
 #include "fusemap/prediction_inputs.h"
 
+#include "core/npy.h"
+
 #include <cmath>
 #include <cstring>
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "core/npy.h"
 #include "eval/metrics.h"
 #include "imageio/png.h"
 #include "records/tar_shards.h"
@@ -50,19 +53,20 @@ void PredictionReader::Scores(const std::string& key, std::span<const int> layer
   const std::string where = (set_.root / key).string();
   for (const auto& [suffix, bytes] : members) {
     if (suffix == "npy") {
-      const records::NpyHeader h = records::ParseNpyHeader(bytes, where + ".npy");
-      if (h.descr == "<f4" || h.descr == "<f2") {
+      const NpyHeader h = ParseNpyHeader(bytes, where + ".npy");
+      if (h.dtype.descr == "<f4" || h.dtype.descr == "<f2") {
+        if (h.fortran_order) throw InputError(where + ".npy", key, "fortran_order", "expected C order");
         if (h.shape.size() != 3 || h.shape[0] != static_cast<std::size_t>(spec_.num_layers()) ||
             h.shape[1] != static_cast<std::size_t>(spec_.rows) || h.shape[2] != static_cast<std::size_t>(spec_.cols))
           throw InputError(where + ".npy", key, "shape",
                            "expected [" + std::to_string(spec_.num_layers()) + ", " + std::to_string(spec_.rows) +
                                ", " + std::to_string(spec_.cols) + "] (layers of labels.json, rows, cols)");
-        const std::uint8_t* data = bytes.data() + h.data_offset;
+        const std::uint8_t* data = bytes.data() + h.header_bytes;
         for (std::size_t k = 0; k < layers; ++k)
           for (std::size_t c = 0; c < cells; ++c) {
             const std::size_t at = static_cast<std::size_t>(layer_bits[k]) * cells + c;
             float v;
-            if (h.descr == "<f4") {
+            if (h.dtype.descr == "<f4") {
               std::memcpy(&v, data + 4 * at, 4);
             } else {
               std::uint16_t half;
