@@ -187,6 +187,72 @@ class Canvas {
   std::vector<Mask> masks_;  // kRoddick
 };
 
+// Which boxes the keyframe LiDAR hit: the annotation's own point count where
+// the dataset records one (nuScenes num_lidar_pts), otherwise (-1, Argoverse)
+// whether a keyframe return lies inside the box. Returns are bucketed on a
+// 2 m world grid so each box tests only the returns near it.
+std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
+  const std::size_t n = sample.boxes.size();
+  std::vector<bool> hit(n, false);
+  bool any_unknown = false;
+  for (std::size_t b = 0; b < n; ++b) {
+    hit[b] = sample.boxes[b].num_lidar_points > 0;
+    any_unknown |= sample.boxes[b].num_lidar_points < 0;
+  }
+  if (!any_unknown || sample.sweep.points.empty()) return hit;
+  constexpr double kBucket = 2.0;
+  std::vector<Eigen::Vector3d> world;
+  world.reserve(sample.sweep.points.size());
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Eigen::Vector3f& p : sample.sweep.points) {
+    const Eigen::Vector3d w = sample.sweep.world_from_points * p.cast<double>();
+    if (!w.allFinite()) continue;
+    world.push_back(w);
+    x0 = std::min(x0, w.x());
+    y0 = std::min(y0, w.y());
+    x1 = std::max(x1, w.x());
+    y1 = std::max(y1, w.y());
+  }
+  if (world.empty()) return hit;
+  const int cols = static_cast<int>(std::min(4096.0, std::floor((x1 - x0) / kBucket) + 1));
+  const int rows = static_cast<int>(std::min(4096.0, std::floor((y1 - y0) / kBucket) + 1));
+  const auto cell_of = [&](double x, double y) {
+    const int c = std::clamp(static_cast<int>((x - x0) / kBucket), 0, cols - 1);
+    const int r = std::clamp(static_cast<int>((y - y0) / kBucket), 0, rows - 1);
+    return static_cast<std::size_t>(r) * cols + c;
+  };
+  // Counting sort of the returns by bucket (CSR).
+  std::vector<std::uint32_t> start(static_cast<std::size_t>(rows) * cols + 1, 0);
+  for (const Eigen::Vector3d& w : world) ++start[cell_of(w.x(), w.y()) + 1];
+  for (std::size_t i = 1; i < start.size(); ++i) start[i] += start[i - 1];
+  std::vector<std::uint32_t> order(world.size());
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (std::uint32_t i = 0; i < world.size(); ++i) order[fill[cell_of(world[i].x(), world[i].y())]++] = i;
+  for (std::size_t b = 0; b < n; ++b) {
+    const scene::Box& box = sample.boxes[b];
+    if (box.num_lidar_points >= 0) continue;
+    const double reach = 0.5 * std::hypot(box.length_m, box.width_m);
+    const Eigen::Matrix3d box_from_world = box.world_from_box_rotation.transpose();
+    const int c0 = std::clamp(static_cast<int>(std::floor((box.center_world.x() - reach - x0) / kBucket)), 0, cols - 1);
+    const int c1 = std::clamp(static_cast<int>(std::floor((box.center_world.x() + reach - x0) / kBucket)), 0, cols - 1);
+    const int r0 = std::clamp(static_cast<int>(std::floor((box.center_world.y() - reach - y0) / kBucket)), 0, rows - 1);
+    const int r1 = std::clamp(static_cast<int>(std::floor((box.center_world.y() + reach - y0) / kBucket)), 0, rows - 1);
+    for (int r = r0; r <= r1 && !hit[b]; ++r)
+      for (int c = c0; c <= c1 && !hit[b]; ++c) {
+        const std::size_t cell = static_cast<std::size_t>(r) * cols + c;
+        for (std::uint32_t k = start[cell]; k < start[cell + 1]; ++k) {
+          const Eigen::Vector3d local = box_from_world * (world[order[k]] - box.center_world);
+          if (std::abs(local.x()) <= 0.5 * box.length_m && std::abs(local.y()) <= 0.5 * box.width_m &&
+              std::abs(local.z()) <= 0.5 * box.height_m) {
+            hit[b] = true;
+            break;
+          }
+        }
+      }
+  }
+  return hit;
+}
+
 // Max-norm distance from `origin` to the farthest corner of any view: the
 // half extent an axis-aligned trace grid centred there needs to cover them.
 double HalfExtentCovering(std::span<const geom::View> views, const Eigen::Vector2d& origin) {
@@ -354,6 +420,8 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
   // The layers of each box, once for every view: categories are matched
   // against the layer set's patterns here, not per label.
   box_bits_.reserve(sample.boxes.size());
+  const std::vector<bool> seen =
+      context.semantics == Semantics::kDefault ? BoxesHitByKeyframe(sample) : std::vector<bool>(sample.boxes.size());
   for (const scene::Box& box : sample.boxes) {
     BoxClass c = BoxClass::kDrawn;
     std::uint64_t bits = 0;
@@ -365,7 +433,7 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
       if (context.unmapped == UnmappedPolicy::kInvalid)
         bits = std::uint64_t{1} << context.layers->invalid_bit();
     }
-    box_bits_.push_back({c, bits});
+    box_bits_.push_back({c, bits, seen[box_bits_.size()]});
   }
   if (context.semantics != Semantics::kDefault) return;
   std::vector<visibility::SweepView> sweeps;
@@ -550,7 +618,14 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     and_into(in_some_view);
   }
   if (exact) {
-    and_into(visibility::ObservedMask(*observed_, spec, world_from_plane, point));
+    Mask observed = visibility::ObservedMask(*observed_, spec, world_from_plane, point);
+    // An object the keyframe LiDAR hit was seen: its footprint's cells are
+    // observed, though the ground under it (which the trace asks about) was not.
+    for (std::size_t b = 0; b < sample_.boxes.size(); ++b)
+      if (box_bits_[b].seen && box_bits_[b].kind == BoxClass::kDrawn)
+        raster::FillPolygon(geom::Polygon2{BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners), {}},
+                            1, &observed);
+    and_into(observed);
   } else if (!devkit) {
     Mask visible = visibility::RoddickOcclusionMask(
         spec, sample_.sweep.points, camera->world_from_camera.inverse() * sample_.sweep.world_from_points);

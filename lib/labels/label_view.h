@@ -153,8 +153,11 @@ geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
 // Cell value: bit k = layer k of context.layers, bit layers->invalid_bit() =
 // INVALID = unmapped box footprints OR (camera views) outside the camera's
 // horizontal field of view OR not observed by the LiDAR (kDefault: ray-traced
-// ground visibility; kRoddick: the reference's angular max-depth bins) OR
-// (ground views with fov_of_cameras) outside every camera's field of view.
+// ground visibility, except that the footprint of a drawn box the keyframe
+// LiDAR hit is observed: the cell holds that object, which was seen, though
+// the ground under it was not; kRoddick: the reference's angular max-depth
+// bins) OR (ground views with fov_of_cameras) outside every camera's field
+// of view.
 // One skeleton for every view and semantics: each source (map polygons,
 // boxes, raster, visibility) applies the rule of context.semantics.
 class SampleLabeler {
@@ -174,6 +177,7 @@ class SampleLabeler {
   struct BoxLayers {
     BoxClass kind;
     std::uint64_t bits;  // layers to draw it into (INVALID for unmapped), 0 = none
+    bool seen = false;   // kDefault: a keyframe LiDAR return lies on it (its cells are observed)
   };
 
   const scene::Sample& sample_;

@@ -350,6 +350,38 @@ TEST(LabelCameraTest, AnnotatedBoxShadowsTheGroundBehindIt) {
   EXPECT_EQ((ground_trace.at(16, 14) >> kInvalidBit) & 1, 0);
 }
 
+TEST(LabelCameraTest, ObjectsTheLidarHitAreObservedTheGroundBehindThemIsNot) {
+  // The car of AnnotatedBoxShadowsTheGroundBehindIt (world x 6..8, y
+  // -3.25..-1.25). Its footprint rows 10..13 (x 6.25..7.75) in column 14
+  // (y -2.25) hold the car; row 16 (x 9.25) is the ground behind it.
+  const auto label_with = [](int num_lidar_points, bool return_on_box) {
+    scene::Sample sample = MakeSample();
+    sample.boxes.push_back(MakeBox(7, -2.25, 0, 2, 2, kCar));
+    sample.boxes.back().num_lidar_points = num_lidar_points;
+    // No ground return under the car: the LiDAR cannot see through it.
+    std::erase_if(sample.sweep.points, [](const Eigen::Vector3f& p) {
+      return p.x() > 6 && p.x() < 8 && p.y() > -3.25 && p.y() < -1.25;
+    });
+    if (return_on_box) sample.sweep.points.emplace_back(6.05f, -2.25f, 1.0f);  // its near face
+    TestContext context;
+    return LabelCamera(sample, 0, context);
+  };
+  const int car = kCar;  // the class is its bit
+  // Hit (the annotation's count, or, where the dataset has none, a return
+  // inside the box): the car's cells are valid and hold the car.
+  for (const LabelBits& label : {label_with(25, true), label_with(-1, true)})
+    for (int r = 10; r <= 13; ++r) {
+      EXPECT_EQ((label.at(r, 14) >> kInvalidBit) & 1, 0) << r;
+      EXPECT_EQ((label.at(r, 14) >> car) & 1, 1) << r;
+      EXPECT_EQ((label.at(16, 14) >> kInvalidBit) & 1, 1);  // still hidden behind it
+    }
+  // Not hit by the annotation's own count: the return on its near face
+  // shadows the cells behind it, the car's far cells among them.
+  const LabelBits not_hit = label_with(0, true);
+  EXPECT_EQ((not_hit.at(13, 14) >> kInvalidBit) & 1, 1);
+  EXPECT_EQ((not_hit.at(16, 14) >> kInvalidBit) & 1, 1);
+}
+
 TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
   const MapFixture map = MakeMap({{kSourceOf[kDrivable], kLShape, true}, {kSourceOf[kWalkway], kHoled, true}});
   scene::Sample sample = MakeSample();
