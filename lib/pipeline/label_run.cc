@@ -183,8 +183,10 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
 }
 
 std::string VisibilityOption(visibility::VisibilityRule rule) {
-  return rule == visibility::VisibilityRule::kShadow ? "visibility=shadow"
-                                                     : "visibility=ground-trace";
+  // "objects-hit-observed": the footprint of a box the keyframe LiDAR hit is
+  // observed (outputs before this rule differ, so a rerun into one is refused).
+  return rule == visibility::VisibilityRule::kShadow ? "visibility=shadow,objects-hit-observed"
+                                                     : "visibility=ground-trace,objects-hit-observed";
 }
 
 namespace {
