@@ -25,6 +25,16 @@ step "ego-centred 360-degree labels (--preset lss: 200 x 200 at 0.5 m, LSS/CVT l
 "$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes-lss" \
   --preset lss --format png,shards --embed-images --quiet
 
+step "BEVFusion's map targets bit for bit (--preset bevfusion-map --compat bevfusion), and by the default rules"
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
+  --out "$out/labels/nuscenes-bevfusion" --preset bevfusion-map --compat bevfusion --quiet
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini \
+  --out "$out/labels/nuscenes-bevfusion-default" --preset bevfusion-map --quiet
+
+step "HDMapNet's map lines (--preset hdmapnet) with vector ground truth (--vectors, 20 points an element)"
+"$bin" generate nuscenes --dataroot "$out/nuscenes" --version v1.0-mini --out "$out/labels/nuscenes-hdmapnet" \
+  --preset hdmapnet --vectors --vector-points 20 --quiet
+
 step "Argoverse labels, PNG layout and shards"
 "$bin" generate argoverse --root "$out/argoverse" --splits train1,val --out "$out/labels/argoverse" \
   --format png,shards
@@ -50,6 +60,13 @@ labels=("$out/labels/nuscenes"/*.png)  # a glob, not ls | head: pipefail + SIGPI
 
 step "ego-centred labels (--preset lss) drawn forward up with the car, camera fields of view and images"
 "$bin" view "$out/labels/nuscenes-lss" --grid 6 --dataroot "$out/nuscenes" --out "$out/ego-sheet.png"
+"$bin" view "$out/labels/nuscenes-bevfusion" --grid 6 --out "$out/bevfusion-sheet.png"
+"$bin" view "$out/labels/nuscenes-hdmapnet" --grid 6 --out "$out/hdmapnet-sheet.png"
+
+step "the ground truth of a whole drive: the ego labels of scene-0001 fused into a georeferenced map (COG)"
+"$bin" fuse --labels "$out/labels/nuscenes-lss" --out "$out/maps" --scene scene-0001
+maps=("$out/maps"/*.tif)
+"$bin" view "${maps[0]}" --out "$out/fused-map.png"
 
 cat <<MSG
 
@@ -57,10 +74,14 @@ Demo finished. Results:
   datasets:          $out/nuscenes  $out/argoverse
   nuScenes labels:   $out/labels/nuscenes  (and -roddick; shards in labels/nuscenes/shards)
   ego labels (lss):  $out/labels/nuscenes-lss
+  map labels:        $out/labels/nuscenes-bevfusion (BEVFusion's, bit for bit), -bevfusion-default,
+                     $out/labels/nuscenes-hdmapnet (with <token>.vectors.json)
+  fused map:         $out/maps/*.tif (COG), $out/fused-map.png
   Argoverse labels:  $out/labels/argoverse
   class statistics:  $out/labels/*/stats.json, stats.yaml
   splits:            $out/naive-overlap.json, $out/splits/
   figures:           $out/figure.png, $out/contact-sheet.png, $out/argoverse-sheet.png,
-                     $out/ego-sheet.png (ego-centred lss labels)
+                     $out/ego-sheet.png (ego-centred lss labels), $out/bevfusion-sheet.png,
+                     $out/hdmapnet-sheet.png
   gallery:           $out/gallery/index.html
 MSG
