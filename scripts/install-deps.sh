@@ -10,7 +10,7 @@ packages=(
   nlohmann-json3-dev   # small JSON (map expansion, calibration, outputs)
   libsimdjson-dev      # the >1 GB nuScenes tables, parsed on demand
   libcli11-dev         # the command line
-  libopencv-imgproc-dev  # cv::fillConvexPoly, for pixel-exact reference compatibility
+  libopencv-imgproc-dev  # fillConvexPoly / fillPoly / polylines: pixel-exact --compat roddick and --compat bevfusion
   libpng-dev           # 16-bit label PNGs
   libdeflate-dev       # inflating plain greyscale PNGs (labels, eval score maps) ≈3x faster than zlib
   libjpeg62-turbo-dev  # camera JPEGs (synthetic data, viewer)
@@ -18,7 +18,7 @@ packages=(
   libgdal-dev          # bevforge fuse: fused maps written as Cloud-Optimized GeoTIFFs (COG driver)
   gdal-bin python3-gdal  # tests/fuse_e2e_test.py checks those maps with gdalinfo and osgeo.gdal/osr
   libgtest-dev libgmock-dev libbenchmark-dev
-  clang-14 libclang-rt-14-dev  # make fuzz / the fuzz pass of make test: libFuzzer needs clang's runtime
+  clang-14 libclang-rt-14-dev  # the sanitizer build of make test (tests + fuzzers): libFuzzer needs clang's runtime
   python3-numpy python3-pil python3-jsonschema python3-pytest
   python3-scipy        # tests: compat drivable area against scipy.ndimage.map_coordinates itself
   python3-shapely python3-opencv  # tests: the BEVFusion protocol, independently, with the devkit's libraries
