@@ -8,6 +8,7 @@
 
 #include "core/check.h"
 #include "geom/geos_context.h"
+#include "geom/geos_geometry.h"
 
 // Built with -ffp-contract=off (lib/CMakeLists.txt): every product and sum
 // below is rounded on its own, as numpy and CPython round them.
@@ -71,30 +72,15 @@ Owned Transformed(const GEOSGeometry* g, const Affine& affine) {
   return out;
 }
 
-// A closed ring from points (the first repeated at the end unless it is
-// already), or nullptr where GEOS refuses it.
-GEOSGeometry* MakeRing(GEOSContextHandle_t ctx, const Ring& ring) {
-  const bool closed = ring.size() > 1 && ring.front() == ring.back();
-  const unsigned n = static_cast<unsigned>(ring.size()) + (closed ? 0 : 1);
-  if (ring.size() < 3) return nullptr;
-  GEOSCoordSequence* seq = GEOSCoordSeq_create_r(ctx, n, 2);
-  if (seq == nullptr) return nullptr;
-  for (unsigned i = 0; i < n; ++i) {
-    const Point2& p = ring[i % ring.size()];
-    GEOSCoordSeq_setXY_r(ctx, seq, i, p.x(), p.y());
-  }
-  return GEOSGeom_createLinearRing_r(ctx, seq);  // owns seq; nullptr on too few points
-}
-
 // shapely's box(minx, miny, maxx, maxy) (counter-clockwise from (maxx, miny)),
 // each vertex through `affine`.
 Owned Box(double minx, double miny, double maxx, double maxy, const Affine& affine) {
   GEOSContextHandle_t ctx = ThreadGeosContext();
-  Ring ring = {Point2(maxx, miny), Point2(maxx, maxy), Point2(minx, maxy), Point2(minx, miny)};
-  for (Point2& p : ring) affine.Apply(&p.x(), &p.y());
-  GEOSGeometry* shell = MakeRing(ctx, ring);
-  BEV_CHECK(shell != nullptr);
-  return Owned(GEOSGeom_createPolygon_r(ctx, shell, nullptr, 0));
+  Polygon2 box{{Point2(maxx, miny), Point2(maxx, maxy), Point2(minx, maxy), Point2(minx, miny)}, {}};
+  for (Point2& p : box.exterior) affine.Apply(&p.x(), &p.y());
+  Owned polygon(MakeGeosPolygon(ctx, box));
+  BEV_CHECK(polygon.g != nullptr);
+  return polygon;
 }
 
 std::vector<Point2> Coordinates(GEOSContextHandle_t ctx, const GEOSGeometry* g) {
@@ -227,25 +213,10 @@ DevkitMapLayer DevkitMapLayer::Polygons(const std::vector<Polygon2>& polygons, b
   GEOSContextHandle_t ctx = ThreadGeosContext();
   std::vector<Geometry> out;
   for (const Polygon2& polygon : polygons) {
-    GEOSGeometry* shell = MakeRing(ctx, polygon.exterior);
-    if (shell == nullptr) continue;
-    std::vector<GEOSGeometry*> holes;
-    bool ok = true;
-    for (const Ring& ring : polygon.holes) {
-      if (ring.empty()) continue;  // extract_polygon adds only non-empty holes
-      GEOSGeometry* hole = MakeRing(ctx, ring);
-      if (hole == nullptr) {
-        ok = false;
-        break;
-      }
-      holes.push_back(hole);
-    }
-    if (!ok) {
-      GEOSGeom_destroy_r(ctx, shell);
-      for (GEOSGeometry* h : holes) GEOSGeom_destroy_r(ctx, h);
-      continue;
-    }
-    Owned geometry(GEOSGeom_createPolygon_r(ctx, shell, holes.data(), static_cast<unsigned>(holes.size())));
+    Polygon2 devkit{polygon.exterior, {}};
+    for (const Ring& hole : polygon.holes)
+      if (!hole.empty()) devkit.holes.push_back(hole);  // extract_polygon adds only non-empty holes
+    Owned geometry(MakeGeosPolygon(ctx, devkit));
     if (geometry.g == nullptr) continue;
     if (!keep_invalid && GEOSisValid_r(ctx, geometry.g) != 1) continue;
     Geometry g;

@@ -433,7 +433,7 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
       if (context.unmapped == UnmappedPolicy::kInvalid)
         bits = std::uint64_t{1} << context.layers->invalid_bit();
     }
-    box_bits_.push_back({c, bits, seen[box_bits_.size()]});
+    box_bits_.push_back({c, bits, c == BoxClass::kDrawn && seen[box_bits_.size()]});
   }
   if (context.semantics != Semantics::kDefault) return;
   std::vector<visibility::SweepView> sweeps;
@@ -588,14 +588,18 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   }
 
   // BEVFusion's map targets have no boxes, and no INVALID cells to draw
-  // unmapped ones into.
+  // unmapped ones into. The footprints of boxes the LiDAR hit are kept for
+  // the visibility below.
+  std::vector<geom::Polygon2> seen_footprints;
   for (std::size_t b = 0; !devkit && b < sample_.boxes.size(); ++b) {
     const BoxLayers& box = box_bits_[b];
     ++(box.kind == BoxClass::kDrawn      ? stats_->boxes_drawn
        : box.kind == BoxClass::kUnmapped ? stats_->boxes_unmapped
                                          : stats_->boxes_dropped_few_points);
-    if (box.bits != 0)
-      canvas.Box(BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners), box.bits);
+    if (box.bits == 0 && !box.seen) continue;
+    geom::Ring ring = BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners);
+    if (box.bits != 0) canvas.Box(ring, box.bits);
+    if (box.seen) seen_footprints.push_back({std::move(ring), {}});
   }
 
   // valid = in the field of view AND visible.
@@ -621,10 +625,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     Mask observed = visibility::ObservedMask(*observed_, spec, world_from_plane, point);
     // An object the keyframe LiDAR hit was seen: its footprint's cells are
     // observed, though the ground under it (which the trace asks about) was not.
-    for (std::size_t b = 0; b < sample_.boxes.size(); ++b)
-      if (box_bits_[b].seen && box_bits_[b].kind == BoxClass::kDrawn)
-        raster::FillPolygon(geom::Polygon2{BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners), {}},
-                            1, &observed);
+    for (const geom::Polygon2& footprint : seen_footprints) raster::FillPolygon(footprint, 1, &observed);
     and_into(observed);
   } else if (!devkit) {
     Mask visible = visibility::RoddickOcclusionMask(

@@ -177,7 +177,7 @@ class SampleLabeler {
   struct BoxLayers {
     BoxClass kind;
     std::uint64_t bits;  // layers to draw it into (INVALID for unmapped), 0 = none
-    bool seen = false;   // kDefault: a keyframe LiDAR return lies on it (its cells are observed)
+    bool seen = false;   // kDefault, drawn boxes: the keyframe LiDAR hit it (its cells are observed)
   };
 
   const scene::Sample& sample_;
