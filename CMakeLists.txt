@@ -43,6 +43,8 @@ find_package(benchmark REQUIRED)
 find_package(GDAL CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+# zlib directly: label PNGs are deflated with a per-thread zlib stream (imageio/png.cc).
+pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)
 pkg_check_modules(ARCHIVE REQUIRED IMPORTED_TARGET libarchive)

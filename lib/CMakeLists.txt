@@ -52,7 +52,7 @@ bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
 # The devkit's patch arithmetic is reproduced product by product: no fused
 # multiply-adds (numpy and CPython round each operation).
 set_source_files_properties(geom/devkit_patch.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::JPEG PkgConfig::DEFLATE)
+bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::ZLIB PkgConfig::JPEG PkgConfig::DEFLATE)
 bev_module(scene      DEPS bev_core bev_geom)
 bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)
 bev_module(visibility DEPS bev_core bev_geom)

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 #include <png.h>
+#include <zlib.h>
 
 #include <random>
 #include <stdexcept>
@@ -67,7 +68,8 @@ std::vector<std::uint8_t> PngClaiming(int width, int height) {
 // (PNG_FILTER_* flags; several = libpng's adaptive choice per row), so the
 // fast path is checked against another encoder's choices.
 std::vector<std::uint8_t> LibpngGrey(const std::vector<std::uint16_t>& pixels, int width, int height,
-                                     int bit_depth, int filters, bool text_chunk = false) {
+                                     int bit_depth, int filters, bool text_chunk = false,
+                                     int zlib_level = -1, int zlib_strategy = -1) {
   std::vector<std::uint8_t> out;
   png_structp png = png_create_write_struct(
       PNG_LIBPNG_VER_STRING, nullptr, [](png_structp, png_const_charp m) { throw std::runtime_error(m); },
@@ -81,6 +83,8 @@ std::vector<std::uint8_t> LibpngGrey(const std::vector<std::uint16_t>& pixels, i
       },
       nullptr);
   png_set_filter(png, 0, filters);
+  if (zlib_level >= 0) png_set_compression_level(png, zlib_level);
+  if (zlib_strategy >= 0) png_set_compression_strategy(png, zlib_strategy);
   png_set_IHDR(png, info, width, height, bit_depth, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   if (text_chunk) {
@@ -123,6 +127,30 @@ std::vector<std::uint16_t> Scores(int width, int height, int seed, int max_value
 
 constexpr int kEveryFilter[] = {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_AVG,
                                 PNG_FILTER_PAETH, PNG_ALL_FILTERS};
+
+// EncodePng16 writes its PNG without libpng (whose per-image zlib set-up cost
+// more than a label's compression); its bytes must stay libpng's, so labels
+// written before and after compare equal byte for byte.
+TEST(PngTest, SixteenBitEncodingIsLibpngsUpFilterRleBytes) {
+  struct Case {
+    int width, height, seed, max_value;
+  };
+  // Tiny images (libpng narrows the zlib window), a label, tall and wide
+  // strips, flat and noisy content: noise compresses to many 8 KB IDATs.
+  const Case cases[] = {{1, 1, 1, 0},     {4, 4, 2, 65535},   {3, 500, 3, 255},  {500, 3, 4, 65535},
+                        {200, 196, 5, 0}, {200, 196, 6, 15}, {400, 200, 7, 65535}, {61, 67, 8, 1023}};
+  for (const Case& c : cases) {
+    const std::vector<std::uint16_t> pixels =
+        c.max_value == 0 ? std::vector<std::uint16_t>(std::size_t(c.width) * c.height, 0)
+                         : Scores(c.width, c.height, c.seed, c.max_value);
+    const std::vector<std::uint8_t> ours = EncodePng16(pixels, c.width, c.height);
+    const std::vector<std::uint8_t> libpng =
+        LibpngGrey(pixels, c.width, c.height, 16, PNG_FILTER_UP, false, 6, Z_RLE);
+    EXPECT_EQ(ours, libpng) << c.width << "x" << c.height << " max " << c.max_value;
+    EXPECT_EQ(DecodePng(ours, "ours").samples, pixels);
+  }
+  EXPECT_THROW(EncodePng16(std::vector<std::uint16_t>(5), 2, 2), std::invalid_argument);
+}
 
 TEST(PngTest, PlainGreyscaleOfEveryFilterDecodesToItsPixels) {
   for (int bit_depth : {8, 16})

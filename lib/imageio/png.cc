@@ -4,9 +4,11 @@
 #include <png.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -17,6 +19,8 @@
 
 namespace bev::imageio {
 namespace {
+
+constexpr std::uint8_t kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
 
 void AppendBytes(png_structp png, png_bytep data, png_size_t length) {
   auto* out = static_cast<std::vector<std::uint8_t>*>(png_get_io_ptr(png));
@@ -90,8 +94,7 @@ struct PlainPng {
 };
 
 bool ParsePlainPng(std::span<const std::uint8_t> bytes, PlainPng* png) {
-  static const std::uint8_t kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (bytes.size() < 8 || std::memcmp(bytes.data(), kSignature, 8) != 0) return false;
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kPngSignature, 8) != 0) return false;
   std::size_t at = 8;
   bool have_header = false, ended = false;
   while (at + 12 <= bytes.size()) {
@@ -239,17 +242,121 @@ bool DecodePlainGrey(std::span<const std::uint8_t> bytes, PngExpect expect, Imag
   return true;
 }
 
+// ---- Label encoding: libpng's bytes without libpng's per-image set-up ----
+
+void PutBigEndian32(std::uint32_t v, std::uint8_t* p) {
+  p[0] = static_cast<std::uint8_t>(v >> 24);
+  p[1] = static_cast<std::uint8_t>(v >> 16);
+  p[2] = static_cast<std::uint8_t>(v >> 8);
+  p[3] = static_cast<std::uint8_t>(v);
+}
+
+void AppendChunk(const char* type, const std::uint8_t* data, std::size_t length,
+                 std::vector<std::uint8_t>* out) {
+  const std::size_t at = out->size();
+  out->resize(at + 12 + length);
+  std::uint8_t* p = out->data() + at;
+  PutBigEndian32(static_cast<std::uint32_t>(length), p);
+  std::memcpy(p + 4, type, 4);
+  if (length > 0) std::memcpy(p + 8, data, length);
+  PutBigEndian32(static_cast<std::uint32_t>(libdeflate_crc32(0, p + 4, length + 4)), p + 8 + length);
+}
+
+// One zlib deflate state per thread, reset between images: libpng allocates
+// and frees zlib's ~270 KB of state for every image, and on a label the page
+// faults of that cost several times the compression itself.
+class Deflater {
+ public:
+  Deflater() {
+    // The settings libpng uses for labels (see Encode).
+    if (deflateInit2(&stream_, 6, Z_DEFLATED, 15, 8, Z_RLE) != Z_OK)
+      throw std::runtime_error("deflateInit2 failed");
+  }
+  ~Deflater() { deflateEnd(&stream_); }
+  Deflater(const Deflater&) = delete;
+  Deflater& operator=(const Deflater&) = delete;
+  z_stream* Reset() {
+    if (deflateReset(&stream_) != Z_OK) throw std::runtime_error("deflateReset failed");
+    return &stream_;
+  }
+
+ private:
+  z_stream stream_{};
+};
+
+// Writes the PNG libpng writes for this already filtered greyscale image
+// data with level 6, Z_RLE and no ancillary chunk, byte for byte (tests
+// compare the two): the same zlib stream, split into IDAT chunks of libpng's
+// 8 KB buffer. Only for more than 16 KB of image data: below that libpng
+// narrows the zlib window and rewrites the stream's header (small images go
+// through libpng itself).
+std::vector<std::uint8_t> WriteGreyPng(std::span<std::uint8_t> filtered, int width, int height,
+                                       int bit_depth) {
+  thread_local Deflater deflater;
+  z_stream* stream = deflater.Reset();
+  thread_local std::vector<std::uint8_t> compressed;
+  compressed.resize(deflateBound(stream, filtered.size()));
+  stream->next_in = filtered.data();
+  stream->avail_in = static_cast<uInt>(filtered.size());
+  stream->next_out = compressed.data();
+  stream->avail_out = static_cast<uInt>(compressed.size());
+  if (deflate(stream, Z_FINISH) != Z_STREAM_END) throw std::runtime_error("deflate did not finish");
+  const std::size_t compressed_size = stream->total_out;
+
+  constexpr std::size_t kIdatBytes = 8192;  // libpng's PNG_ZBUF_SIZE
+  std::vector<std::uint8_t> out;
+  out.reserve(8 + 25 + compressed_size + 12 * (compressed_size / kIdatBytes + 1) + 12);
+  out.resize(8);
+  std::memcpy(out.data(), kPngSignature, 8);
+  std::uint8_t header[13] = {};
+  PutBigEndian32(static_cast<std::uint32_t>(width), header);
+  PutBigEndian32(static_cast<std::uint32_t>(height), header + 4);
+  header[8] = static_cast<std::uint8_t>(bit_depth);  // colour type 0 (grey), no interlace
+  AppendChunk("IHDR", header, sizeof header, &out);
+  for (std::size_t at = 0; at < compressed_size; at += kIdatBytes)
+    AppendChunk("IDAT", compressed.data() + at, std::min(kIdatBytes, compressed_size - at), &out);
+  AppendChunk("IEND", nullptr, 0, &out);
+  return out;
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int width,
                                       int height) {
-  // PNG stores 16-bit samples big-endian.
-  std::vector<std::uint8_t> big_endian(pixels.size() * 2);
-  for (std::size_t i = 0; i < pixels.size(); ++i) {
-    big_endian[2 * i] = static_cast<std::uint8_t>(pixels[i] >> 8);
-    big_endian[2 * i + 1] = static_cast<std::uint8_t>(pixels[i] & 0xff);
+  if (width <= 0 || height <= 0 || pixels.size() != std::size_t(width) * std::size_t(height))
+    throw std::invalid_argument("EncodePng16: " + std::to_string(pixels.size()) + " pixels for " +
+                                std::to_string(width) + "x" + std::to_string(height));
+  // The image data: per row the Up filter byte, then each big-endian sample
+  // minus the one above it (PNG's filters work on bytes).
+  const std::size_t row_bytes = 1 + 2 * std::size_t(width);
+  const std::size_t data_size = row_bytes * std::size_t(height);
+  if (data_size <= 16384 || height == 1) {  // libpng's own choices differ there: let it write
+    std::vector<std::uint8_t> big_endian(pixels.size() * 2);
+    for (std::size_t i = 0; i < pixels.size(); ++i) {
+      big_endian[2 * i] = static_cast<std::uint8_t>(pixels[i] >> 8);
+      big_endian[2 * i + 1] = static_cast<std::uint8_t>(pixels[i] & 0xff);
+    }
+    return Encode(big_endian.data(), width, height, PNG_COLOR_TYPE_GRAY, 16, width * 2);
   }
-  return Encode(big_endian.data(), width, height, PNG_COLOR_TYPE_GRAY, 16, width * 2);
+  std::vector<std::uint8_t> filtered(data_size);
+  for (int y = 0; y < height; ++y) {
+    const std::uint16_t* row = pixels.data() + std::size_t(y) * width;
+    std::uint8_t* out = filtered.data() + std::size_t(y) * row_bytes;
+    out[0] = 2;  // Up
+    if (y == 0) {
+      for (int x = 0; x < width; ++x) {
+        out[1 + 2 * x] = static_cast<std::uint8_t>(row[x] >> 8);
+        out[2 + 2 * x] = static_cast<std::uint8_t>(row[x]);
+      }
+    } else {
+      const std::uint16_t* above = row - width;
+      for (int x = 0; x < width; ++x) {
+        out[1 + 2 * x] = static_cast<std::uint8_t>((row[x] >> 8) - (above[x] >> 8));
+        out[2 + 2 * x] = static_cast<std::uint8_t>(row[x] - above[x]);
+      }
+    }
+  }
+  return WriteGreyPng(filtered, width, height, 16);
 }
 
 std::vector<std::uint8_t> EncodePngGrey8(std::span<const std::uint8_t> grey, int width, int height) {
