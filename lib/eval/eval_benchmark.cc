@@ -80,58 +80,85 @@ std::vector<double> Blur(const std::vector<double>& plane, int rows, int cols, i
   return out;
 }
 
-// One key end to end as `eval --protocol pon` scores it, from bytes in
-// memory: the 16-bit label PNG decoded, the 14 per-class 8-bit score PNGs
-// (the bench's "smooth" scores, a blurred label plus blurred noise, written
-// with libpng's adaptive filters as PIL writes them) decoded into levels,
-// then counted. File reads are not included.
-void BM_DecodeAndCountPonFromLayerPngs(benchmark::State& state) {
-  const BusyLabel busy;
-  constexpr int kRows = BusyLabel::kRows, kCols = BusyLabel::kCols, kClasses = BusyLabel::kClasses;
+// One key of the bench's "smooth" scores: the busy label, a label spec for
+// it, and its 14 per-class 8-bit score PNGs (a blurred label plus blurred
+// noise, written with libpng's adaptive filters as PIL writes them).
+struct SmoothScoreKey {
+  static constexpr int kRows = BusyLabel::kRows, kCols = BusyLabel::kCols, kClasses = BusyLabel::kClasses;
+  BusyLabel busy;
   records::LabelSetSpec spec;
-  spec.rows = kRows;
-  spec.cols = kCols;
-  spec.resolution_m = 0.25;
-  for (int k = 0; k < kClasses; ++k) spec.layer_names.push_back("class" + std::to_string(k));
-  spec.invalid_bit = kClasses;
-  std::vector<std::uint16_t> words(busy.label.begin(), busy.label.end());
-  const std::vector<std::uint8_t> label_png = imageio::EncodePng16(words, kCols, kRows);
+  std::vector<std::uint8_t> label_png;
   PredictionMembers members;
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> uniform(0.0, 1.0);
   std::size_t png_bytes = 0;
-  for (int k = 0; k < kClasses; ++k) {
-    std::vector<double> gt(busy.label.size()), noise(busy.label.size());
-    for (std::size_t i = 0; i < gt.size(); ++i) {
-      gt[i] = static_cast<double>((busy.label[i] >> k) & 1);
-      noise[i] = uniform(rng);
+
+  SmoothScoreKey() {
+    spec.rows = kRows;
+    spec.cols = kCols;
+    spec.resolution_m = 0.25;
+    for (int k = 0; k < kClasses; ++k) spec.layer_names.push_back("class" + std::to_string(k));
+    spec.invalid_bit = kClasses;
+    std::vector<std::uint16_t> words(busy.label.begin(), busy.label.end());
+    label_png = imageio::EncodePng16(words, kCols, kRows);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> uniform(0.0, 1.0);
+    for (int k = 0; k < kClasses; ++k) {
+      std::vector<double> gt(busy.label.size()), noise(busy.label.size());
+      for (std::size_t i = 0; i < gt.size(); ++i) {
+        gt[i] = static_cast<double>((busy.label[i] >> k) & 1);
+        noise[i] = uniform(rng);
+      }
+      const std::vector<double> a = Blur(gt, kRows, kCols, 2), b = Blur(noise, kRows, kCols, 3);
+      std::vector<std::uint8_t> grey(gt.size());
+      for (std::size_t i = 0; i < gt.size(); ++i)
+        grey[i] = static_cast<std::uint8_t>(std::lround(std::clamp(0.85 * a[i] + 0.15 * b[i], 0.0, 1.0) * 255));
+      members.emplace_back(spec.layer_names[k] + ".png", imageio::EncodePngGrey8(grey, kCols, kRows));
+      png_bytes += members.back().second.size();
     }
-    const std::vector<double> a = Blur(gt, kRows, kCols, 2), b = Blur(noise, kRows, kCols, 3);
-    std::vector<std::uint8_t> grey(gt.size());
-    for (std::size_t i = 0; i < gt.size(); ++i)
-      grey[i] = static_cast<std::uint8_t>(std::lround(std::clamp(0.85 * a[i] + 0.15 * b[i], 0.0, 1.0) * 255));
-    members.emplace_back(spec.layer_names[k] + ".png", imageio::EncodePngGrey8(grey, kCols, kRows));
-    png_bytes += members.back().second.size();
   }
+};
+
+// One key end to end as `eval --protocol pon` scores it, from bytes in
+// memory: the 16-bit label PNG decoded, the 14 score PNGs decoded into
+// levels, then counted. File reads are not included.
+void BM_DecodeAndCountPonFromLayerPngs(benchmark::State& state) {
+  const SmoothScoreKey key;
+  constexpr int kClasses = SmoothScoreKey::kClasses;
   const ScoreCuts byte_cuts = ByteScoreCuts(0.5), float_cuts = FloatScoreCuts(0.5);
   CountTotals totals;
-  totals.Resize(kClasses, busy.plan.num_bins);
+  totals.Resize(kClasses, key.busy.plan.num_bins);
   std::vector<std::uint64_t> label, scratch_words;
   std::vector<std::uint8_t> levels, scratch;
   std::vector<ClassCounts> sample;
   for (auto _ : state) {
-    records::DecodeLabel(label_png, spec, "label.png", &label);
-    const ScoreCuts* cuts = DecodePredictionLevels(members, "key", "bench", spec, byte_cuts, float_cuts,
+    records::DecodeLabel(key.label_png, key.spec, "label.png", &label);
+    const ScoreCuts* cuts = DecodePredictionLevels(key.members, "key", "bench", key.spec, byte_cuts, float_cuts,
                                                    &levels, &scratch_words);
-    CountSample(label, kClasses, kClasses, levels, *cuts, busy.plan, {.bevfusion = false, .pr_histogram = false},
-                &totals, &sample, &scratch);
+    CountSample(label, kClasses, kClasses, levels, *cuts, key.busy.plan,
+                {.bevfusion = false, .pr_histogram = false}, &totals, &sample, &scratch);
     benchmark::DoNotOptimize(totals.classes.data());
   }
-  state.counters["score_png_bytes"] = static_cast<double>(png_bytes) / kClasses;
+  state.counters["score_png_bytes"] = static_cast<double>(key.png_bytes) / kClasses;
   state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
                                                   benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_DecodeAndCountPonFromLayerPngs)->Unit(benchmark::kMicrosecond);
+
+// The floor under the one above: only inflating the key's 14 score PNGs
+// (libdeflate, CRCs and Adler-32 checked), no unfiltering, no label, no
+// counting. What a key of per-class PNGs costs whatever the rest does.
+void BM_InflateOnlyLayerPngs(benchmark::State& state) {
+  const SmoothScoreKey key;
+  std::vector<std::uint8_t> filtered;
+  for (auto _ : state) {
+    for (const auto& member : key.members)
+      if (!imageio::InflatePlainGreyPng(member.second, SmoothScoreKey::kCols, SmoothScoreKey::kRows, 8, &filtered))
+        state.SkipWithError("not a plain greyscale PNG");
+    benchmark::DoNotOptimize(filtered.data());
+  }
+  state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                  benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_InflateOnlyLayerPngs)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace bev::eval
