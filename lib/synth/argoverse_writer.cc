@@ -13,6 +13,7 @@
 #include <string_view>
 
 #include "core/files.h"
+#include "core/npy.h"
 #include "geom/pose.h"
 #include "imageio/jpeg.h"
 #include "synth/json_out.h"
@@ -240,18 +241,11 @@ std::vector<std::uint8_t> EncodePly(std::span<const Eigen::Vector3f> points,
   return bytes;
 }
 
-// numpy's format 1.0: magic, version, uint16 header length, the dict padded
-// with spaces to a 64-byte boundary and ended by '\n', then C-order data.
-std::vector<std::uint8_t> EncodeNpy(std::string_view descr, int rows, int cols,
+// A C-order 2-D .npy: core's header, then the data.
+std::vector<std::uint8_t> EncodeNpy(const std::string& descr, int rows, int cols,
                                     std::span<const std::uint8_t> data) {
-  std::string dict = "{'descr': '" + std::string(descr) + "', 'fortran_order': False, 'shape': (" +
-                     std::to_string(rows) + ", " + std::to_string(cols) + "), }";
-  while ((10 + dict.size() + 1) % 64 != 0) dict.push_back(' ');
-  dict.push_back('\n');
-  std::vector<std::uint8_t> bytes = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0};
-  bytes.push_back(static_cast<std::uint8_t>(dict.size() & 0xff));
-  bytes.push_back(static_cast<std::uint8_t>(dict.size() >> 8));
-  bytes.insert(bytes.end(), dict.begin(), dict.end());
+  const std::size_t shape[2] = {static_cast<std::size_t>(rows), static_cast<std::size_t>(cols)};
+  std::vector<std::uint8_t> bytes = EncodeNpyHeader(descr, shape);
   bytes.insert(bytes.end(), data.begin(), data.end());
   return bytes;
 }
