@@ -35,10 +35,49 @@ double ScaleBarMetres(double panel_m) {
   return step;
 }
 
+// Cells drawn as scale x scale blocks: the panel fits about 600 px.
+int PanelScale(int width, int height) { return std::max(1, 600 / std::max(1, std::max(width, height))); }
+
+// Fills the panel at (x0, y0) with colour_of(row * width + col) per cell.
+template <typename ColourOf>
+void PaintCells(RgbImage& figure, int x0, int y0, int width, int height, int scale, ColourOf colour_of) {
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c) {
+      const Rgb colour = colour_of(static_cast<std::size_t>(r) * width + c);
+      for (int dy = 0; dy < scale; ++dy)
+        for (int dx = 0; dx < scale; ++dx) {
+          std::uint8_t* px = &figure.rgb[(static_cast<std::size_t>(y0 + r * scale + dy) * figure.width + x0 +
+                                          c * scale + dx) * 3];
+          px[0] = colour.r;
+          px[1] = colour.g;
+          px[2] = colour.b;
+        }
+    }
+}
+
+// A scale bar under a panel of `width` cells of `resolution_m` at `scale` px.
+void DrawScaleBar(cv::Mat& mat, int x0, int panel_bottom, int width, double resolution_m, int scale) {
+  const double bar_m = ScaleBarMetres(width * resolution_m);
+  const int bar_px = static_cast<int>(std::lround(bar_m / resolution_m * scale));
+  const int bar_y = panel_bottom + 18;
+  cv::line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
+  char label[32];
+  std::snprintf(label, sizeof label, "%g m", bar_m);
+  Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
+}
+
+// One legend row j: a framed swatch and its name.
+void DrawLegendRow(cv::Mat& mat, int lx, int y0, int j, Rgb colour, const std::string& name) {
+  const int y = y0 + j * kRow;
+  cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
+  cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(colour), cv::FILLED);
+  Text(mat, name, lx + kSwatch + 6, y + 10, 0.38);
+}
+
 }  // namespace
 
 RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
-  const int scale = std::max(1, 600 / std::max(1, std::max(p.width, p.height)));
+  const int scale = PanelScale(p.width, p.height);
   const int panel_w = p.width * scale, panel_h = p.height * scale;
   const int layers = static_cast<int>(p.probability.size());
   const int legend_rows = layers + 3;
@@ -46,24 +85,15 @@ RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
   const int height = kTitle + std::max(panel_h + kBelow, legend_rows * kRow) + kMargin;
   RgbImage figure(width, height, kBackgroundColor);
   const int x0 = kMargin, y0 = kTitle;
-  for (int r = 0; r < p.height; ++r)
-    for (int c = 0; c < p.width; ++c) {
-      const std::size_t at = static_cast<std::size_t>(r) * p.width + c;
-      Rgb colour = kInvalidColor;
-      if (p.count[at] > 0) {
-        colour = kEmptyColor;
-        for (int k = 0; k < layers; ++k)
-          if (p.probability[k][at] > 0.5f) colour = ClassColor(p.layer_bits[k]);
-      }
-      for (int dy = 0; dy < scale; ++dy)
-        for (int dx = 0; dx < scale; ++dx) {
-          std::uint8_t* px =
-              &figure.rgb[(static_cast<std::size_t>(y0 + r * scale + dy) * width + x0 + c * scale + dx) * 3];
-          px[0] = colour.r;
-          px[1] = colour.g;
-          px[2] = colour.b;
-        }
+  PaintCells(figure, x0, y0, p.width, p.height, scale, [&](std::size_t at) {
+    Rgb colour = kInvalidColor;
+    if (p.count[at] > 0) {
+      colour = kEmptyColor;
+      for (int k = 0; k < layers; ++k)
+        if (p.probability[k][at] > 0.5f) colour = ClassColor(p.layer_bits[k]);
     }
+    return colour;
+  });
   cv::Mat mat(figure.height, figure.width, CV_8UC3, figure.rgb.data());
   if (!p.trajectory_px.empty()) {
     std::vector<cv::Point> points;
@@ -77,79 +107,41 @@ RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
     cv::circle(panel, points.front(), 5, ToScalar(kCameraMarkerColor), 2, cv::LINE_AA);
   }
   Text(mat, p.title, kMargin, 19, 0.5);
-  // Scale bar.
-  const double bar_m = ScaleBarMetres(p.width * p.resolution_m);
-  const int bar_px = static_cast<int>(std::lround(bar_m / p.resolution_m * scale));
-  const int bar_y = y0 + panel_h + 18;
-  cv::line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
-  char label[32];
-  std::snprintf(label, sizeof label, "%g m", bar_m);
-  Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
+  DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
   // Legend: layers in order, then unobserved, observed without a layer, trajectory.
   const int lx = x0 + panel_w + kMargin;
   for (int j = 0; j < legend_rows; ++j) {
-    const int y = y0 + j * kRow;
-    Rgb colour;
-    std::string name;
-    if (j < layers) {
-      colour = ClassColor(p.layer_bits[j]);
-      name = p.layer_names[j] + " > 0.5";
-    } else if (j == layers) {
-      colour = kInvalidColor;
-      name = "never observed";
-    } else if (j == layers + 1) {
-      colour = kEmptyColor;
-      name = "observed, no layer";
-    } else {
-      colour = kCameraMarkerColor;
-      name = "ego trajectory (o: start)";
-    }
-    cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
-    cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(colour), cv::FILLED);
-    Text(mat, name, lx + kSwatch + 6, y + 10, 0.38);
+    if (j < layers)
+      DrawLegendRow(mat, lx, y0, j, ClassColor(p.layer_bits[j]), p.layer_names[j] + " > 0.5");
+    else if (j == layers)
+      DrawLegendRow(mat, lx, y0, j, kInvalidColor, "never observed");
+    else if (j == layers + 1)
+      DrawLegendRow(mat, lx, y0, j, kEmptyColor, "observed, no layer");
+    else
+      DrawLegendRow(mat, lx, y0, j, kCameraMarkerColor, "ego trajectory (o: start)");
   }
   return figure;
 }
 
 RgbImage RenderOverlapFigure(const OverlapPicture& p) {
   static constexpr Rgb kTrain{31, 119, 180}, kVal{255, 127, 14}, kBoth{214, 39, 40};
-  const int scale = std::max(1, 600 / std::max(1, std::max(p.width, p.height)));
+  const int scale = PanelScale(p.width, p.height);
   const int panel_w = p.width * scale, panel_h = p.height * scale;
   const int width = kMargin + panel_w + kMargin + kLegendWidth + kMargin;
   const int height = kTitle + std::max(panel_h + kBelow, 4 * kRow) + kMargin;
   RgbImage figure(std::max(width, 760), height, kBackgroundColor);
   const int x0 = kMargin, y0 = kTitle;
-  for (int r = 0; r < p.height; ++r)
-    for (int c = 0; c < p.width; ++c) {
-      const std::uint8_t s = p.cells[static_cast<std::size_t>(r) * p.width + c];
-      const Rgb colour = s == 3 ? kBoth : s == 2 ? kVal : s == 1 ? kTrain : kEmptyColor;
-      for (int dy = 0; dy < scale; ++dy)
-        for (int dx = 0; dx < scale; ++dx) {
-          std::uint8_t* px =
-              &figure.rgb[(static_cast<std::size_t>(y0 + r * scale + dy) * figure.width + x0 + c * scale + dx) * 3];
-          px[0] = colour.r;
-          px[1] = colour.g;
-          px[2] = colour.b;
-        }
-    }
+  PaintCells(figure, x0, y0, p.width, p.height, scale, [&](std::size_t at) {
+    const std::uint8_t s = p.cells[at];
+    return s == 3 ? kBoth : s == 2 ? kVal : s == 1 ? kTrain : kEmptyColor;
+  });
   cv::Mat mat(figure.height, figure.width, CV_8UC3, figure.rgb.data());
   Text(mat, p.title, kMargin, 19, 0.45);
-  const double bar_m = ScaleBarMetres(p.width * p.resolution_m);
-  const int bar_px = static_cast<int>(std::lround(bar_m / p.resolution_m * scale));
-  const int bar_y = y0 + panel_h + 18;
-  cv::line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
-  char label[32];
-  std::snprintf(label, sizeof label, "%g m", bar_m);
-  Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
+  DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
   const int lx = x0 + panel_w + kMargin;
   const std::pair<Rgb, const char*> entries[] = {
       {kTrain, "train only"}, {kVal, "val only"}, {kBoth, "train and val"}, {kEmptyColor, "neither"}};
-  for (int j = 0; j < 4; ++j) {
-    const int y = y0 + j * kRow;
-    cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
-    cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(entries[j].first), cv::FILLED);
-    Text(mat, entries[j].second, lx + kSwatch + 6, y + 10, 0.38);
-  }
+  for (int j = 0; j < 4; ++j) DrawLegendRow(mat, lx, y0, j, entries[j].first, entries[j].second);
   return figure;
 }
 
