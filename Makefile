@@ -16,9 +16,11 @@ CCACHE := $(if $(shell command -v ccache),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 # code of ours that other tests skip: the full synthetic-dataset round trips
 # (the same writer code runs in the small synth tests), the fused-map and
 # synthetic-city round trips (their C++ runs under the sanitizers in
-# bev_fuse_test, bev_fusemap_test and bev_synth_test), and the tests whose
-# work is in torch, Slurm and Chromium. The plain build runs all of them.
-ASAN_SKIP = ^(SmallDatasetTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test|py_fuse_e2e_test|py_synth_objects_test|py_synth_map_layers_test)
+# bev_fuse_test, bev_fusemap_test and bev_synth_test), the visibility truth
+# measurements (statistics over four scenes; the trace code runs under the
+# sanitizers in bev_visibility_test and every generate test), and the tests
+# whose work is in torch, Slurm and Chromium. The plain build runs all of them.
+ASAN_SKIP = ^(SmallDatasetTest|VisibilityTruthTest|NuScenesWriterTest.Blobs|ArgoverseRoundTripTest|py_slurm_test|py_bevforge_data_test|py_view_gallery_test|py_fuse_e2e_test|py_synth_objects_test|py_synth_map_layers_test)
 
 .PHONY: all deps configure build test test-fast asan-configure test-asan fuzz-build fuzz fuzz-short demo bench clean
 
