@@ -17,17 +17,20 @@ if(BEV_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # The sanitizer + libFuzzer build (fuzz/README.md): clang only. Everything gets
-# coverage instrumentation and ASan + UBSan (UB aborts, so the fuzzer sees it
-# as a crash); fuzz/ links the targets with -fsanitize=fuzzer, and the tests
-# and the CLI run under the same sanitizers (the coverage hooks are no-ops
-# outside a fuzzer): `make test` compiles the tree twice, not three times.
+# ASan + UBSan (UB aborts, so the fuzzer sees it as a crash); the modules the
+# fuzz targets feed (BEV_FUZZ_COVERAGE_MODULES, lib/CMakeLists.txt) also get
+# libFuzzer's coverage instrumentation. fuzz/ links the targets with
+# -fsanitize=fuzzer, and the tests and the CLI run under the same sanitizers
+# (the coverage hooks are no-ops outside a fuzzer): `make test` compiles the
+# tree twice, not three times. The compute modules (rasterising, visibility,
+# the synthetic world) stay uninstrumented for coverage: no parser runs there,
+# and its comparison hooks made the tests that build synthetic data crawl.
 option(BEV_FUZZ "Sanitizer build with the libFuzzer targets in fuzz/ (clang)" OFF)
 if(BEV_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "BEV_FUZZ=ON needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14)")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-                      -fno-sanitize-recover=all)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -9,6 +9,7 @@ function(bev_fuzzer name)
   target_compile_definitions(fuzz_${name} PRIVATE
                              BEV_FUZZ_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
   target_link_libraries(fuzz_${name} PRIVATE ${ARGN})
+  target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer-no-link)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
   set(BEV_FUZZERS ${BEV_FUZZERS} fuzz_${name} PARENT_SCOPE)
 endfunction()

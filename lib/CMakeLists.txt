@@ -25,6 +25,9 @@ function(bev_module name)
     add_library(bev_${name} STATIC ${lib_sources})
     target_include_directories(bev_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(bev_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+    if(BEV_FUZZ AND name IN_LIST BEV_FUZZ_COVERAGE_MODULES)
+      target_compile_options(bev_${name} PRIVATE -fsanitize=fuzzer-no-link)
+    endif()
   else()
     add_library(bev_${name} INTERFACE)
     target_include_directories(bev_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -41,6 +44,11 @@ function(bev_module name)
     target_link_libraries(bev_${name}_benchmark PRIVATE bev_${name} ${ARG_PRIVATE_DEPS} bev_testing benchmark::benchmark)
   endif()
 endfunction()
+
+# The modules whose code the fuzz targets (fuzz/) reach: the readers of
+# untrusted bytes and what they call. With BEV_FUZZ they carry libFuzzer's
+# coverage instrumentation; the others only the sanitizers.
+set(BEV_FUZZ_COVERAGE_MODULES core geom imageio scene dataset records viewer eval fuse fusemap)
 
 # Test-only helpers (fixture lookup, temp dirs). Not linked into the product.
 add_library(bev_testing STATIC testing/testing.cc)
