@@ -77,15 +77,23 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   if (crossings.empty()) return;
   // Bucket by row (counting sort), then sort each row's few crossings: a
   // global sort of (row, x) pairs dominated the cost on large map polygons.
-  row_start.assign(static_cast<std::size_t>(spec.rows) + 1, 0);
-  for (const auto& [row, x] : crossings) ++row_start[row + 1];
-  for (int r = 0; r < spec.rows; ++r) row_start[r + 1] += row_start[r];
+  // Only the rows the polygon crosses: most map polygons span a few rows.
+  int first_row = crossings.front().first, last_row = first_row;
+  for (const auto& [row, x] : crossings) {
+    first_row = std::min(first_row, row);
+    last_row = std::max(last_row, row);
+  }
+  const int num_rows = last_row - first_row + 1;
+  row_start.assign(static_cast<std::size_t>(num_rows) + 1, 0);
+  for (const auto& [row, x] : crossings) ++row_start[row - first_row + 1];
+  for (int r = 0; r < num_rows; ++r) row_start[r + 1] += row_start[r];
   xs.resize(crossings.size());
-  for (const auto& [row, x] : crossings) xs[row_start[row]++] = x;
-  // row_start[r] now holds the end of row r; row r begins where r - 1 ends.
+  for (const auto& [row, x] : crossings) xs[row_start[row - first_row]++] = x;
+  // row_start[r] now holds the end of row first_row + r; it begins where the
+  // row before ends.
   int begin = 0;
-  for (int row = 0; row < spec.rows; ++row) {
-    const int end = row_start[row];
+  for (int r = 0; r < num_rows; ++r) {
+    const int end = row_start[r];
     std::sort(xs.begin() + begin, xs.begin() + end);
     // Every closed ring crosses a scanline an even number of times, so pairs
     // within one row are (enter, exit) by the even-odd rule.
@@ -93,7 +101,7 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
     for (int i = begin; i + 1 < end; i += 2) {
       const int col_begin = FirstColAtOrAfter(spec, xs[i]);
       const int col_end = FirstColAtOrAfter(spec, xs[i + 1]);
-      if (col_begin < col_end) spans->push_back({row, col_begin, col_end});
+      if (col_begin < col_end) spans->push_back({first_row + r, col_begin, col_end});
     }
     begin = end;
   }
