@@ -492,16 +492,77 @@ class BoxShadows {
   std::vector<ShadowInterval> intervals_;
 };
 
-// The keyframe's bin of cell (row, col) of a size-wide row whose cells at and
-// after `split` have dx >= 0: the formula of the full pass's vectorised loop
-// (AzimuthBins::Of but for the zero-length guard), so both passes agree.
-inline int KeyframeBin(float dx, float dy, bool right, int per_quadrant, float per_quadrant_f) {
-  const float ax = std::abs(dx), ay = std::abs(dy);
-  const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
-  const bool odd = right != (dy >= 0);
-  const float sum = std::max(ax + ay, 1e-30f);
-  const float t = (odd ? ax : ay) / sum;
-  return quadrant * per_quadrant + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+// The cells the shadow rule classifies when sampled_grids ask for few: one
+// entry per cell a sampled grid reads (a cell read twice is classified twice,
+// the same way), with its centre in grid cells, grouped by the quadrant of
+// the keyframe's azimuth bins the centre lies in.
+struct CellList {
+  std::vector<std::uint32_t> index;  // into grid.observed
+  std::vector<float> centre_x;       // col + 0.5
+  std::vector<float> centre_y;       // row + 0.5
+  std::array<std::size_t, 5> quadrant_first{};  // quadrant q: entries [first[q], first[q + 1])
+  std::size_t size() const { return index.size(); }
+};
+
+// The keyframe's sweep, classified: its shadows, its boxes' shadows, and the
+// azimuth bins of its origin.
+struct KeyframeShadows {
+  const SweepShadows::BinProfile* profiles;
+  const ShadowInterval* intervals;
+  const int* box_first;
+  const ShadowInterval* box_intervals;
+  float origin_x, origin_y;  // cells
+  int per_quadrant;
+};
+
+// A cell centre's y: per cell, or one for a row.
+inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k]; }
+inline float CentreY(float centre_y, std::size_t) { return centre_y; }
+
+// The keyframe's state of n cells with centres (centre_x[k], CentreY(centre_y, k))
+// in grid cells, all in bin quadrant `quadrant` (AzimuthBins::Of), into
+// out[k]; bins: scratch of n. The one classification loop of both passes
+// (every cell, half a row at a time, or the listed cells).
+template <typename CentreYs>
+void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* centre_x,
+                      CentreYs centre_y, std::size_t n, int* bins, std::uint8_t* out) {
+  const float fox = key.origin_x, foy = key.origin_y;
+  const int per_quadrant = key.per_quadrant;
+  const float per_quadrant_f = static_cast<float>(per_quadrant);
+  // The bins first, in a loop the compiler vectorises (one quadrant: no
+  // per-cell sign tests): AzimuthBins::Of's formula but for its zero-length
+  // guard, never met at a cell centre.
+  const bool right = quadrant == 0 || quadrant == 3;  // dx >= 0
+  const bool up = quadrant <= 1;                      // dy >= 0
+  const bool odd = right != up;
+  const int base = quadrant * per_quadrant;
+  for (std::size_t k = 0; k < n; ++k) {
+    const float ax = std::abs(centre_x[k] - fox);
+    const float ay = std::abs(CentreY(centre_y, k) - foy);
+    const float sum = std::max(ax + ay, 1e-30f);
+    const float t = (odd ? ax : ay) / sum;
+    bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+  }
+  // Branch-free but for bins with a second shadow (rare).
+  const SweepShadows::BinProfile* profiles = key.profiles;
+  const ShadowInterval* intervals = key.intervals;
+  const int* box_first = key.box_first;
+  const ShadowInterval* box_intervals = key.box_intervals;
+  for (std::size_t k = 0; k < n; ++k) {
+    const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
+    const float range2 = dx * dx + dy * dy;
+    const int b = bins[k];
+    const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
+    bool boxed = false;
+    for (int i = box_first[b]; i < box_first[b + 1]; ++i)
+      boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
+    out[k] = boxed ? kHidden : state_here;
+  }
+}
+
+// The quadrant of AzimuthBins::Of of the direction (dx, dy).
+inline int QuadrantOf(float dx, float dy) {
+  return dy >= 0 ? (dx >= 0 ? 0 : 1) : (dx < 0 ? 2 : 3);
 }
 
 // Column where dx = col + 0.5 - fox turns >= 0 (the float test of the cell loops).
@@ -511,173 +572,104 @@ int FirstColumnRightOf(float fox, int size) {
   return split;
 }
 
-// Row and column of ascending row-major cell indices without a division per
-// cell: the row advances as the indices pass each row's end.
-struct RowWalk {
-  explicit RowWalk(int size) : size(static_cast<std::uint32_t>(size)), row_end(size) {}
-  int ColumnOf(std::uint32_t cell) {
-    while (cell >= row_end) {
-      ++row;
-      row_end += size;
-    }
-    return static_cast<int>(cell - (row_end - size));
-  }
-  std::uint32_t size;
-  std::uint32_t row_end;  // first cell after `row`
-  int row = 0;
-};
+// A sweep's origin in grid cells.
+Eigen::Vector2d OriginInCells(const SweepView& sweep, const ObservationGrid& grid,
+                              double* origin_z = nullptr) {
+  const Eigen::Vector3d origin = sweep.world_from_points * sweep.origin_in_points;
+  if (origin_z != nullptr) *origin_z = origin.z();
+  const double inv_res = 1.0 / grid.resolution_m;
+  return {(origin.x() - grid.x_min_m) * inv_res, (origin.y() - grid.y_min_m) * inv_res};
+}
 
-// The shadow rule on the listed cells only (row-major indices, sampled_grids):
-// the same per-cell arithmetic as the full pass below, cell by cell.
-void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& options,
-                    const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
-                    const std::vector<std::uint32_t>& cells, ObservationGrid* grid,
-                    TraceStats* stats) {
-  const double inv_res = 1.0 / grid->resolution_m;
+// The shadow rule on every cell of the grid (cells == nullptr) or on the
+// listed cells only (sampled_grids): the same per-cell arithmetic either way.
+void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
+                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                  const CellList* cells, ObservationGrid* grid, TraceStats* stats) {
   const int size = grid->size;
+  const std::size_t num_states = cells != nullptr ? cells->size() : grid->observed.size();
   thread_local std::vector<std::uint8_t> state;
-  state.assign(cells.size(), kUndecided);
+  state.assign(num_states, kUndecided);
   thread_local SweepShadows shadows;
   thread_local BoxShadows boxes;
+  // Per half row of the full pass, or per chunk of listed cells (kept in L1).
+  constexpr std::size_t kChunk = 1024;
+  thread_local std::vector<int> bins_scratch;
+  thread_local std::vector<float> row_x;
   const AzimuthBins bins(options.azimuth_bin_rad);
-  const int per_quadrant = bins.per_quadrant();
-  const float per_quadrant_f = static_cast<float>(per_quadrant);
   std::size_t first = 0;
   for (std::size_t s = 0; s < sweeps.size(); ++s) {
-    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
-    const double ox = (origin.x() - grid->x_min_m) * inv_res;
-    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    double oz = 0;
+    const Eigen::Vector2d origin = OriginInCells(sweeps[s], *grid, &oz);
+    const double ox = origin.x(), oy = origin.y();
     const std::size_t count = sweeps[s].points.size();
-    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
-                  grid->resolution_m, stats);
+    shadows.Build(world, first, count, ground, bins, ox, oy, oz, options, grid->resolution_m, stats);
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
-      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
-      const int split = FirstColumnRightOf(fox, size);
-      const SweepShadows::BinProfile* profiles = shadows.profiles();
-      const ShadowInterval* intervals = shadows.intervals();
-      const int* box_first = boxes.first();
-      const ShadowInterval* box_intervals = boxes.intervals();
-      RowWalk walk(size);
-      for (std::size_t k = 0; k < cells.size(); ++k) {
-        const int col = walk.ColumnOf(cells[k]);
-        const float dy = static_cast<float>(walk.row) + 0.5f - foy;
-        const float dx = static_cast<float>(col) + 0.5f - fox;
-        const int b = KeyframeBin(dx, dy, col >= split, per_quadrant, per_quadrant_f);
-        const float range2 = dx * dx + dy * dy;
-        const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
-        bool boxed = false;
-        for (int i = box_first[b]; i < box_first[b + 1]; ++i)
-          boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
-        state[k] = boxed ? kHidden : state_here;
+      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz);
+      const KeyframeShadows key{shadows.profiles(), shadows.intervals(), boxes.first(),
+                                boxes.intervals(), fox, foy, bins.per_quadrant()};
+      if (cells != nullptr) {
+        bins_scratch.resize(kChunk);
+        for (int q = 0; q < 4; ++q)
+          for (std::size_t k = cells->quadrant_first[q]; k < cells->quadrant_first[q + 1]; k += kChunk)
+            ClassifyKeyframe(key, q, cells->centre_x.data() + k, cells->centre_y.data() + k,
+                             std::min(kChunk, cells->quadrant_first[q + 1] - k), bins_scratch.data(),
+                             state.data() + k);
+      } else {
+        bins_scratch.resize(size);
+        row_x.resize(size);
+        for (int col = 0; col < size; ++col) row_x[col] = static_cast<float>(col) + 0.5f;
+        const int split = FirstColumnRightOf(fox, size);
+        for (int row = 0; row < size; ++row) {
+          const float centre_y = static_cast<float>(row) + 0.5f;
+          const bool up = centre_y - foy >= 0;
+          std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
+          ClassifyKeyframe(key, up ? 1 : 2, row_x.data(), centre_y, split, bins_scratch.data(), out);
+          ClassifyKeyframe(key, up ? 0 : 3, row_x.data() + split, centre_y, size - split,
+                           bins_scratch.data(), out + split);
+        }
       }
       continue;
     }
     // Earlier sweeps: only the cells the keyframe left undecided.
-    RowWalk walk(size);
-    for (std::size_t k = 0; k < cells.size(); ++k) {
-      if (state[k] != kUndecided) continue;
-      const int col = walk.ColumnOf(cells[k]);
-      const float dy = static_cast<float>(walk.row) + 0.5f - foy;
-      const float dx = static_cast<float>(col) + 0.5f - fox;
-      if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) state[k] = kSeen;
+    auto observe = [&](std::uint8_t* p, float centre_x, float centre_y) {
+      const float dx = centre_x - fox, dy = centre_y - foy;
+      if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+    };
+    if (cells != nullptr) {
+      for (std::size_t k = 0; k < num_states; ++k)
+        if (state[k] == kUndecided) observe(&state[k], cells->centre_x[k], cells->centre_y[k]);
+      continue;
     }
-  }
-  std::uint8_t* observed = grid->observed.data();
-  for (std::size_t k = 0; k < cells.size(); ++k) observed[cells[k]] = state[k] == kSeen;
-}
-
-void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
-                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
-                  ObservationGrid* grid, TraceStats* stats) {
-  const double inv_res = 1.0 / grid->resolution_m;
-  const int size = grid->size;
-  thread_local std::vector<std::uint8_t> state;
-  state.assign(grid->observed.size(), kUndecided);
-  thread_local SweepShadows shadows;
-  thread_local std::vector<int> bin_row;
-  thread_local BoxShadows boxes;
-  const AzimuthBins bins(options.azimuth_bin_rad);
-  std::size_t first = 0;
-  for (std::size_t s = 0; s < sweeps.size(); ++s) {
-    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
-    const double ox = (origin.x() - grid->x_min_m) * inv_res;
-    const double oy = (origin.y() - grid->y_min_m) * inv_res;
-    const std::size_t count = sweeps[s].points.size();
-    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
-                  grid->resolution_m, stats);
-    first += count;
-    const bool keyframe = s == 0;
-    if (keyframe) boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
-    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
-    const int split = FirstColumnRightOf(fox, size);
-    const int per_quadrant = bins.per_quadrant();
-    const float per_quadrant_f = static_cast<float>(per_quadrant);
-    bin_row.resize(size);
     for (int row = 0; row < size; ++row) {
-      const float dy = static_cast<float>(row) + 0.5f - foy;
+      // Few cells are undecided; memchr skips the rest.
       std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
-      if (keyframe) {
-        // Every cell is undecided: the bins of the row's
-        // two halves, each of one quadrant, in a loop the compiler
-        // vectorises; AzimuthBins::Of's formula.
-        const float ay = std::abs(dy);
-        for (int half = 0; half < 2; ++half) {
-          const bool right = half == 1;  // dx >= 0
-          const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
-          const bool odd = right != (dy >= 0);
-          const int base = quadrant * per_quadrant;
-          const int c0 = right ? split : 0, c1 = right ? size : split;
-          int* bins_out = bin_row.data();
-          for (int col = c0; col < c1; ++col) {
-            const float ax = std::abs(static_cast<float>(col) + 0.5f - fox);
-            const float sum = std::max(ax + ay, 1e-30f);
-            const float t = (odd ? ax : ay) / sum;
-            bins_out[col] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
-          }
-        }
-        // Branch-free but for bins with a second shadow (rare).
-        const SweepShadows::BinProfile* profiles = shadows.profiles();
-        const ShadowInterval* intervals = shadows.intervals();
-        const int* row_bins = bin_row.data();
-        const int* box_first = boxes.first();
-        const ShadowInterval* box_intervals = boxes.intervals();
-        for (int col = 0; col < size; ++col) {
-          const float dx = static_cast<float>(col) + 0.5f - fox;
-          const float range2 = dx * dx + dy * dy;
-          const int b = row_bins[col];
-          const std::uint8_t state_here =
-              SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
-          bool boxed = false;
-          for (int i = box_first[b]; i < box_first[b + 1]; ++i)
-            boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
-          out[col] = boxed ? kHidden : state_here;
-        }
-        continue;
-      }
-      // Earlier sweeps: only the cells the keyframe left undecided (few;
-      // memchr skips the rest).
       std::uint8_t* const row_end = out + size;
+      const float centre_y = static_cast<float>(row) + 0.5f;
       for (auto* p = static_cast<std::uint8_t*>(std::memchr(out, kUndecided, size)); p != nullptr;
            p = static_cast<std::uint8_t*>(std::memchr(p + 1, kUndecided, row_end - p - 1))) {
-        const float dx = static_cast<float>(p - out) + 0.5f - fox;
-        if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+        observe(p, static_cast<float>(p - out) + 0.5f, centre_y);
         if (p + 1 == row_end) break;
       }
     }
   }
   std::uint8_t* observed = grid->observed.data();
   const std::uint8_t* final_state = state.data();
-  const std::size_t cells = state.size();
-  for (std::size_t i = 0; i < cells; ++i) observed[i] = final_state[i] == kSeen;
+  if (cells != nullptr) {
+    const std::uint32_t* index = cells->index.data();
+    for (std::size_t k = 0; k < num_states; ++k) observed[index[k]] = final_state[k] == kSeen;
+  } else {
+    for (std::size_t i = 0; i < num_states; ++i) observed[i] = final_state[i] == kSeen;
+  }
 }
 
 // Whether classifying only the cells of `sampled` beats the full pass over
 // `num_cells`: a listed cell costs about twice a cell of the full pass (its
-// bin is not vectorised, its index is gathered), so when the grids hold at
-// most a quarter of the cells (an ego grid at 0.5 m holds 12 % of its 0.25 m
-// trace; six camera grids hold about all of theirs).
+// centre is stored and loaded, its state scattered), so when the grids hold
+// at most a quarter of the cells (an ego grid at 0.5 m holds 12 % of its
+// 0.25 m trace; six camera grids hold about all of theirs).
 bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells) {
   if (sampled.empty()) return false;
   std::size_t upper_bound = 0;  // distinct cells read, at most
@@ -686,44 +678,42 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
   return 4 * upper_bound <= num_cells;
 }
 
-// The indices of the nonzero marks[0, n), ascending, into *cells.
-void GatherMarks(const std::uint8_t* marks, std::size_t n, std::vector<std::uint32_t>* cells) {
-  static_assert(std::endian::native == std::endian::little, "mark k of a word is its byte k");
-  // Gathered eight marks at a time: most words of a sparse grid are empty.
-  cells->clear();
-  std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    std::uint64_t word;
-    std::memcpy(&word, marks + i, 8);
-    while (word != 0) {
-      const int bit = __builtin_ctzll(word);
-      cells->push_back(static_cast<std::uint32_t>(i + bit / 8));
-      word &= ~(std::uint64_t{0xff} << (bit & ~7));
-    }
-  }
-  for (; i < n; ++i)
-    if (marks[i] != 0) cells->push_back(static_cast<std::uint32_t>(i));
-}
-
-// The cells of `grid` that `sampled` reads, each once, in row-major order.
-const std::vector<std::uint32_t>& SampledCells(const ObservationGrid& grid,
-                                               std::span<const SampledGrid> sampled) {
-  thread_local std::vector<std::uint8_t> wanted;
-  thread_local std::vector<std::uint32_t> cells;
-  // All zero between calls (the marks are cleared after gathering), so only a
-  // new size costs a full clear.
-  if (wanted.size() != grid.observed.size()) wanted.assign(grid.observed.size(), 0);
-  std::uint8_t* marks = wanted.data();
+// The cells of `grid` that `sampled` reads, grouped by the quadrant of the
+// keyframe's bins (origin (fox, foy) in cells), in the grids' walk order
+// within a quadrant.
+const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
+                             float fox, float foy) {
+  thread_local CellList cells;
+  struct Walked {
+    std::uint32_t index;
+    float centre_x, centre_y;
+    int quadrant;
+  };
+  thread_local std::vector<Walked> walked;
+  walked.clear();
+  std::array<std::size_t, 4> count{};
+  const std::uint32_t size = static_cast<std::uint32_t>(grid.size);
   for (const SampledGrid& g : sampled)
-    ForEachSampledCell(grid, g.spec, g.world_from_bev, g.point,
-                       [marks](std::size_t, std::size_t cell) { marks[cell] = 1; });
-  try {
-    GatherMarks(marks, wanted.size(), &cells);
-  } catch (...) {  // out of memory: leave no marks behind for the next call
-    wanted.assign(wanted.size(), 0);
-    throw;
+    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point, [&](std::size_t, int col, int row) {
+      const float centre_x = static_cast<float>(col) + 0.5f, centre_y = static_cast<float>(row) + 0.5f;
+      const int q = QuadrantOf(centre_x - fox, centre_y - foy);
+      walked.push_back({static_cast<std::uint32_t>(row) * size + static_cast<std::uint32_t>(col),
+                        centre_x, centre_y, q});
+      ++count[q];
+    });
+  cells.quadrant_first[0] = 0;
+  for (int q = 0; q < 4; ++q) cells.quadrant_first[q + 1] = cells.quadrant_first[q] + count[q];
+  cells.index.resize(walked.size());
+  cells.centre_x.resize(walked.size());
+  cells.centre_y.resize(walked.size());
+  std::array<std::size_t, 4> fill;
+  std::copy_n(cells.quadrant_first.begin(), 4, fill.begin());
+  for (const Walked& w : walked) {
+    const std::size_t to = fill[w.quadrant]++;
+    cells.index[to] = w.index;
+    cells.centre_x[to] = w.centre_x;
+    cells.centre_y[to] = w.centre_y;
   }
-  for (const std::uint32_t cell : cells) marks[cell] = 0;
   return cells;
 }
 
@@ -768,10 +758,13 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   if (options.rule == VisibilityRule::kGroundTrace)
     TraceGroundBand(sweeps, options, world, ground, &grid, &local);
   else if (!SparseIsCheaper(options.sampled_grids, grid.observed.size()))
-    TraceShadows(sweeps, options, world, ground, &grid, &local);
-  else
-    TraceShadowsAt(sweeps, options, world, ground, SampledCells(grid, options.sampled_grids), &grid,
-                   &local);
+    TraceShadows(sweeps, options, world, ground, nullptr, &grid, &local);
+  else {
+    const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
+    const CellList& cells = SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
+                                         static_cast<float>(origin.y()));
+    TraceShadows(sweeps, options, world, ground, &cells, &grid, &local);
+  }
   if (stats != nullptr) {
     *stats = local;
     stats->num_points = static_cast<int>(total);

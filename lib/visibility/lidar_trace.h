@@ -191,13 +191,14 @@ void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, 
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point);
 
-// Calls visit(index, cell) for every cell of `spec` (row-major index) whose
-// point (centre or lower corner), mapped to the world through world_from_bev,
-// lies in `grid`: cell = the index in grid.observed it falls in. ObservedMask's walk, shared
-// with the trace (sampled_grids) so both pick the same cells.
+// Calls visit(index, col, row) for every cell of `spec` (row-major index)
+// whose point (centre or lower corner), mapped to the world through
+// world_from_bev, lies in `grid`: (col, row) = the cell of `grid` it falls in.
+// ObservedMask's walk, shared with the trace (sampled_grids) so both pick the
+// same cells.
 template <typename Visit>
-void ForEachSampledCell(const ObservationGrid& grid, const GridSpec& spec,
-                        const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
+void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
+                            const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
   const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
   const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
   const double inv_res = 1.0 / grid.resolution_m;
@@ -213,9 +214,21 @@ void ForEachSampledCell(const ObservationGrid& grid, const GridSpec& spec,
     const std::size_t row_start = static_cast<std::size_t>(row) * spec.cols;
     for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy) {
       if (!(gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size)) continue;
-      visit(row_start + col, static_cast<std::size_t>(gy) * grid.size + static_cast<std::size_t>(gx));
+      visit(row_start + col, static_cast<int>(gx), static_cast<int>(gy));
     }
   }
+}
+
+// The same walk as visit(index, cell): cell = the index in grid.observed.
+template <typename Visit>
+void ForEachSampledCell(const ObservationGrid& grid, const GridSpec& spec,
+                        const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
+  const std::size_t size = static_cast<std::size_t>(grid.size);
+  ForEachSampledGridCell(grid, spec, world_from_bev, point,
+                         [&visit, size](std::size_t index, int col, int row) {
+                           visit(index, static_cast<std::size_t>(row) * size +
+                                            static_cast<std::size_t>(col));
+                         });
 }
 
 template <typename Visit>
