@@ -326,19 +326,22 @@ MapIndex::MapIndex(const std::vector<scene::MapPolygon>& polygons, std::vector<s
     for (auto& [name, layer] : line_layers) devkit_layers_.emplace(name, geom::DevkitMapLayer::Lines(layer));
   }
   for (scene::MapLine& line : lines) {
-    IndexedLine indexed{std::move(line), 0, 0, 0, 0};
-    const auto& pts = indexed.line.world;
+    const auto& pts = line.world;
     if (pts.empty()) continue;
-    indexed.x_min = indexed.x_max = pts[0].x();
-    indexed.y_min = indexed.y_max = pts[0].y();
+    geom::Envelope box{pts[0].x(), pts[0].y(), pts[0].x(), pts[0].y()};
     for (const geom::Point2& p : pts) {
-      indexed.x_min = std::min(indexed.x_min, p.x());
-      indexed.x_max = std::max(indexed.x_max, p.x());
-      indexed.y_min = std::min(indexed.y_min, p.y());
-      indexed.y_max = std::max(indexed.y_max, p.y());
+      box.x_min = std::min(box.x_min, p.x());
+      box.x_max = std::max(box.x_max, p.x());
+      box.y_min = std::min(box.y_min, p.y());
+      box.y_max = std::max(box.y_max, p.y());
     }
-    const std::string layer = indexed.line.layer;
-    lines_[layer].push_back(std::move(indexed));
+    LineLayer& layer = lines_[line.layer];
+    layer.envelopes.push_back(box);
+    layer.lines.push_back(std::move(line));
+  }
+  for (auto& [name, layer] : lines_) {
+    layer.index = std::make_unique<geom::EnvelopeIndex>(layer.envelopes);
+    layer.envelopes = {};
   }
   std::vector<geom::IndexedPolygon> indexed;
   indexed.reserve(polygons.size());
@@ -367,8 +370,8 @@ std::vector<const scene::MapLine*> MapIndex::LinesNear(std::string_view name,
     y0 = std::min(y0, p.y());
     y1 = std::max(y1, p.y());
   }
-  for (const IndexedLine& l : it->second)
-    if (l.x_max >= x0 && l.x_min <= x1 && l.y_max >= y0 && l.y_min <= y1) out.push_back(&l.line);
+  const LineLayer& layer = it->second;
+  for (const int id : layer.index->Query({x0, y0, x1, y1})) out.push_back(&layer.lines[id]);
   return out;
 }
 

@@ -13,6 +13,7 @@
 #include "core/grid.h"
 #include "core/grid_spec.h"
 #include "geom/devkit_patch.h"
+#include "geom/envelope_index.h"
 #include "geom/polygon_index.h"
 #include "geom/view.h"
 #include "core/layer_set.h"
@@ -84,17 +85,18 @@ class MapIndex {
   const geom::DevkitMapLayer* DevkitLayer(std::string_view name) const;
 
  private:
-  struct IndexedLine {
-    scene::MapLine line;
-    double x_min, y_min, x_max, y_max;
+  // One line layer: its lines in map order and their envelopes' tree.
+  struct LineLayer {
+    std::vector<scene::MapLine> lines;
+    std::vector<geom::Envelope> envelopes;  // by line, until the tree is built
+    std::unique_ptr<geom::EnvelopeIndex> index;
   };
   std::vector<std::string> layer_names_;  // group g = layer_names_[g]
   std::vector<std::string> polygon_tokens_;  // by polygon id (input order)
   std::vector<std::vector<RecordField>> polygon_fields_;
   std::unique_ptr<geom::PolygonIndex> index_;
-  // Lines by layer name. A box test per line per label: a location's few
-  // thousand dividers cost microseconds, no tree needed.
-  std::map<std::string, std::vector<IndexedLine>, std::less<>> lines_;
+  // Lines by layer name, spatially indexed like the polygons.
+  std::map<std::string, LineLayer, std::less<>> lines_;
   std::map<std::string, geom::DevkitMapLayer, std::less<>> devkit_layers_;
 };
 

@@ -3,6 +3,8 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <random>
+#include <string>
 #include <vector>
 
 #include "labels/label_view.h"
@@ -818,6 +820,55 @@ TEST(LabelGroundViewTest, WideLayerSetsSetBitsAboveFifteen) {
     }
   EXPECT_EQ(cars, 16);  // 4 x 4 centres of 0.5 m inside 2 m x 2 m
   EXPECT_EQ((label.at(29, 20) >> 19) & 1, 1u);  // ego (4.75, 0.25)
+}
+
+
+// MapIndex::LinesNear through its tree equals the plain scan it replaced:
+// the lines of the layer, in map order, whose bounding box meets the window's.
+TEST(MapIndexTest, LinesNearEqualsABoundingBoxScanOfRandomLines) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> coord(-400, 400), step(-25, 25), angle(0, 2 * std::numbers::pi);
+  std::uniform_int_distribution<int> num_points(1, 6);
+  std::vector<scene::MapLine> lines;
+  for (int i = 0; i < 2000; ++i) {
+    scene::MapLine line{i % 3 == 0 ? "lane_divider" : "road_divider", {}, std::to_string(i)};
+    double x = coord(rng), y = coord(rng);
+    for (int k = num_points(rng); k > 0; --k, x += step(rng), y += step(rng)) line.world.emplace_back(x, y);
+    lines.push_back(line);
+  }
+  const MapIndex index({}, lines);
+  int hits = 0;
+  for (int q = 0; q < 300; ++q) {
+    // A rotated 100 m x 60 m window, as a view's.
+    const geom::Point2 centre(coord(rng), coord(rng));
+    const double a = angle(rng);
+    const Eigen::Vector2d u(std::cos(a), std::sin(a)), v(-std::sin(a), std::cos(a));
+    const geom::Quad window = {centre - 50 * u - 30 * v, centre + 50 * u - 30 * v,
+                               centre + 50 * u + 30 * v, centre - 50 * u + 30 * v};
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (const geom::Point2& p : window) {
+      x0 = std::min(x0, p.x()), y0 = std::min(y0, p.y());
+      x1 = std::max(x1, p.x()), y1 = std::max(y1, p.y());
+    }
+    for (const char* layer : {"road_divider", "lane_divider"}) {
+      std::vector<std::string> want;
+      for (const scene::MapLine& line : lines) {
+        if (line.layer != layer) continue;
+        double lx0 = 1e300, ly0 = 1e300, lx1 = -1e300, ly1 = -1e300;
+        for (const geom::Point2& p : line.world) {
+          lx0 = std::min(lx0, p.x()), ly0 = std::min(ly0, p.y());
+          lx1 = std::max(lx1, p.x()), ly1 = std::max(ly1, p.y());
+        }
+        if (lx1 >= x0 && lx0 <= x1 && ly1 >= y0 && ly0 <= y1) want.push_back(line.token);
+      }
+      std::vector<std::string> got;
+      for (const scene::MapLine* line : index.LinesNear(layer, window)) got.push_back(line->token);
+      ASSERT_EQ(got, want) << "query " << q << " " << layer;
+      hits += static_cast<int>(got.size());
+    }
+  }
+  EXPECT_GT(hits, 1000);  // the windows meet lines, not only empty answers
+  EXPECT_TRUE(index.LinesNear("stop_line", geom::Quad{}).empty());
 }
 
 }  // namespace
