@@ -23,29 +23,37 @@ class GroundHeight {
         size_(std::max(1, static_cast<int>(std::ceil(extent_m / cell_m)))),
         lowest_(static_cast<std::size_t>(size_) * size_, kNone) {}
 
-  void Add(float x, float y, float z) {
+  // The coarse cell of (x, y) (for AtCell), -1 outside the grid.
+  int Add(float x, float y, float z) {
     const int i = Index(x, y);
     if (i >= 0) lowest_[i] = std::min(lowest_[i], z);
+    return i;
   }
 
   void Finish() {
-    std::vector<float> blurred(lowest_.size(), kNone);
+    // The block minimum as a row pass then a column pass: min is exact and
+    // (no NaN gets into lowest_: std::min keeps the old value) order-free.
+    std::vector<float> rows(lowest_.size(), kNone);
+    for (int r = 0; r < size_; ++r)
+      for (int c = 0; c < size_; ++c) {
+        float m = kNone;
+        for (int cc = std::max(0, c - radius_); cc <= std::min(size_ - 1, c + radius_); ++cc)
+          m = std::min(m, lowest_[r * size_ + cc]);
+        rows[r * size_ + c] = m;
+      }
     for (int r = 0; r < size_; ++r)
       for (int c = 0; c < size_; ++c) {
         float m = kNone;
         for (int rr = std::max(0, r - radius_); rr <= std::min(size_ - 1, r + radius_); ++rr)
-          for (int cc = std::max(0, c - radius_); cc <= std::min(size_ - 1, c + radius_); ++cc)
-            m = std::min(m, lowest_[rr * size_ + cc]);
-        blurred[r * size_ + c] = m;
+          m = std::min(m, rows[rr * size_ + c]);
+        lowest_[r * size_ + c] = m;
       }
-    lowest_.swap(blurred);
   }
 
   // The ground under (x, y); +inf outside the grid (such returns are not traced).
-  float At(float x, float y) const {
-    const int i = Index(x, y);
-    return i >= 0 ? lowest_[i] : kNone;
-  }
+  float At(float x, float y) const { return AtCell(Index(x, y)); }
+  // The same for the cell Add returned.
+  float AtCell(int i) const { return i >= 0 ? lowest_[i] : kNone; }
 
  private:
   static constexpr float kNone = std::numeric_limits<float>::infinity();
@@ -163,8 +171,10 @@ class SweepShadows {
  public:
   // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
   // in cells and oz in metres.
-  void Build(const std::vector<Eigen::Vector3f>& world, std::size_t first, std::size_t count,
-             const GroundHeight& ground, const AzimuthBins& bins, double ox, double oy, double oz,
+  // ground_cells[i]: what ground.Add returned for world[i].
+  void Build(const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+             std::size_t first, std::size_t count, const GroundHeight& ground,
+             const AzimuthBins& bins, double ox, double oy, double oz,
              const TraceOptions& options, double resolution_m, TraceStats* stats) {
     const int num_bins = bins.count();
     const float inv_res = static_cast<float>(1.0 / resolution_m);
@@ -181,7 +191,7 @@ class SweepShadows {
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count; ++i) {
       const Eigen::Vector3f& w = world[first + i];
-      const float ground_z = ground.At(w.x(), w.y());
+      const float ground_z = ground.AtCell(ground_cells[first + i]);
       bin_of_[i] = -1;
       if (ground_z == kInf) continue;  // outside the grid
       const float dx = w.x() * inv_res - fox;
@@ -407,8 +417,14 @@ class BoxShadows {
     first_.assign(num_bins + 1, 0);
     entries_.clear();
     if (boxes.empty()) return;
+    if (directions_per_quadrant_ != bins.per_quadrant()) {
+      // The unit centre direction of every bin, once per bin width.
+      directions_per_quadrant_ = bins.per_quadrant();
+      directions_.resize(num_bins);
+      for (int b = 0; b < num_bins; ++b)
+        directions_[b] = BinDirection(b, directions_per_quadrant_).normalized();
+    }
     const double inv_res = 1.0 / grid.resolution_m;
-    const Eigen::Vector2d origin(ox, oy);
     for (const ObstacleBox& box : boxes) {
       std::vector<Eigen::Vector2d> corners;
       for (const Eigen::Vector2d& p : box.footprint_world)
@@ -444,8 +460,11 @@ class BoxShadows {
         edges_.push_back({e, e.x() * -a.y() - e.y() * -a.x()});
       }
       for (int d = lo; d <= hi; ++d) {
-        const int b = ((b0 + d) % num_bins + num_bins) % num_bins;
-        const Eigen::Vector2d dir = BinDirection(b, bins.per_quadrant()).normalized();
+        // b0 + d mod num_bins: |d| <= num_bins / 2, so one wrap at most.
+        int b = b0 + d;
+        if (b < 0) b += num_bins;
+        if (b >= num_bins) b -= num_bins;
+        const Eigen::Vector2d& dir = directions_[b];
         // Cyrus-Beck: the ray t * dir against the hull's inner half-planes.
         double t_in = 0, t_out = std::numeric_limits<double>::infinity();
         for (const Edge& edge : edges_) {
@@ -487,20 +506,27 @@ class BoxShadows {
     double num;
   };
   std::vector<Edge> edges_;
+  std::vector<Eigen::Vector2d> directions_;  // by bin
+  int directions_per_quadrant_ = 0;          // the bins of directions_
   std::vector<Entry> entries_;
   std::vector<int> first_, fill_;
   std::vector<ShadowInterval> intervals_;
 };
 
 // The cells the shadow rule classifies when sampled_grids ask for few: one
-// entry per cell a sampled grid reads (a cell read twice is classified twice,
-// the same way), with its centre in grid cells, grouped by the quadrant of
-// the keyframe's azimuth bins the centre lies in.
+// entry per cell a sampled grid reads, in the grids' walk order (a cell read
+// twice is classified twice, the same way), with its centre in grid cells,
+// cut into runs of one quadrant of the keyframe's azimuth bins (a grid row
+// crosses the origin's axes at most twice).
 struct CellList {
+  struct Run {
+    std::size_t first;  // entries [first, the next run's first)
+    int quadrant;
+  };
   std::vector<std::uint32_t> index;  // into grid.observed
   std::vector<float> centre_x;       // col + 0.5
   std::vector<float> centre_y;       // row + 0.5
-  std::array<std::size_t, 5> quadrant_first{};  // quadrant q: entries [first[q], first[q + 1])
+  std::vector<Run> runs;
   std::size_t size() const { return index.size(); }
 };
 
@@ -584,8 +610,8 @@ Eigen::Vector2d OriginInCells(const SweepView& sweep, const ObservationGrid& gri
 // The shadow rule on every cell of the grid (cells == nullptr) or on the
 // listed cells only (sampled_grids): the same per-cell arithmetic either way.
 void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
-                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
-                  const CellList* cells, ObservationGrid* grid, TraceStats* stats) {
+                  const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+                  const GroundHeight& ground, const CellList* cells, ObservationGrid* grid, TraceStats* stats) {
   const int size = grid->size;
   const std::size_t num_states = cells != nullptr ? cells->size() : grid->observed.size();
   thread_local std::vector<std::uint8_t> state;
@@ -603,7 +629,8 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     const Eigen::Vector2d origin = OriginInCells(sweeps[s], *grid, &oz);
     const double ox = origin.x(), oy = origin.y();
     const std::size_t count = sweeps[s].points.size();
-    shadows.Build(world, first, count, ground, bins, ox, oy, oz, options, grid->resolution_m, stats);
+    shadows.Build(world, ground_cells, first, count, ground, bins, ox, oy, oz, options,
+                  grid->resolution_m, stats);
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
@@ -612,11 +639,13 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
                                 boxes.intervals(), fox, foy, bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
-        for (int q = 0; q < 4; ++q)
-          for (std::size_t k = cells->quadrant_first[q]; k < cells->quadrant_first[q + 1]; k += kChunk)
-            ClassifyKeyframe(key, q, cells->centre_x.data() + k, cells->centre_y.data() + k,
-                             std::min(kChunk, cells->quadrant_first[q + 1] - k), bins_scratch.data(),
-                             state.data() + k);
+        for (std::size_t r = 0; r < cells->runs.size(); ++r) {
+          const std::size_t end = r + 1 < cells->runs.size() ? cells->runs[r + 1].first : num_states;
+          for (std::size_t k = cells->runs[r].first; k < end; k += kChunk)
+            ClassifyKeyframe(key, cells->runs[r].quadrant, cells->centre_x.data() + k,
+                             cells->centre_y.data() + k, std::min(kChunk, end - k),
+                             bins_scratch.data(), state.data() + k);
+        }
       } else {
         bins_scratch.resize(size);
         row_x.resize(size);
@@ -678,42 +707,29 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
   return 4 * upper_bound <= num_cells;
 }
 
-// The cells of `grid` that `sampled` reads, grouped by the quadrant of the
-// keyframe's bins (origin (fox, foy) in cells), in the grids' walk order
-// within a quadrant.
+// The cells of `grid` that `sampled` reads, in the grids' walk order, cut
+// into runs of one quadrant of the keyframe's bins (origin (fox, foy) in cells).
 const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
                              float fox, float foy) {
   thread_local CellList cells;
-  struct Walked {
-    std::uint32_t index;
-    float centre_x, centre_y;
-    int quadrant;
-  };
-  thread_local std::vector<Walked> walked;
-  walked.clear();
-  std::array<std::size_t, 4> count{};
+  cells.index.clear();
+  cells.centre_x.clear();
+  cells.centre_y.clear();
+  cells.runs.clear();
   const std::uint32_t size = static_cast<std::uint32_t>(grid.size);
+  int last_quadrant = -1;
   for (const SampledGrid& g : sampled)
     ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point, [&](std::size_t, int col, int row) {
       const float centre_x = static_cast<float>(col) + 0.5f, centre_y = static_cast<float>(row) + 0.5f;
       const int q = QuadrantOf(centre_x - fox, centre_y - foy);
-      walked.push_back({static_cast<std::uint32_t>(row) * size + static_cast<std::uint32_t>(col),
-                        centre_x, centre_y, q});
-      ++count[q];
+      if (q != last_quadrant) {
+        cells.runs.push_back({cells.index.size(), q});
+        last_quadrant = q;
+      }
+      cells.index.push_back(static_cast<std::uint32_t>(row) * size + static_cast<std::uint32_t>(col));
+      cells.centre_x.push_back(centre_x);
+      cells.centre_y.push_back(centre_y);
     });
-  cells.quadrant_first[0] = 0;
-  for (int q = 0; q < 4; ++q) cells.quadrant_first[q + 1] = cells.quadrant_first[q] + count[q];
-  cells.index.resize(walked.size());
-  cells.centre_x.resize(walked.size());
-  cells.centre_y.resize(walked.size());
-  std::array<std::size_t, 4> fill;
-  std::copy_n(cells.quadrant_first.begin(), 4, fill.begin());
-  for (const Walked& w : walked) {
-    const std::size_t to = fill[w.quadrant]++;
-    cells.index[to] = w.index;
-    cells.centre_x[to] = w.centre_x;
-    cells.centre_y[to] = w.centre_y;
-  }
   return cells;
 }
 
@@ -738,7 +754,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   std::size_t total = 0;
   for (const SweepView& s : sweeps) total += s.points.size();
   thread_local std::vector<Eigen::Vector3f> world;
+  thread_local std::vector<int> ground_cells;  // each point's coarse ground cell
   world.resize(total);
+  ground_cells.resize(total);
   GroundHeight ground(extent_m, options.ground_cell_m, options.ground_radius_cells);
   std::size_t k = 0;
   for (const SweepView& s : sweeps) {
@@ -748,8 +766,8 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
     const Eigen::Vector3f translation = grid_from_points.translation().cast<float>();
     for (const Eigen::Vector3f& p : s.points) {
       const Eigen::Vector3f w = rotation * p + translation;
-      world[k++] = w;
-      ground.Add(w.x(), w.y(), w.z());
+      world[k] = w;
+      ground_cells[k++] = ground.Add(w.x(), w.y(), w.z());
     }
   }
   ground.Finish();
@@ -758,12 +776,12 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   if (options.rule == VisibilityRule::kGroundTrace)
     TraceGroundBand(sweeps, options, world, ground, &grid, &local);
   else if (!SparseIsCheaper(options.sampled_grids, grid.observed.size()))
-    TraceShadows(sweeps, options, world, ground, nullptr, &grid, &local);
+    TraceShadows(sweeps, options, world, ground_cells, ground, nullptr, &grid, &local);
   else {
     const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
     const CellList& cells = SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
                                          static_cast<float>(origin.y()));
-    TraceShadows(sweeps, options, world, ground, &cells, &grid, &local);
+    TraceShadows(sweeps, options, world, ground_cells, ground, &cells, &grid, &local);
   }
   if (stats != nullptr) {
     *stats = local;
