@@ -23,11 +23,26 @@ class GroundHeight {
         size_(std::max(1, static_cast<int>(std::ceil(extent_m / cell_m)))),
         lowest_(static_cast<std::size_t>(size_) * size_, kNone) {}
 
-  // The coarse cell of (x, y) (for AtCell), -1 outside the grid.
-  int Add(float x, float y, float z) {
-    const int i = Index(x, y);
-    if (i >= 0) lowest_[i] = std::min(lowest_[i], z);
-    return i;
+  // Lowers the cells under the points (x, y, z), writing each one's cell
+  // (for AtCell; -1 outside the grid) to cells[k]. Consecutive returns mostly
+  // share a cell: its minimum is carried in a register meanwhile, the same
+  // std::min steps in the same order as one cell update per return.
+  void AddAll(std::span<const Eigen::Vector3f> points, int* cells) {
+    int run_cell = -1;
+    float run_min = kNone;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const Eigen::Vector3f& p = points[k];
+      const int i = Index(p.x(), p.y());
+      cells[k] = i;
+      if (i < 0) continue;
+      if (i != run_cell) {
+        if (run_cell >= 0) lowest_[run_cell] = run_min;
+        run_cell = i;
+        run_min = lowest_[i];
+      }
+      run_min = std::min(run_min, p.z());
+    }
+    if (run_cell >= 0) lowest_[run_cell] = run_min;
   }
 
   void Finish() {
@@ -171,7 +186,7 @@ class SweepShadows {
  public:
   // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
   // in cells and oz in metres.
-  // ground_cells[i]: what ground.Add returned for world[i].
+  // ground_cells[i]: world[i]'s ground cell (GroundHeight::AddAll).
   void Build(const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
              std::size_t first, std::size_t count, const GroundHeight& ground,
              const AzimuthBins& bins, double ox, double oy, double oz,
@@ -586,9 +601,11 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
   }
 }
 
-// The quadrant of AzimuthBins::Of of the direction (dx, dy).
+// The quadrant of AzimuthBins::Of of the direction (dx, dy), without branches:
+// 0 (dx, dy >= 0), 1 (dx < 0 <= dy), 2 (dx, dy < 0), 3 (dy < 0 <= dx).
 inline int QuadrantOf(float dx, float dy) {
-  return dy >= 0 ? (dx >= 0 ? 0 : 1) : (dx < 0 ? 2 : 3);
+  const int right = dx >= 0, up = dy >= 0;
+  return 2 * (1 - up) + (right ^ up);
 }
 
 // Column where dx = col + 0.5 - fox turns >= 0 (the float test of the cell loops).
@@ -764,12 +781,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
     grid_from_points.translation() -= Eigen::Vector3d(grid.x_min_m, grid.y_min_m, 0);
     const Eigen::Matrix3f rotation = grid_from_points.linear().cast<float>();
     const Eigen::Vector3f translation = grid_from_points.translation().cast<float>();
-    for (const Eigen::Vector3f& p : s.points) {
-      const Eigen::Vector3f w = rotation * p + translation;
-      world[k] = w;
-      ground_cells[k++] = ground.Add(w.x(), w.y(), w.z());
-    }
+    for (const Eigen::Vector3f& p : s.points) world[k++] = rotation * p + translation;
   }
+  ground.AddAll(world, ground_cells.data());
   ground.Finish();
 
   TraceStats local;
