@@ -1,9 +1,11 @@
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "labels/label_view.h"
@@ -282,6 +284,63 @@ void BM_MapVectors(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_MapVectors)->Arg(0)->Arg(20)->Unit(benchmark::kMicrosecond);
+
+
+// Map lines meeting a view's window: 4 000 random-walk dividers (8 vertices
+// of up to 15 m) over 2 km x 2 km, the scale of a nuScenes location, and a
+// 100 m x 100 m window at random yaw. Arg 0: MapIndex::LinesNear (the STRtree
+// of the line envelopes); 1: the box test per line it replaced, for
+// comparison.
+void BM_MapLinesNear(benchmark::State& state) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> coord(0, 2000), step(-15, 15), angle(0, 2 * std::numbers::pi);
+  std::vector<scene::MapLine> lines;
+  std::vector<std::array<double, 4>> boxes;  // x0, y0, x1, y1 (the plain scan's)
+  for (int i = 0; i < 4000; ++i) {
+    scene::MapLine line{i % 2 == 0 ? "lane_divider" : "road_divider", {}, std::to_string(i)};
+    double x = coord(rng), y = coord(rng);
+    std::array<double, 4> box{x, y, x, y};
+    for (int k = 0; k < 8; ++k, x += step(rng), y += step(rng)) {
+      line.world.emplace_back(x, y);
+      box = {std::min(box[0], x), std::min(box[1], y), std::max(box[2], x), std::max(box[3], y)};
+    }
+    if (line.layer == "lane_divider") boxes.push_back(box);
+    lines.push_back(std::move(line));
+  }
+  const MapIndex index({}, lines);
+  std::vector<geom::Quad> windows;
+  for (int q = 0; q < 256; ++q) {
+    const geom::Point2 c(coord(rng), coord(rng));
+    const double a = angle(rng);
+    const Eigen::Vector2d u(std::cos(a), std::sin(a)), v(-std::sin(a), std::cos(a));
+    windows.push_back({c - 50 * u - 50 * v, c + 50 * u - 50 * v, c + 50 * u + 50 * v, c - 50 * u + 50 * v});
+  }
+  std::size_t q = 0, hits = 0, queries = 0;
+  for (auto _ : state) {
+    const geom::Quad& w = windows[q++ % windows.size()];
+    if (state.range(0) == 0) {
+      const std::vector<const scene::MapLine*> near = index.LinesNear("lane_divider", w);
+      hits += near.size();
+      benchmark::DoNotOptimize(near.data());
+    } else {
+      double x0 = w[0].x(), x1 = x0, y0 = w[0].y(), y1 = y0;
+      for (const geom::Point2& p : w) {
+        x0 = std::min(x0, p.x()), x1 = std::max(x1, p.x());
+        y0 = std::min(y0, p.y()), y1 = std::max(y1, p.y());
+      }
+      std::vector<int> near;
+      for (int i = 0; i < static_cast<int>(boxes.size()); ++i)
+        if (boxes[i][2] >= x0 && boxes[i][0] <= x1 && boxes[i][3] >= y0 && boxes[i][1] <= y1) near.push_back(i);
+      hits += near.size();
+      benchmark::DoNotOptimize(near.data());
+    }
+    ++queries;
+  }
+  state.counters["lines/query"] = static_cast<double>(hits) / static_cast<double>(std::max<std::size_t>(1, queries));
+  state.counters["queries/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_MapLinesNear)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace bev::labels
