@@ -285,7 +285,6 @@ void BM_MapVectors(benchmark::State& state) {
 }
 BENCHMARK(BM_MapVectors)->Arg(0)->Arg(20)->Unit(benchmark::kMicrosecond);
 
-
 // Map lines meeting a view's window: 4 000 random-walk dividers (8 vertices
 // of up to 15 m) over 2 km x 2 km, the scale of a nuScenes location, and a
 // 100 m x 100 m window at random yaw. Arg 0: MapIndex::LinesNear (the STRtree
@@ -293,7 +292,8 @@ BENCHMARK(BM_MapVectors)->Arg(0)->Arg(20)->Unit(benchmark::kMicrosecond);
 // comparison.
 void BM_MapLinesNear(benchmark::State& state) {
   std::mt19937 rng(3);
-  std::uniform_real_distribution<double> coord(0, 2000), step(-15, 15), angle(0, 2 * std::numbers::pi);
+  std::uniform_real_distribution<double> coord(0, 2000), step(-15, 15),
+      angle(0, 2 * std::numbers::pi);
   std::vector<scene::MapLine> lines;
   std::vector<std::array<double, 4>> boxes;  // x0, y0, x1, y1 (the plain scan's)
   for (int i = 0; i < 4000; ++i) {
@@ -313,7 +313,8 @@ void BM_MapLinesNear(benchmark::State& state) {
     const geom::Point2 c(coord(rng), coord(rng));
     const double a = angle(rng);
     const Eigen::Vector2d u(std::cos(a), std::sin(a)), v(-std::sin(a), std::cos(a));
-    windows.push_back({c - 50 * u - 50 * v, c + 50 * u - 50 * v, c + 50 * u + 50 * v, c - 50 * u + 50 * v});
+    windows.push_back(
+        {c - 50 * u - 50 * v, c + 50 * u - 50 * v, c + 50 * u + 50 * v, c - 50 * u + 50 * v});
   }
   std::size_t q = 0, hits = 0, queries = 0;
   for (auto _ : state) {
@@ -330,13 +331,15 @@ void BM_MapLinesNear(benchmark::State& state) {
       }
       std::vector<int> near;
       for (int i = 0; i < static_cast<int>(boxes.size()); ++i)
-        if (boxes[i][2] >= x0 && boxes[i][0] <= x1 && boxes[i][3] >= y0 && boxes[i][1] <= y1) near.push_back(i);
+        if (boxes[i][2] >= x0 && boxes[i][0] <= x1 && boxes[i][3] >= y0 && boxes[i][1] <= y1)
+          near.push_back(i);
       hits += near.size();
       benchmark::DoNotOptimize(near.data());
     }
     ++queries;
   }
-  state.counters["lines/query"] = static_cast<double>(hits) / static_cast<double>(std::max<std::size_t>(1, queries));
+  state.counters["lines/query"] =
+      static_cast<double>(hits) / static_cast<double>(std::max<std::size_t>(1, queries));
   state.counters["queries/s"] =
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }

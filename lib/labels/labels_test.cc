@@ -822,18 +822,19 @@ TEST(LabelGroundViewTest, WideLayerSetsSetBitsAboveFifteen) {
   EXPECT_EQ((label.at(29, 20) >> 19) & 1, 1u);  // ego (4.75, 0.25)
 }
 
-
 // MapIndex::LinesNear through its tree equals the plain scan it replaced:
 // the lines of the layer, in map order, whose bounding box meets the window's.
 TEST(MapIndexTest, LinesNearEqualsABoundingBoxScanOfRandomLines) {
   std::mt19937 rng(5);
-  std::uniform_real_distribution<double> coord(-400, 400), step(-25, 25), angle(0, 2 * std::numbers::pi);
+  std::uniform_real_distribution<double> coord(-400, 400), step(-25, 25),
+      angle(0, 2 * std::numbers::pi);
   std::uniform_int_distribution<int> num_points(1, 6);
   std::vector<scene::MapLine> lines;
   for (int i = 0; i < 2000; ++i) {
     scene::MapLine line{i % 3 == 0 ? "lane_divider" : "road_divider", {}, std::to_string(i)};
     double x = coord(rng), y = coord(rng);
-    for (int k = num_points(rng); k > 0; --k, x += step(rng), y += step(rng)) line.world.emplace_back(x, y);
+    for (int k = num_points(rng); k > 0; --k, x += step(rng), y += step(rng))
+      line.world.emplace_back(x, y);
     lines.push_back(line);
   }
   const MapIndex index({}, lines);

@@ -189,8 +189,8 @@ class SweepShadows {
   // ground_cells[i]: world[i]'s ground cell (GroundHeight::AddAll).
   void Build(const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
              std::size_t first, std::size_t count, const GroundHeight& ground,
-             const AzimuthBins& bins, double ox, double oy, double oz,
-             const TraceOptions& options, double resolution_m, TraceStats* stats) {
+             const AzimuthBins& bins, double ox, double oy, double oz, const TraceOptions& options,
+             double resolution_m, TraceStats* stats) {
     const int num_bins = bins.count();
     const float inv_res = static_cast<float>(1.0 / resolution_m);
     const float res = static_cast<float>(resolution_m);
@@ -628,7 +628,8 @@ Eigen::Vector2d OriginInCells(const SweepView& sweep, const ObservationGrid& gri
 // listed cells only (sampled_grids): the same per-cell arithmetic either way.
 void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
                   const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
-                  const GroundHeight& ground, const CellList* cells, ObservationGrid* grid, TraceStats* stats) {
+                  const GroundHeight& ground, const CellList* cells, ObservationGrid* grid,
+                  TraceStats* stats) {
   const int size = grid->size;
   const std::size_t num_states = cells != nullptr ? cells->size() : grid->observed.size();
   thread_local std::vector<std::uint8_t> state;
@@ -652,12 +653,14 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz);
-      const KeyframeShadows key{shadows.profiles(), shadows.intervals(), boxes.first(),
-                                boxes.intervals(), fox, foy, bins.per_quadrant()};
+      const KeyframeShadows key{
+          shadows.profiles(), shadows.intervals(), boxes.first(), boxes.intervals(), fox, foy,
+          bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
         for (std::size_t r = 0; r < cells->runs.size(); ++r) {
-          const std::size_t end = r + 1 < cells->runs.size() ? cells->runs[r + 1].first : num_states;
+          const std::size_t end =
+              r + 1 < cells->runs.size() ? cells->runs[r + 1].first : num_states;
           for (std::size_t k = cells->runs[r].first; k < end; k += kChunk)
             ClassifyKeyframe(key, cells->runs[r].quadrant, cells->centre_x.data() + k,
                              cells->centre_y.data() + k, std::min(kChunk, end - k),
@@ -672,7 +675,8 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
           const float centre_y = static_cast<float>(row) + 0.5f;
           const bool up = centre_y - foy >= 0;
           std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
-          ClassifyKeyframe(key, up ? 1 : 2, row_x.data(), centre_y, split, bins_scratch.data(), out);
+          ClassifyKeyframe(key, up ? 1 : 2, row_x.data(), centre_y, split, bins_scratch.data(),
+                           out);
           ClassifyKeyframe(key, up ? 0 : 3, row_x.data() + split, centre_y, size - split,
                            bins_scratch.data(), out + split);
         }
@@ -736,17 +740,20 @@ const CellList& SampledCells(const ObservationGrid& grid, std::span<const Sample
   const std::uint32_t size = static_cast<std::uint32_t>(grid.size);
   int last_quadrant = -1;
   for (const SampledGrid& g : sampled)
-    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point, [&](std::size_t, int col, int row) {
-      const float centre_x = static_cast<float>(col) + 0.5f, centre_y = static_cast<float>(row) + 0.5f;
-      const int q = QuadrantOf(centre_x - fox, centre_y - foy);
-      if (q != last_quadrant) {
-        cells.runs.push_back({cells.index.size(), q});
-        last_quadrant = q;
-      }
-      cells.index.push_back(static_cast<std::uint32_t>(row) * size + static_cast<std::uint32_t>(col));
-      cells.centre_x.push_back(centre_x);
-      cells.centre_y.push_back(centre_y);
-    });
+    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
+                           [&](std::size_t, int col, int row) {
+                             const float centre_x = static_cast<float>(col) + 0.5f,
+                                         centre_y = static_cast<float>(row) + 0.5f;
+                             const int q = QuadrantOf(centre_x - fox, centre_y - foy);
+                             if (q != last_quadrant) {
+                               cells.runs.push_back({cells.index.size(), q});
+                               last_quadrant = q;
+                             }
+                             cells.index.push_back(static_cast<std::uint32_t>(row) * size +
+                                                   static_cast<std::uint32_t>(col));
+                             cells.centre_x.push_back(centre_x);
+                             cells.centre_y.push_back(centre_y);
+                           });
   return cells;
 }
 
@@ -793,8 +800,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
     TraceShadows(sweeps, options, world, ground_cells, ground, nullptr, &grid, &local);
   else {
     const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
-    const CellList& cells = SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
-                                         static_cast<float>(origin.y()));
+    const CellList& cells =
+        SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
+                     static_cast<float>(origin.y()));
     TraceShadows(sweeps, options, world, ground_cells, ground, &cells, &grid, &local);
   }
   if (stats != nullptr) {
