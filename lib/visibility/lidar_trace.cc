@@ -23,29 +23,52 @@ class GroundHeight {
         size_(std::max(1, static_cast<int>(std::ceil(extent_m / cell_m)))),
         lowest_(static_cast<std::size_t>(size_) * size_, kNone) {}
 
-  void Add(float x, float y, float z) {
-    const int i = Index(x, y);
-    if (i >= 0) lowest_[i] = std::min(lowest_[i], z);
+  // Lowers the cells under the points (x, y, z), writing each one's cell
+  // (for AtCell; -1 outside the grid) to cells[k]. Consecutive returns mostly
+  // share a cell: its minimum is carried in a register meanwhile, the same
+  // std::min steps in the same order as one cell update per return.
+  void AddAll(std::span<const Eigen::Vector3f> points, int* cells) {
+    int run_cell = -1;
+    float run_min = kNone;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const Eigen::Vector3f& p = points[k];
+      const int i = Index(p.x(), p.y());
+      cells[k] = i;
+      if (i < 0) continue;
+      if (i != run_cell) {
+        if (run_cell >= 0) lowest_[run_cell] = run_min;
+        run_cell = i;
+        run_min = lowest_[i];
+      }
+      run_min = std::min(run_min, p.z());
+    }
+    if (run_cell >= 0) lowest_[run_cell] = run_min;
   }
 
   void Finish() {
-    std::vector<float> blurred(lowest_.size(), kNone);
+    // The block minimum as a row pass then a column pass: min is exact and
+    // (no NaN gets into lowest_: std::min keeps the old value) order-free.
+    std::vector<float> rows(lowest_.size(), kNone);
+    for (int r = 0; r < size_; ++r)
+      for (int c = 0; c < size_; ++c) {
+        float m = kNone;
+        for (int cc = std::max(0, c - radius_); cc <= std::min(size_ - 1, c + radius_); ++cc)
+          m = std::min(m, lowest_[r * size_ + cc]);
+        rows[r * size_ + c] = m;
+      }
     for (int r = 0; r < size_; ++r)
       for (int c = 0; c < size_; ++c) {
         float m = kNone;
         for (int rr = std::max(0, r - radius_); rr <= std::min(size_ - 1, r + radius_); ++rr)
-          for (int cc = std::max(0, c - radius_); cc <= std::min(size_ - 1, c + radius_); ++cc)
-            m = std::min(m, lowest_[rr * size_ + cc]);
-        blurred[r * size_ + c] = m;
+          m = std::min(m, rows[rr * size_ + c]);
+        lowest_[r * size_ + c] = m;
       }
-    lowest_.swap(blurred);
   }
 
   // The ground under (x, y); +inf outside the grid (such returns are not traced).
-  float At(float x, float y) const {
-    const int i = Index(x, y);
-    return i >= 0 ? lowest_[i] : kNone;
-  }
+  float At(float x, float y) const { return AtCell(Index(x, y)); }
+  // The same for the cell Add returned.
+  float AtCell(int i) const { return i >= 0 ? lowest_[i] : kNone; }
 
  private:
   static constexpr float kNone = std::numeric_limits<float>::infinity();
@@ -163,9 +186,11 @@ class SweepShadows {
  public:
   // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
   // in cells and oz in metres.
-  void Build(const std::vector<Eigen::Vector3f>& world, std::size_t first, std::size_t count,
-             const GroundHeight& ground, const AzimuthBins& bins, double ox, double oy, double oz,
-             const TraceOptions& options, double resolution_m, TraceStats* stats) {
+  // ground_cells[i]: world[i]'s ground cell (GroundHeight::AddAll).
+  void Build(const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+             std::size_t first, std::size_t count, const GroundHeight& ground,
+             const AzimuthBins& bins, double ox, double oy, double oz, const TraceOptions& options,
+             double resolution_m, TraceStats* stats) {
     const int num_bins = bins.count();
     const float inv_res = static_cast<float>(1.0 / resolution_m);
     const float res = static_cast<float>(resolution_m);
@@ -181,7 +206,7 @@ class SweepShadows {
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count; ++i) {
       const Eigen::Vector3f& w = world[first + i];
-      const float ground_z = ground.At(w.x(), w.y());
+      const float ground_z = ground.AtCell(ground_cells[first + i]);
       bin_of_[i] = -1;
       if (ground_z == kInf) continue;  // outside the grid
       const float dx = w.x() * inv_res - fox;
@@ -407,8 +432,14 @@ class BoxShadows {
     first_.assign(num_bins + 1, 0);
     entries_.clear();
     if (boxes.empty()) return;
+    if (directions_per_quadrant_ != bins.per_quadrant()) {
+      // The unit centre direction of every bin, once per bin width.
+      directions_per_quadrant_ = bins.per_quadrant();
+      directions_.resize(num_bins);
+      for (int b = 0; b < num_bins; ++b)
+        directions_[b] = BinDirection(b, directions_per_quadrant_).normalized();
+    }
     const double inv_res = 1.0 / grid.resolution_m;
-    const Eigen::Vector2d origin(ox, oy);
     for (const ObstacleBox& box : boxes) {
       std::vector<Eigen::Vector2d> corners;
       for (const Eigen::Vector2d& p : box.footprint_world)
@@ -444,8 +475,11 @@ class BoxShadows {
         edges_.push_back({e, e.x() * -a.y() - e.y() * -a.x()});
       }
       for (int d = lo; d <= hi; ++d) {
-        const int b = ((b0 + d) % num_bins + num_bins) % num_bins;
-        const Eigen::Vector2d dir = BinDirection(b, bins.per_quadrant()).normalized();
+        // b0 + d mod num_bins: |d| <= num_bins / 2, so one wrap at most.
+        int b = b0 + d;
+        if (b < 0) b += num_bins;
+        if (b >= num_bins) b -= num_bins;
+        const Eigen::Vector2d& dir = directions_[b];
         // Cyrus-Beck: the ray t * dir against the hull's inner half-planes.
         double t_in = 0, t_out = std::numeric_limits<double>::infinity();
         for (const Edge& edge : edges_) {
@@ -487,21 +521,91 @@ class BoxShadows {
     double num;
   };
   std::vector<Edge> edges_;
+  std::vector<Eigen::Vector2d> directions_;  // by bin
+  int directions_per_quadrant_ = 0;          // the bins of directions_
   std::vector<Entry> entries_;
   std::vector<int> first_, fill_;
   std::vector<ShadowInterval> intervals_;
 };
 
-// The keyframe's bin of cell (row, col) of a size-wide row whose cells at and
-// after `split` have dx >= 0: the formula of the full pass's vectorised loop
-// (AzimuthBins::Of but for the zero-length guard), so both passes agree.
-inline int KeyframeBin(float dx, float dy, bool right, int per_quadrant, float per_quadrant_f) {
-  const float ax = std::abs(dx), ay = std::abs(dy);
-  const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
-  const bool odd = right != (dy >= 0);
-  const float sum = std::max(ax + ay, 1e-30f);
-  const float t = (odd ? ax : ay) / sum;
-  return quadrant * per_quadrant + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+// The cells the shadow rule classifies when sampled_grids ask for few: one
+// entry per cell a sampled grid reads, in the grids' walk order (a cell read
+// twice is classified twice, the same way), with its centre in grid cells,
+// cut into runs of one quadrant of the keyframe's azimuth bins (a grid row
+// crosses the origin's axes at most twice).
+struct CellList {
+  struct Run {
+    std::size_t first;  // entries [first, the next run's first)
+    int quadrant;
+  };
+  std::vector<std::uint32_t> index;  // into grid.observed
+  std::vector<float> centre_x;       // col + 0.5
+  std::vector<float> centre_y;       // row + 0.5
+  std::vector<Run> runs;
+  std::size_t size() const { return index.size(); }
+};
+
+// The keyframe's sweep, classified: its shadows, its boxes' shadows, and the
+// azimuth bins of its origin.
+struct KeyframeShadows {
+  const SweepShadows::BinProfile* profiles;
+  const ShadowInterval* intervals;
+  const int* box_first;
+  const ShadowInterval* box_intervals;
+  float origin_x, origin_y;  // cells
+  int per_quadrant;
+};
+
+// A cell centre's y: per cell, or one for a row.
+inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k]; }
+inline float CentreY(float centre_y, std::size_t) { return centre_y; }
+
+// The keyframe's state of n cells with centres (centre_x[k], CentreY(centre_y, k))
+// in grid cells, all in bin quadrant `quadrant` (AzimuthBins::Of), into
+// out[k]; bins: scratch of n. The one classification loop of both passes
+// (every cell, half a row at a time, or the listed cells).
+template <typename CentreYs>
+void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* centre_x,
+                      CentreYs centre_y, std::size_t n, int* bins, std::uint8_t* out) {
+  const float fox = key.origin_x, foy = key.origin_y;
+  const int per_quadrant = key.per_quadrant;
+  const float per_quadrant_f = static_cast<float>(per_quadrant);
+  // The bins first, in a loop the compiler vectorises (one quadrant: no
+  // per-cell sign tests): AzimuthBins::Of's formula but for its zero-length
+  // guard, never met at a cell centre.
+  const bool right = quadrant == 0 || quadrant == 3;  // dx >= 0
+  const bool up = quadrant <= 1;                      // dy >= 0
+  const bool odd = right != up;
+  const int base = quadrant * per_quadrant;
+  for (std::size_t k = 0; k < n; ++k) {
+    const float ax = std::abs(centre_x[k] - fox);
+    const float ay = std::abs(CentreY(centre_y, k) - foy);
+    const float sum = std::max(ax + ay, 1e-30f);
+    const float t = (odd ? ax : ay) / sum;
+    bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+  }
+  // Branch-free but for bins with a second shadow (rare).
+  const SweepShadows::BinProfile* profiles = key.profiles;
+  const ShadowInterval* intervals = key.intervals;
+  const int* box_first = key.box_first;
+  const ShadowInterval* box_intervals = key.box_intervals;
+  for (std::size_t k = 0; k < n; ++k) {
+    const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
+    const float range2 = dx * dx + dy * dy;
+    const int b = bins[k];
+    const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
+    bool boxed = false;
+    for (int i = box_first[b]; i < box_first[b + 1]; ++i)
+      boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
+    out[k] = boxed ? kHidden : state_here;
+  }
+}
+
+// The quadrant of AzimuthBins::Of of the direction (dx, dy), without branches:
+// 0 (dx, dy >= 0), 1 (dx < 0 <= dy), 2 (dx, dy < 0), 3 (dy < 0 <= dx).
+inline int QuadrantOf(float dx, float dy) {
+  const int right = dx >= 0, up = dy >= 0;
+  return 2 * (1 - up) + (right ^ up);
 }
 
 // Column where dx = col + 0.5 - fox turns >= 0 (the float test of the cell loops).
@@ -511,173 +615,111 @@ int FirstColumnRightOf(float fox, int size) {
   return split;
 }
 
-// Row and column of ascending row-major cell indices without a division per
-// cell: the row advances as the indices pass each row's end.
-struct RowWalk {
-  explicit RowWalk(int size) : size(static_cast<std::uint32_t>(size)), row_end(size) {}
-  int ColumnOf(std::uint32_t cell) {
-    while (cell >= row_end) {
-      ++row;
-      row_end += size;
-    }
-    return static_cast<int>(cell - (row_end - size));
-  }
-  std::uint32_t size;
-  std::uint32_t row_end;  // first cell after `row`
-  int row = 0;
-};
+// A sweep's origin in grid cells.
+Eigen::Vector2d OriginInCells(const SweepView& sweep, const ObservationGrid& grid,
+                              double* origin_z = nullptr) {
+  const Eigen::Vector3d origin = sweep.world_from_points * sweep.origin_in_points;
+  if (origin_z != nullptr) *origin_z = origin.z();
+  const double inv_res = 1.0 / grid.resolution_m;
+  return {(origin.x() - grid.x_min_m) * inv_res, (origin.y() - grid.y_min_m) * inv_res};
+}
 
-// The shadow rule on the listed cells only (row-major indices, sampled_grids):
-// the same per-cell arithmetic as the full pass below, cell by cell.
-void TraceShadowsAt(std::span<const SweepView> sweeps, const TraceOptions& options,
-                    const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
-                    const std::vector<std::uint32_t>& cells, ObservationGrid* grid,
-                    TraceStats* stats) {
-  const double inv_res = 1.0 / grid->resolution_m;
+// The shadow rule on every cell of the grid (cells == nullptr) or on the
+// listed cells only (sampled_grids): the same per-cell arithmetic either way.
+void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
+                  const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+                  const GroundHeight& ground, const CellList* cells, ObservationGrid* grid,
+                  TraceStats* stats) {
   const int size = grid->size;
+  const std::size_t num_states = cells != nullptr ? cells->size() : grid->observed.size();
   thread_local std::vector<std::uint8_t> state;
-  state.assign(cells.size(), kUndecided);
+  state.assign(num_states, kUndecided);
   thread_local SweepShadows shadows;
   thread_local BoxShadows boxes;
+  // Per half row of the full pass, or per chunk of listed cells (kept in L1).
+  constexpr std::size_t kChunk = 1024;
+  thread_local std::vector<int> bins_scratch;
+  thread_local std::vector<float> row_x;
   const AzimuthBins bins(options.azimuth_bin_rad);
-  const int per_quadrant = bins.per_quadrant();
-  const float per_quadrant_f = static_cast<float>(per_quadrant);
   std::size_t first = 0;
   for (std::size_t s = 0; s < sweeps.size(); ++s) {
-    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
-    const double ox = (origin.x() - grid->x_min_m) * inv_res;
-    const double oy = (origin.y() - grid->y_min_m) * inv_res;
+    double oz = 0;
+    const Eigen::Vector2d origin = OriginInCells(sweeps[s], *grid, &oz);
+    const double ox = origin.x(), oy = origin.y();
     const std::size_t count = sweeps[s].points.size();
-    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
+    shadows.Build(world, ground_cells, first, count, ground, bins, ox, oy, oz, options,
                   grid->resolution_m, stats);
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
-      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
-      const int split = FirstColumnRightOf(fox, size);
-      const SweepShadows::BinProfile* profiles = shadows.profiles();
-      const ShadowInterval* intervals = shadows.intervals();
-      const int* box_first = boxes.first();
-      const ShadowInterval* box_intervals = boxes.intervals();
-      RowWalk walk(size);
-      for (std::size_t k = 0; k < cells.size(); ++k) {
-        const int col = walk.ColumnOf(cells[k]);
-        const float dy = static_cast<float>(walk.row) + 0.5f - foy;
-        const float dx = static_cast<float>(col) + 0.5f - fox;
-        const int b = KeyframeBin(dx, dy, col >= split, per_quadrant, per_quadrant_f);
-        const float range2 = dx * dx + dy * dy;
-        const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
-        bool boxed = false;
-        for (int i = box_first[b]; i < box_first[b + 1]; ++i)
-          boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
-        state[k] = boxed ? kHidden : state_here;
+      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz);
+      const KeyframeShadows key{
+          shadows.profiles(), shadows.intervals(), boxes.first(), boxes.intervals(), fox, foy,
+          bins.per_quadrant()};
+      if (cells != nullptr) {
+        bins_scratch.resize(kChunk);
+        for (std::size_t r = 0; r < cells->runs.size(); ++r) {
+          const std::size_t end =
+              r + 1 < cells->runs.size() ? cells->runs[r + 1].first : num_states;
+          for (std::size_t k = cells->runs[r].first; k < end; k += kChunk)
+            ClassifyKeyframe(key, cells->runs[r].quadrant, cells->centre_x.data() + k,
+                             cells->centre_y.data() + k, std::min(kChunk, end - k),
+                             bins_scratch.data(), state.data() + k);
+        }
+      } else {
+        bins_scratch.resize(size);
+        row_x.resize(size);
+        for (int col = 0; col < size; ++col) row_x[col] = static_cast<float>(col) + 0.5f;
+        const int split = FirstColumnRightOf(fox, size);
+        for (int row = 0; row < size; ++row) {
+          const float centre_y = static_cast<float>(row) + 0.5f;
+          const bool up = centre_y - foy >= 0;
+          std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
+          ClassifyKeyframe(key, up ? 1 : 2, row_x.data(), centre_y, split, bins_scratch.data(),
+                           out);
+          ClassifyKeyframe(key, up ? 0 : 3, row_x.data() + split, centre_y, size - split,
+                           bins_scratch.data(), out + split);
+        }
       }
       continue;
     }
     // Earlier sweeps: only the cells the keyframe left undecided.
-    RowWalk walk(size);
-    for (std::size_t k = 0; k < cells.size(); ++k) {
-      if (state[k] != kUndecided) continue;
-      const int col = walk.ColumnOf(cells[k]);
-      const float dy = static_cast<float>(walk.row) + 0.5f - foy;
-      const float dx = static_cast<float>(col) + 0.5f - fox;
-      if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) state[k] = kSeen;
+    auto observe = [&](std::uint8_t* p, float centre_x, float centre_y) {
+      const float dx = centre_x - fox, dy = centre_y - foy;
+      if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+    };
+    if (cells != nullptr) {
+      for (std::size_t k = 0; k < num_states; ++k)
+        if (state[k] == kUndecided) observe(&state[k], cells->centre_x[k], cells->centre_y[k]);
+      continue;
     }
-  }
-  std::uint8_t* observed = grid->observed.data();
-  for (std::size_t k = 0; k < cells.size(); ++k) observed[cells[k]] = state[k] == kSeen;
-}
-
-void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
-                  const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
-                  ObservationGrid* grid, TraceStats* stats) {
-  const double inv_res = 1.0 / grid->resolution_m;
-  const int size = grid->size;
-  thread_local std::vector<std::uint8_t> state;
-  state.assign(grid->observed.size(), kUndecided);
-  thread_local SweepShadows shadows;
-  thread_local std::vector<int> bin_row;
-  thread_local BoxShadows boxes;
-  const AzimuthBins bins(options.azimuth_bin_rad);
-  std::size_t first = 0;
-  for (std::size_t s = 0; s < sweeps.size(); ++s) {
-    const Eigen::Vector3d origin = sweeps[s].world_from_points * sweeps[s].origin_in_points;
-    const double ox = (origin.x() - grid->x_min_m) * inv_res;
-    const double oy = (origin.y() - grid->y_min_m) * inv_res;
-    const std::size_t count = sweeps[s].points.size();
-    shadows.Build(world, first, count, ground, bins, ox, oy, origin.z(), options,
-                  grid->resolution_m, stats);
-    first += count;
-    const bool keyframe = s == 0;
-    if (keyframe) boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, origin.z());
-    const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
-    const int split = FirstColumnRightOf(fox, size);
-    const int per_quadrant = bins.per_quadrant();
-    const float per_quadrant_f = static_cast<float>(per_quadrant);
-    bin_row.resize(size);
     for (int row = 0; row < size; ++row) {
-      const float dy = static_cast<float>(row) + 0.5f - foy;
+      // Few cells are undecided; memchr skips the rest.
       std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
-      if (keyframe) {
-        // Every cell is undecided: the bins of the row's
-        // two halves, each of one quadrant, in a loop the compiler
-        // vectorises; AzimuthBins::Of's formula.
-        const float ay = std::abs(dy);
-        for (int half = 0; half < 2; ++half) {
-          const bool right = half == 1;  // dx >= 0
-          const int quadrant = dy >= 0 ? (right ? 0 : 1) : (right ? 3 : 2);
-          const bool odd = right != (dy >= 0);
-          const int base = quadrant * per_quadrant;
-          const int c0 = right ? split : 0, c1 = right ? size : split;
-          int* bins_out = bin_row.data();
-          for (int col = c0; col < c1; ++col) {
-            const float ax = std::abs(static_cast<float>(col) + 0.5f - fox);
-            const float sum = std::max(ax + ay, 1e-30f);
-            const float t = (odd ? ax : ay) / sum;
-            bins_out[col] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
-          }
-        }
-        // Branch-free but for bins with a second shadow (rare).
-        const SweepShadows::BinProfile* profiles = shadows.profiles();
-        const ShadowInterval* intervals = shadows.intervals();
-        const int* row_bins = bin_row.data();
-        const int* box_first = boxes.first();
-        const ShadowInterval* box_intervals = boxes.intervals();
-        for (int col = 0; col < size; ++col) {
-          const float dx = static_cast<float>(col) + 0.5f - fox;
-          const float range2 = dx * dx + dy * dy;
-          const int b = row_bins[col];
-          const std::uint8_t state_here =
-              SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
-          bool boxed = false;
-          for (int i = box_first[b]; i < box_first[b + 1]; ++i)
-            boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
-          out[col] = boxed ? kHidden : state_here;
-        }
-        continue;
-      }
-      // Earlier sweeps: only the cells the keyframe left undecided (few;
-      // memchr skips the rest).
       std::uint8_t* const row_end = out + size;
+      const float centre_y = static_cast<float>(row) + 0.5f;
       for (auto* p = static_cast<std::uint8_t*>(std::memchr(out, kUndecided, size)); p != nullptr;
            p = static_cast<std::uint8_t*>(std::memchr(p + 1, kUndecided, row_end - p - 1))) {
-        const float dx = static_cast<float>(p - out) + 0.5f - fox;
-        if (shadows.Classify(bins.Of(dx, dy), dx * dx + dy * dy) == 0) *p = kSeen;
+        observe(p, static_cast<float>(p - out) + 0.5f, centre_y);
         if (p + 1 == row_end) break;
       }
     }
   }
   std::uint8_t* observed = grid->observed.data();
   const std::uint8_t* final_state = state.data();
-  const std::size_t cells = state.size();
-  for (std::size_t i = 0; i < cells; ++i) observed[i] = final_state[i] == kSeen;
+  if (cells != nullptr) {
+    const std::uint32_t* index = cells->index.data();
+    for (std::size_t k = 0; k < num_states; ++k) observed[index[k]] = final_state[k] == kSeen;
+  } else {
+    for (std::size_t i = 0; i < num_states; ++i) observed[i] = final_state[i] == kSeen;
+  }
 }
 
 // Whether classifying only the cells of `sampled` beats the full pass over
 // `num_cells`: a listed cell costs about twice a cell of the full pass (its
-// bin is not vectorised, its index is gathered), so when the grids hold at
-// most a quarter of the cells (an ego grid at 0.5 m holds 12 % of its 0.25 m
-// trace; six camera grids hold about all of theirs).
+// centre is stored and loaded, its state scattered), so when the grids hold
+// at most a quarter of the cells (an ego grid at 0.5 m holds 12 % of its
+// 0.25 m trace; six camera grids hold about all of theirs).
 bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells) {
   if (sampled.empty()) return false;
   std::size_t upper_bound = 0;  // distinct cells read, at most
@@ -686,44 +728,32 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
   return 4 * upper_bound <= num_cells;
 }
 
-// The indices of the nonzero marks[0, n), ascending, into *cells.
-void GatherMarks(const std::uint8_t* marks, std::size_t n, std::vector<std::uint32_t>* cells) {
-  static_assert(std::endian::native == std::endian::little, "mark k of a word is its byte k");
-  // Gathered eight marks at a time: most words of a sparse grid are empty.
-  cells->clear();
-  std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    std::uint64_t word;
-    std::memcpy(&word, marks + i, 8);
-    while (word != 0) {
-      const int bit = __builtin_ctzll(word);
-      cells->push_back(static_cast<std::uint32_t>(i + bit / 8));
-      word &= ~(std::uint64_t{0xff} << (bit & ~7));
-    }
-  }
-  for (; i < n; ++i)
-    if (marks[i] != 0) cells->push_back(static_cast<std::uint32_t>(i));
-}
-
-// The cells of `grid` that `sampled` reads, each once, in row-major order.
-const std::vector<std::uint32_t>& SampledCells(const ObservationGrid& grid,
-                                               std::span<const SampledGrid> sampled) {
-  thread_local std::vector<std::uint8_t> wanted;
-  thread_local std::vector<std::uint32_t> cells;
-  // All zero between calls (the marks are cleared after gathering), so only a
-  // new size costs a full clear.
-  if (wanted.size() != grid.observed.size()) wanted.assign(grid.observed.size(), 0);
-  std::uint8_t* marks = wanted.data();
+// The cells of `grid` that `sampled` reads, in the grids' walk order, cut
+// into runs of one quadrant of the keyframe's bins (origin (fox, foy) in cells).
+const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
+                             float fox, float foy) {
+  thread_local CellList cells;
+  cells.index.clear();
+  cells.centre_x.clear();
+  cells.centre_y.clear();
+  cells.runs.clear();
+  const std::uint32_t size = static_cast<std::uint32_t>(grid.size);
+  int last_quadrant = -1;
   for (const SampledGrid& g : sampled)
-    ForEachSampledCell(grid, g.spec, g.world_from_bev, g.point,
-                       [marks](std::size_t, std::size_t cell) { marks[cell] = 1; });
-  try {
-    GatherMarks(marks, wanted.size(), &cells);
-  } catch (...) {  // out of memory: leave no marks behind for the next call
-    wanted.assign(wanted.size(), 0);
-    throw;
-  }
-  for (const std::uint32_t cell : cells) marks[cell] = 0;
+    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
+                           [&](std::size_t, int col, int row) {
+                             const float centre_x = static_cast<float>(col) + 0.5f,
+                                         centre_y = static_cast<float>(row) + 0.5f;
+                             const int q = QuadrantOf(centre_x - fox, centre_y - foy);
+                             if (q != last_quadrant) {
+                               cells.runs.push_back({cells.index.size(), q});
+                               last_quadrant = q;
+                             }
+                             cells.index.push_back(static_cast<std::uint32_t>(row) * size +
+                                                   static_cast<std::uint32_t>(col));
+                             cells.centre_x.push_back(centre_x);
+                             cells.centre_y.push_back(centre_y);
+                           });
   return cells;
 }
 
@@ -748,7 +778,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   std::size_t total = 0;
   for (const SweepView& s : sweeps) total += s.points.size();
   thread_local std::vector<Eigen::Vector3f> world;
+  thread_local std::vector<int> ground_cells;  // each point's coarse ground cell
   world.resize(total);
+  ground_cells.resize(total);
   GroundHeight ground(extent_m, options.ground_cell_m, options.ground_radius_cells);
   std::size_t k = 0;
   for (const SweepView& s : sweeps) {
@@ -756,22 +788,23 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
     grid_from_points.translation() -= Eigen::Vector3d(grid.x_min_m, grid.y_min_m, 0);
     const Eigen::Matrix3f rotation = grid_from_points.linear().cast<float>();
     const Eigen::Vector3f translation = grid_from_points.translation().cast<float>();
-    for (const Eigen::Vector3f& p : s.points) {
-      const Eigen::Vector3f w = rotation * p + translation;
-      world[k++] = w;
-      ground.Add(w.x(), w.y(), w.z());
-    }
+    for (const Eigen::Vector3f& p : s.points) world[k++] = rotation * p + translation;
   }
+  ground.AddAll(world, ground_cells.data());
   ground.Finish();
 
   TraceStats local;
   if (options.rule == VisibilityRule::kGroundTrace)
     TraceGroundBand(sweeps, options, world, ground, &grid, &local);
   else if (!SparseIsCheaper(options.sampled_grids, grid.observed.size()))
-    TraceShadows(sweeps, options, world, ground, &grid, &local);
-  else
-    TraceShadowsAt(sweeps, options, world, ground, SampledCells(grid, options.sampled_grids), &grid,
-                   &local);
+    TraceShadows(sweeps, options, world, ground_cells, ground, nullptr, &grid, &local);
+  else {
+    const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
+    const CellList& cells =
+        SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
+                     static_cast<float>(origin.y()));
+    TraceShadows(sweeps, options, world, ground_cells, ground, &cells, &grid, &local);
+  }
   if (stats != nullptr) {
     *stats = local;
     stats->num_points = static_cast<int>(total);
