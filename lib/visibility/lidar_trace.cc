@@ -255,6 +255,8 @@ class SweepShadows {
       first_interval_[b + 1] = static_cast<int>(intervals_.size());
     }
 
+    SpreadShadows(options.shadow_spread_bins);
+
     // Bins without returns borrow the nearest bin with returns (circularly;
     // on a tie the lower index), within max_azimuth_fill_bins.
     source_.assign(num_bins, -1);
@@ -347,6 +349,41 @@ class SweepShadows {
     }
   }
 
+  // Each bin with returns also takes the shadows of the bins within `reach`
+  // on either side, merged: one firing's returns need not share a bin (see
+  // TraceOptions::shadow_spread_bins), so a bin holding only the lower beams'
+  // returns of a column must not call "seen" what its upper beams hid.
+  void SpreadShadows(int reach) {
+    const int num_bins = static_cast<int>(first_interval_.size()) - 1;
+    if (reach <= 0 || intervals_.empty()) return;
+    spread_first_.assign(num_bins + 1, 0);
+    spread_.clear();
+    for (int b = 0; b < num_bins; ++b) {
+      if (count_[b + 1] > count_[b]) {
+        window_.clear();
+        for (int d = -reach; d <= reach; ++d) {
+          int n = b + d;
+          if (n < 0) n += num_bins;
+          if (n >= num_bins) n -= num_bins;
+          window_.insert(window_.end(), intervals_.begin() + first_interval_[n],
+                         intervals_.begin() + first_interval_[n + 1]);
+        }
+        std::sort(window_.begin(), window_.end(),
+                  [](const ShadowInterval& x, const ShadowInterval& y) { return x.start2 < y.start2; });
+        const std::size_t first = spread_.size();
+        for (const ShadowInterval& i : window_) {
+          if (spread_.size() > first && i.start2 <= spread_.back().end2)
+            spread_.back().end2 = std::max(spread_.back().end2, i.end2);
+          else
+            spread_.push_back(i);
+        }
+      }
+      spread_first_[b + 1] = static_cast<int>(spread_.size());
+    }
+    first_interval_.swap(spread_first_);
+    intervals_.swap(spread_);
+  }
+
   static bool Before(const BinnedReturn& a, const BinnedReturn& b) {
     if (a.range != b.range) return a.range < b.range;
     return a.shadow_end < b.shadow_end;  // ground (-1) first
@@ -358,6 +395,8 @@ class SweepShadows {
   std::vector<std::uint8_t> has_obstacle_;
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
+  std::vector<int> spread_first_;
+  std::vector<ShadowInterval> spread_, window_;
   std::vector<int> source_, distance_;
   std::vector<BinProfile> profiles_;
 };

@@ -98,6 +98,16 @@ struct TraceOptions {
   // bin with returns at most this many bins away (bins are 0.5-1 mrad wide, so
   // 12 bins bridge the 5.8 mrad step of nuScenes' LiDAR from either side).
   int max_azimuth_fill_bins = 12;
+  // kShadow: an obstacle's shadow also covers the azimuth bins this many bins
+  // (0.5-1 mrad each) on either side of its own. The returns of one firing of
+  // the beams need not share a bin: the synthetic LiDAR moves a box return
+  // 2 mm into the box along the face normal (up to 1.2 mrad of azimuth at
+  // 1.7 m), a real spinning LiDAR fires its lasers one after another while it
+  // turns (HDL-32E: ~4.6 mrad over a firing cycle). A bin holding only a
+  // column's lower returns (a car's side) would otherwise see past the wall
+  // its upper returns hit, in radial stripes. 0: each bin alone (the rule
+  // before, `visibility=shadow,objects-hit-observed`).
+  int shadow_spread_bins = 2;
   // kShadow: a ground return ends an obstacle's shadow only this far or more
   // beyond the obstacle's nearest return, so that the recessed lower part of
   // a car (sills, tyres) does not cut the shadow at its own face.
