@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -44,37 +45,50 @@ struct Rule {
   const char* name;
   labels::Semantics semantics;
   visibility::VisibilityRule visibility;
-  bool boxes = true;  // the sample's annotated boxes (only the shadow rule uses them)
+  bool boxes = true;   // the sample's annotated boxes (only the shadow rule uses them)
+  bool spread = true;  // false: shadow_spread_bins = 0, the shadow rule before the bin spread
 };
 
-constexpr Rule kReference{"reference (--compat roddick)", labels::Semantics::kRoddick,
-                          visibility::VisibilityRule::kShadow};
-constexpr Rule kGroundTrace{"ground-trace (old default)", labels::Semantics::kDefault,
-                            visibility::VisibilityRule::kGroundTrace};
-constexpr Rule kShadow{"shadow (default)", labels::Semantics::kDefault,
-                       visibility::VisibilityRule::kShadow};
-constexpr Rule kShadowReturnsOnly{"shadow, returns only (no annotated boxes)",
-                                  labels::Semantics::kDefault, visibility::VisibilityRule::kShadow,
-                                  false};
-constexpr int kNumRules = 4;
+// Measured in this order (Measured's arrays).
+constexpr Rule kRules[] = {
+    {"reference (--compat roddick)", labels::Semantics::kRoddick, visibility::VisibilityRule::kShadow},
+    {"ground-trace (old default)", labels::Semantics::kDefault, visibility::VisibilityRule::kGroundTrace},
+    {"shadow (default)", labels::Semantics::kDefault, visibility::VisibilityRule::kShadow},
+    {"shadow, returns only (no annotated boxes)", labels::Semantics::kDefault,
+     visibility::VisibilityRule::kShadow, false},
+    {"shadow before the bin spread", labels::Semantics::kDefault, visibility::VisibilityRule::kShadow,
+     true, false},
+    {"shadow before the bin spread, returns only", labels::Semantics::kDefault,
+     visibility::VisibilityRule::kShadow, false, false},
+};
+enum RuleIndex { kReference, kGroundTrace, kShadow, kReturnsOnly, kShadowBefore, kReturnsOnlyBefore };
+constexpr int kNumRules = std::size(kRules);
 
 // One LiDAR sweep of `sensor` at scene time `time_s`, in the frame the
 // datasets store it: nuScenes in the sensor frame, Argoverse in the ego frame
 // (two stacked lidars, origin the upper one).
+// box_hits (when given): per box of BoxesAt(objects, time_s), how many of the
+// sweep's rays ended on it (the simulator's own record of what it hit).
 scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& path,
                               const std::vector<synth::Object>& objects, double time_s,
-                              Sensor sensor) {
+                              Sensor sensor, std::vector<int>* box_hits = nullptr) {
   const std::vector<synth::Box3> boxes = synth::BoxesAt(objects, time_s);
   const geom::Rigid3 world_from_ego = synth::ToRigid3(synth::EgoPoseAt(path, time_s));
   scene::Sweep sweep;
   sweep.timestamp = static_cast<std::int64_t>(time_s * 1e6);
+  if (box_hits != nullptr) box_hits->assign(boxes.size(), 0);
+  const auto count_hit = [&](const synth::LidarPoint& p) {
+    if (box_hits != nullptr && p.surface == synth::Surface::kBox) ++(*box_hits)[p.surface_index];
+  };
   if (sensor == Sensor::kNuScenes) {
     geom::Rigid3 ego_from_lidar = geom::Rigid3::Identity();
     ego_from_lidar.translation() = Eigen::Vector3d(0.94, 0.0, 1.84);
     const geom::Rigid3 world_from_lidar = world_from_ego * ego_from_lidar;
     for (const synth::LidarPoint& p :
-         synth::CastSweep(world, boxes, world_from_lidar, synth::NuScenesBeamModel()))
+         synth::CastSweep(world, boxes, world_from_lidar, synth::NuScenesBeamModel())) {
       sweep.points.push_back(p.point_sensor.cast<float>());
+      count_hit(p);
+    }
     sweep.world_from_points = world_from_lidar;
     return sweep;
   }
@@ -87,8 +101,10 @@ scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& p
     geom::Rigid3 ego_from_lidar = geom::Rigid3::Identity();
     ego_from_lidar.translation() = Eigen::Vector3d(1.35, 0.0, lidar == 0 ? 1.57 : 1.48);
     for (const synth::LidarPoint& p :
-         synth::CastSweep(world, boxes, world_from_ego * ego_from_lidar, one))
+         synth::CastSweep(world, boxes, world_from_ego * ego_from_lidar, one)) {
       sweep.points.push_back((ego_from_lidar * p.point_sensor).cast<float>());
+      count_hit(p);
+    }
   }
   sweep.world_from_points = world_from_ego;
   sweep.origin_in_points = Eigen::Vector3d(1.35, 0.0, 1.57);
@@ -96,12 +112,16 @@ scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& p
 }
 
 // One scene's sample at `time_s` with `previous` earlier sweeps (20 Hz
-// nuScenes, 10 Hz Argoverse), the annotated boxes and a forward camera.
+// nuScenes, 10 Hz Argoverse), the annotated boxes and a forward camera. A
+// box's num_lidar_points is the keyframe rays that ended on it for nuScenes
+// (its num_lidar_pts), unknown for Argoverse (the labels then look for
+// returns inside the box); *box_hits gets those counts for both.
 scene::Sample MakeSample(const synth::World& world, const synth::EgoPath& path,
                          const std::vector<synth::Object>& objects, double time_s, Sensor sensor,
-                         int previous) {
+                         int previous, std::vector<int>* box_hits = nullptr) {
   scene::Sample sample;
-  sample.sweep = CastDatasetSweep(world, path, objects, time_s, sensor);
+  std::vector<int> hits;
+  sample.sweep = CastDatasetSweep(world, path, objects, time_s, sensor, &hits);
   const double period_s = sensor == Sensor::kNuScenes ? 0.05 : 0.1;
   for (int i = 1; i <= previous; ++i)
     sample.previous_sweeps.push_back(
@@ -115,9 +135,12 @@ scene::Sample MakeSample(const synth::World& world, const synth::EgoPath& path,
     box.width_m = b.width_m;
     box.height_m = b.height_m;
     box.category = "movable_object.debris";  // in no layer, dropped (kDrop): only INVALID is measured
+    box.num_lidar_points = sensor == Sensor::kNuScenes ? hits[sample.boxes.size()] : -1;
     sample.boxes.push_back(box);
   }
+  if (box_hits != nullptr) *box_hits = hits;
   const geom::Rigid3 world_from_ego = synth::ToRigid3(synth::EgoPoseAt(path, time_s));
+  sample.world_from_ego = world_from_ego;
   scene::Camera camera;  // a forward camera: x right = -y ego, y down = -z ego, z = x ego
   const bool nu = sensor == Sensor::kNuScenes;
   camera.width_px = nu ? 1600 : 1920;
@@ -154,6 +177,45 @@ std::vector<int> TruthOf(const synth::World& world, const std::vector<synth::Box
   return truth;
 }
 
+// The 360-degree ego grid of `--preset lss`: 200 x 200 cells of 0.5 m around the ego.
+constexpr geom::GroundGrid kEgoGrid{-50, 50, -50, 50, 0.5};
+
+// Truth per ego-grid cell: 1 hidden, 0 seen. Line of sight (*line_of_sight):
+// the straight line from the keyframe LiDAR to the cell's centre on the
+// ground meets nothing first. Observed (*observed): in line of sight, or the
+// centre lies in the footprint of a box the keyframe's rays hit (box_hits:
+// the labels' objects-hit-observed rule, the cell holds an object that was
+// seen though the ground under it was not).
+void EgoTruthOf(const synth::World& world, const std::vector<synth::Box3>& boxes,
+                const std::vector<int>& box_hits, const scene::Sample& sample, const geom::View& view,
+                std::vector<int>* line_of_sight, std::vector<int>* observed) {
+  const GridSpec& spec = view.grid;
+  const Eigen::Vector3d origin = sample.sweep.world_from_points * sample.sweep.origin_in_points;
+  line_of_sight->assign(static_cast<std::size_t>(spec.rows) * spec.cols, -1);
+  observed->assign(line_of_sight->size(), -1);
+  for (int row = 0; row < spec.rows; ++row)
+    for (int col = 0; col < spec.cols; ++col) {
+      const geom::Point2 ground = view.world_from_plane(geom::Point2(spec.CenterX(col), spec.CenterZ(row)));
+      bool on_seen_object = false;
+      for (std::size_t b = 0; b < boxes.size() && !on_seen_object; ++b) {
+        if (box_hits[b] == 0) continue;
+        const synth::Box3& box = boxes[b];
+        const Eigen::Vector2d d = ground - box.center_world.head<2>();
+        const double c = std::cos(box.yaw_rad), s = std::sin(box.yaw_rad);
+        on_seen_object = std::abs(c * d.x() + s * d.y()) <= 0.5 * box.length_m &&
+                         std::abs(-s * d.x() + c * d.y()) <= 0.5 * box.width_m;
+      }
+      const Eigen::Vector3d ray = Eigen::Vector3d(ground.x(), ground.y(), 0.0) - origin;
+      const double range = ray.norm();
+      const auto hit = synth::CastRay(world, boxes, origin, ray / range, 0.05, range + 0.05);
+      const bool hidden =
+          !hit || hit->surface != synth::Surface::kGround || std::abs(hit->range_m - range) > 0.05;
+      const std::size_t i = static_cast<std::size_t>(row) * spec.cols + col;
+      (*line_of_sight)[i] = hidden;
+      (*observed)[i] = hidden && !on_seen_object;
+    }
+}
+
 Agreement Compare(const std::vector<int>& truth, const LabelBits& label, int invalid_bit) {
   Agreement a;
   for (std::size_t i = 0; i < truth.size(); ++i) {
@@ -172,12 +234,16 @@ Agreement Compare(const std::vector<int>& truth, const LabelBits& label, int inv
 
 // Per rule, one sweep and N sweeps, over four scenes of `sensor`.
 struct Measured {
-  Agreement one[kNumRules], many[kNumRules];  // kReference, kGroundTrace, kShadow, kShadowReturnsOnly
+  Agreement one[kNumRules], many[kNumRules];  // per kRules
+  // The same rules on the ego grid (labelled as `--preset lss` does, boxes
+  // drawn so that the objects-hit-observed rule applies); [0] unused (the
+  // reference has camera labels only). The returns-only rows are compared
+  // with the line of sight alone (no annotations, no object seen).
+  Agreement ego_one[kNumRules], ego_many[kNumRules];
   int shadow_accumulation_removed = 0;  // cells valid with one sweep, invalid with N
 };
 
 Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
-  const Rule rules[kNumRules] = {kReference, kGroundTrace, kShadow, kShadowReturnsOnly};
   Measured m;
   const bool nu = sensor == Sensor::kNuScenes;
   for (const auto& [location, seed, time_s] :
@@ -186,7 +252,9 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
     const synth::World world = synth::BuildWorld(synth::LocationOptions(location), seed);
     const synth::EgoPath path = synth::PlanEgoPath(world, {}, seed);
     const std::vector<synth::Object> objects = synth::PlaceObjects(world, path, {}, seed);
-    const scene::Sample sample = MakeSample(world, path, objects, time_s, sensor, previous_sweeps);
+    std::vector<int> box_hits;
+    const scene::Sample sample =
+        MakeSample(world, path, objects, time_s, sensor, previous_sweeps, &box_hits);
     scene::Sample without_boxes = sample;
     without_boxes.boxes.clear();
     const LayerSet no_layers;      // visibility only: INVALID is bit 0, no box is drawn
@@ -200,71 +268,136 @@ Measured MeasureScenes(Sensor sensor, int previous_sweeps) {
     const int invalid_bit = no_layers.invalid_bit();
     LabelBits shadow_one(grid, 0), shadow_many(grid, 0);
     for (int r = 0; r < kNumRules; ++r) {
-      context.semantics = rules[r].semantics;
-      context.trace.rule = rules[r].visibility;
+      context.semantics = kRules[r].semantics;
+      context.trace.rule = kRules[r].visibility;
+      if (!kRules[r].spread) context.trace.shadow_spread_bins = 0;
       for (const int n : {0, previous_sweeps}) {
         // The reference uses one sweep whatever is asked.
-        context.num_previous_sweeps = rules[r].semantics == labels::Semantics::kRoddick ? 0 : n;
+        context.num_previous_sweeps = kRules[r].semantics == labels::Semantics::kRoddick ? 0 : n;
         const LabelBits label =
-            labels::LabelCamera(rules[r].boxes ? sample : without_boxes, 0, grid, context);
+            labels::LabelCamera(kRules[r].boxes ? sample : without_boxes, 0, grid, context);
         (n == 0 ? m.one : m.many)[r] += Compare(truth, label, invalid_bit);
-        if (r == 2) (n == 0 ? shadow_one : shadow_many) = label;
+        if (r == kShadow) (n == 0 ? shadow_one : shadow_many) = label;
       }
+      context.trace.shadow_spread_bins = visibility::TraceOptions{}.shadow_spread_bins;
     }
     for (std::size_t i = 0; i < shadow_one.size(); ++i)
       m.shadow_accumulation_removed += ((shadow_one.data()[i] >> invalid_bit) & 1) == 0 &&
                                        ((shadow_many.data()[i] >> invalid_bit) & 1) == 1;
+
+    // The ego grid: every box drawn into one layer, so a box the keyframe hit
+    // is observed as the labels make it.
+    LayerSet objects_layer;
+    LayerSources every_box;
+    every_box.boxes = {"*"};
+    objects_layer.layers.push_back({"object", every_box});
+    labels::LabelContext ego_context;
+    ego_context.layers = &objects_layer;
+    const geom::View views[] = {labels::GroundViewOf(sample, geom::ViewFrame::kEgo, kEgoGrid)};
+    std::vector<int> line_of_sight, observed;
+    EgoTruthOf(world, synth::BoxesAt(objects, time_s), box_hits, sample, views[0], &line_of_sight,
+               &observed);
+    for (int r = kGroundTrace; r < kNumRules; ++r) {
+      ego_context.trace.rule = kRules[r].visibility;
+      ego_context.trace.shadow_spread_bins =
+          kRules[r].spread ? visibility::TraceOptions{}.shadow_spread_bins : 0;
+      for (const int n : {0, previous_sweeps}) {
+        ego_context.num_previous_sweeps = n;
+        labels::LabelStats stats;
+        const labels::SampleLabeler labeler(kRules[r].boxes ? sample : without_boxes, ego_context,
+                                            views, &stats);
+        const LabelBits label = labeler.Label<std::uint16_t>(0, -1);
+        // Without annotations there is no object to have seen: line of sight.
+        (n == 0 ? m.ego_one : m.ego_many)[r] +=
+            Compare(kRules[r].boxes ? observed : line_of_sight, label, objects_layer.invalid_bit());
+      }
+    }
   }
   return m;
 }
 
-void Print(const char* dataset, int previous_sweeps, const Measured& m) {
-  const char* names[kNumRules] = {kReference.name, kGroundTrace.name, kShadow.name,
-                                  kShadowReturnsOnly.name};
-  std::printf("%s, front camera, 4 scenes: %d hidden ground cells, %d in line of sight\n", dataset,
-              m.one[0].hidden, m.one[0].seen);
+void PrintRows(const Agreement* one, const Agreement* many, int first_rule, int previous_sweeps) {
   std::printf("| rule | sweeps | agreement | hidden marked valid | visible marked INVALID |\n");
-  for (int r = 0; r < kNumRules; ++r)
+  for (int r = first_rule; r < kNumRules; ++r)
     for (int k = 0; k < 2; ++k) {
-      const Agreement& a = k == 0 ? m.one[r] : m.many[r];
-      if (r == 0 && k == 1) continue;  // the reference has no accumulation
-      std::printf("| %s | %d | %.3f | %.1f %% | %.1f %% |\n", names[r], k == 0 ? 1 : previous_sweeps + 1,
-                  a.agreement(), 100 * a.hidden_valid(), 100 * a.seen_invalid());
+      if (r == kReference && k == 1) continue;  // the reference has no accumulation
+      const Agreement& a = k == 0 ? one[r] : many[r];
+      std::printf("| %s | %d | %.3f | %.1f %% | %.1f %% |\n", kRules[r].name,
+                  k == 0 ? 1 : previous_sweeps + 1, a.agreement(), 100 * a.hidden_valid(),
+                  100 * a.seen_invalid());
     }
 }
 
+void Print(const char* dataset, int previous_sweeps, const Measured& m) {
+  std::printf("%s, front camera, 4 scenes: %d hidden ground cells, %d in line of sight\n", dataset,
+              m.one[kReference].hidden, m.one[kReference].seen);
+  PrintRows(m.one, m.many, kReference, previous_sweeps);
+  std::printf("%s, 360-degree ego grid (200 x 200 at 0.5 m), 4 scenes: %d hidden, %d observed "
+              "(%d in line of sight)\n",
+              dataset, m.ego_one[kShadow].hidden, m.ego_one[kShadow].seen, m.ego_one[kReturnsOnly].seen);
+  PrintRows(m.ego_one, m.ego_many, kGroundTrace, previous_sweeps);
+}
+
+// Bounds: the goal of issue 16 (agreement >= 0.95 and <= 3 % of hidden cells
+// marked valid on one nuScenes sweep, >= 0.98 on Argoverse), asserted for the
+// default labels in a front camera and on the 360-degree ego grid, and for the
+// LiDAR returns alone (what unannotated obstacles and walls get: a trainer
+// needs the same there). Measured against the bounds (README table): 0.988
+// and 1.1 % for nuScenes' returns alone, 0.995 for Argoverse's.
 TEST(VisibilityTruthTest, NuScenesShadowRuleAgreesWithGeometry) {
   constexpr int kPrevious = 9;  // --lidar-sweeps 9: 0.45 s of 20 Hz sweeps
   const Measured m = MeasureScenes(Sensor::kNuScenes, kPrevious);
   Print("nuScenes-style 32-beam LiDAR", kPrevious, m);
-  ASSERT_GT(m.one[2].hidden, 500) << "the scenes must contain occluded ground to measure";
-  ASSERT_GT(m.one[2].seen, 5000);
-  EXPECT_GE(m.one[2].agreement(), 0.95);
-  EXPECT_LE(m.one[2].hidden_valid(), 0.03);
+  ASSERT_GT(m.one[kShadow].hidden, 500) << "the scenes must contain occluded ground to measure";
+  ASSERT_GT(m.one[kShadow].seen, 5000);
+  EXPECT_GE(m.one[kShadow].agreement(), 0.95);
+  EXPECT_LE(m.one[kShadow].hidden_valid(), 0.03);
   // Accumulation only adds cells, and never ones the keyframe hides.
   EXPECT_EQ(m.shadow_accumulation_removed, 0);
-  EXPECT_GE(m.many[2].agreement(), m.one[2].agreement());
-  EXPECT_LE(m.many[2].hidden_valid(), m.one[2].hidden_valid() + 1e-9);
+  EXPECT_GE(m.many[kShadow].agreement(), m.one[kShadow].agreement());
+  EXPECT_LE(m.many[kShadow].hidden_valid(), m.one[kShadow].hidden_valid() + 1e-9);
   // Better than the rule before and the reference.
-  EXPECT_GT(m.one[2].agreement(), m.one[1].agreement());
-  EXPECT_GT(m.one[2].agreement(), m.one[0].agreement());
-  EXPECT_LT(m.one[2].hidden_valid(), m.one[0].hidden_valid());
-  // The returns alone already do most of it (the boxes are the same geometry
-  // as the truth here, so they are not all of the story).
-  EXPECT_GE(m.one[3].agreement(), 0.95);
+  EXPECT_GT(m.one[kShadow].agreement(), m.one[kGroundTrace].agreement());
+  EXPECT_GT(m.one[kShadow].agreement(), m.one[kReference].agreement());
+  EXPECT_LT(m.one[kShadow].hidden_valid(), m.one[kReference].hidden_valid());
+  // The returns alone meet the same goal (the boxes are the same geometry as
+  // the truth here, so they are not all of the story).
+  EXPECT_GE(m.one[kReturnsOnly].agreement(), 0.95);
+  EXPECT_LE(m.one[kReturnsOnly].hidden_valid(), 0.03);
+  // The 360-degree ego grid, at the label level.
+  ASSERT_GT(m.ego_one[kShadow].hidden, 5000);
+  ASSERT_GT(m.ego_one[kShadow].seen, 5000);
+  EXPECT_GE(m.ego_one[kShadow].agreement(), 0.95);
+  EXPECT_LE(m.ego_one[kShadow].hidden_valid(), 0.03);
+  EXPECT_GE(m.ego_many[kShadow].agreement(), m.ego_one[kShadow].agreement());
+  EXPECT_GE(m.ego_one[kReturnsOnly].agreement(), 0.95);
+  EXPECT_LE(m.ego_one[kReturnsOnly].hidden_valid(), 0.03);
+  // The bin spread removes the radial stripes of ground marked seen behind
+  // walls (a bin holding only a column's lower returns).
+  EXPECT_LT(m.ego_one[kShadow].hidden_valid(), m.ego_one[kShadowBefore].hidden_valid());
+  EXPECT_GT(m.ego_one[kShadow].agreement(), m.ego_one[kShadowBefore].agreement());
+  EXPECT_GT(m.one[kReturnsOnly].agreement(), m.one[kReturnsOnlyBefore].agreement());
 }
 
 TEST(VisibilityTruthTest, ArgoverseShadowRuleAgreesWithGeometry) {
   constexpr int kPrevious = 4;  // 0.4 s of 10 Hz sweeps
   const Measured m = MeasureScenes(Sensor::kArgoverse, kPrevious);
   Print("Argoverse-style 64-beam LiDAR", kPrevious, m);
-  ASSERT_GT(m.one[2].hidden, 500);
-  ASSERT_GT(m.one[2].seen, 5000);
-  EXPECT_GE(m.one[2].agreement(), 0.98);
-  EXPECT_LE(m.one[2].hidden_valid(), 0.03);
+  ASSERT_GT(m.one[kShadow].hidden, 500);
+  ASSERT_GT(m.one[kShadow].seen, 5000);
+  EXPECT_GE(m.one[kShadow].agreement(), 0.98);
+  EXPECT_LE(m.one[kShadow].hidden_valid(), 0.03);
   EXPECT_EQ(m.shadow_accumulation_removed, 0);
-  EXPECT_GE(m.many[2].agreement(), m.one[2].agreement());
-  EXPECT_GT(m.one[2].agreement(), m.one[0].agreement());
+  EXPECT_GE(m.many[kShadow].agreement(), m.one[kShadow].agreement());
+  EXPECT_GT(m.one[kShadow].agreement(), m.one[kReference].agreement());
+  EXPECT_GE(m.one[kReturnsOnly].agreement(), 0.98);
+  EXPECT_LE(m.one[kReturnsOnly].hidden_valid(), 0.03);
+  ASSERT_GT(m.ego_one[kShadow].hidden, 5000);
+  ASSERT_GT(m.ego_one[kShadow].seen, 5000);
+  EXPECT_GE(m.ego_one[kShadow].agreement(), 0.98);
+  EXPECT_LE(m.ego_one[kShadow].hidden_valid(), 0.03);
+  EXPECT_GE(m.ego_many[kShadow].agreement(), m.ego_one[kShadow].agreement());
+  EXPECT_GT(m.one[kReturnsOnly].agreement(), m.one[kReturnsOnlyBefore].agreement());
 }
 
 }  // namespace
