@@ -184,9 +184,13 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
 
 std::string VisibilityOption(visibility::VisibilityRule rule) {
   // "objects-hit-observed": the footprint of a box the keyframe LiDAR hit is
-  // observed (outputs before this rule differ, so a rerun into one is refused).
-  return rule == visibility::VisibilityRule::kShadow ? "visibility=shadow,objects-hit-observed"
-                                                     : "visibility=ground-trace,objects-hit-observed";
+  // observed; "shadow-spread-2": an obstacle's shadow covers 2 azimuth bins on
+  // either side (TraceOptions::shadow_spread_bins). Outputs before either rule
+  // differ, so a rerun into one is refused.
+  return rule == visibility::VisibilityRule::kShadow
+             ? "visibility=shadow,objects-hit-observed,shadow-spread-" +
+                   std::to_string(visibility::TraceOptions{}.shadow_spread_bins)
+             : "visibility=ground-trace,objects-hit-observed";
 }
 
 namespace {
