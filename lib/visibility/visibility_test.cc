@@ -391,6 +391,37 @@ TEST(ShadowRuleTest, BinsBetweenAzimuthStepsMakeNoStripes) {
   }
 }
 
+TEST(ShadowRuleTest, AColumnSplitAcrossBinsKeepsTheShadowOfItsUpperReturns) {
+  // One firing whose returns land in different 1 mrad bins: a car's side 3 m
+  // out (0.6-1.2 m high, sensor 1.8 m: its own shadow ends at
+  // 1.8 (1 + 0.2 t) / (0.2 - t) = 10.2 m, t = tan(1.33 deg)) at the azimuth of
+  // the trace cell centred at (20.125, 1.125), and the same column's upper
+  // beams on a wall 12 m out (above the sensor: endless) 0.8 mrad beside it,
+  // two bins on. Columns of ground returns every 5.8 mrad either side. The
+  // cell at 20.2 m is behind both the car and the wall.
+  const double a = std::atan2(1.125, 20.125);
+  const auto at = [](double r, double az, double z) {
+    return Eigen::Vector3f(static_cast<float>(r * std::cos(az)), static_cast<float>(r * std::sin(az)),
+                           static_cast<float>(z));
+  };
+  std::vector<Eigen::Vector3f> points;
+  for (int step = -5; step <= 5; ++step)
+    for (double r = 2; r <= 30 && step != 0; r += 1) points.push_back(at(r, a + step * 0.0058, 0));
+  points.push_back(at(2, a, 0));
+  for (double z : {0.6, 0.9, 1.2}) points.push_back(at(3, a, z));
+  for (double z : {2.5, 4.0}) points.push_back(at(12, a + 0.0008, z));
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceOptions each_bin_alone;
+  each_bin_alone.shadow_spread_bins = 0;
+  // Each bin alone: the car's bin sees past the wall (the radial stripes).
+  EXPECT_TRUE(TraceObservations({&sweep, 1}, each_bin_alone, nullptr).ObservedAt(20.125, 1.125));
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  EXPECT_FALSE(grid.ObservedAt(20.125, 1.125));
+  EXPECT_TRUE(grid.ObservedAt(2.5 * std::cos(a), 2.5 * std::sin(a)));  // before the car
+  // The next column's open ground, 11.6 mrad on, is still seen.
+  EXPECT_TRUE(grid.ObservedAt(20.125, 1.375));
+}
+
 // Ground returns only, on rings every 0.5 degrees, from `origin`; `behind`
 // also covers the half-plane x < origin.x.
 std::vector<Eigen::Vector3f> GroundFan(const Eigen::Vector3d& origin, bool behind) {
