@@ -66,7 +66,7 @@ constexpr int kNumRules = std::size(kRules);
 
 // One LiDAR sweep of `sensor` at scene time `time_s`, in the frame the
 // datasets store it: nuScenes in the sensor frame, Argoverse in the ego frame
-// (two stacked lidars, origin the upper one).
+// (two stacked lidars, origin the upper one, as the synthetic writer places them).
 // box_hits (when given): per box of BoxesAt(objects, time_s), how many of the
 // sweep's rays ended on it (the simulator's own record of what it hit).
 scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& path,
@@ -99,7 +99,10 @@ scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& p
     for (const synth::Beam& b : model.beams)
       if (b.lidar == lidar) one.beams.push_back(b);
     geom::Rigid3 ego_from_lidar = geom::Rigid3::Identity();
-    ego_from_lidar.translation() = Eigen::Vector3d(1.35, 0.0, lidar == 0 ? 1.57 : 1.48);
+    // Where `bevforge synth argoverse` mounts them: 2 mm apart sideways, so
+    // a column's returns from the two need not share an azimuth bin.
+    ego_from_lidar.translation() =
+        lidar == 0 ? Eigen::Vector3d(1.35, -0.004, 1.57) : Eigen::Vector3d(1.35, -0.002, 1.48);
     for (const synth::LidarPoint& p :
          synth::CastSweep(world, boxes, world_from_ego * ego_from_lidar, one)) {
       sweep.points.push_back((ego_from_lidar * p.point_sensor).cast<float>());
@@ -107,7 +110,7 @@ scene::Sweep CastDatasetSweep(const synth::World& world, const synth::EgoPath& p
     }
   }
   sweep.world_from_points = world_from_ego;
-  sweep.origin_in_points = Eigen::Vector3d(1.35, 0.0, 1.57);
+  sweep.origin_in_points = Eigen::Vector3d(1.35, -0.004, 1.57);
   return sweep;
 }
 
@@ -343,7 +346,7 @@ void Print(const char* dataset, int previous_sweeps, const Measured& m) {
 // default labels in a front camera and on the 360-degree ego grid, and for the
 // LiDAR returns alone (what unannotated obstacles and walls get: a trainer
 // needs the same there). Measured against the bounds (README table): 0.988
-// and 1.1 % for nuScenes' returns alone, 0.995 for Argoverse's.
+// and 1.1 % for nuScenes' returns alone, 0.995 and 0.4 % for Argoverse's.
 TEST(VisibilityTruthTest, NuScenesShadowRuleAgreesWithGeometry) {
   constexpr int kPrevious = 9;  // --lidar-sweeps 9: 0.45 s of 20 Hz sweeps
   const Measured m = MeasureScenes(Sensor::kNuScenes, kPrevious);
@@ -397,6 +400,9 @@ TEST(VisibilityTruthTest, ArgoverseShadowRuleAgreesWithGeometry) {
   EXPECT_GE(m.ego_one[kShadow].agreement(), 0.98);
   EXPECT_LE(m.ego_one[kShadow].hidden_valid(), 0.03);
   EXPECT_GE(m.ego_many[kShadow].agreement(), m.ego_one[kShadow].agreement());
+  EXPECT_LE(m.ego_one[kReturnsOnly].hidden_valid(), 0.03);
+  // The two lidars' returns of a column fall in different bins: the spread.
+  EXPECT_LT(m.ego_one[kShadow].hidden_valid(), m.ego_one[kShadowBefore].hidden_valid());
   EXPECT_GT(m.one[kReturnsOnly].agreement(), m.one[kReturnsOnlyBefore].agreement());
 }
 
