@@ -184,7 +184,7 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
 
 std::string VisibilityOption(visibility::VisibilityRule rule) {
   // "objects-hit-observed": the footprint of a box the keyframe LiDAR hit is
-  // observed; "shadow-spread-2": an obstacle's shadow covers 2 azimuth bins on
+  // observed; "shadow-spread-N": an obstacle's shadow covers N azimuth bins on
   // either side (TraceOptions::shadow_spread_bins). Outputs before either rule
   // differ, so a rerun into one is refused.
   return rule == visibility::VisibilityRule::kShadow

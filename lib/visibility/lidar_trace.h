@@ -101,13 +101,15 @@ struct TraceOptions {
   // kShadow: an obstacle's shadow also covers the azimuth bins this many bins
   // (0.5-1 mrad each) on either side of its own. The returns of one firing of
   // the beams need not share a bin: the synthetic LiDAR moves a box return
-  // 2 mm into the box along the face normal (up to 1.2 mrad of azimuth at
-  // 1.7 m), a real spinning LiDAR fires its lasers one after another while it
-  // turns (HDL-32E: ~4.6 mrad over a firing cycle). A bin holding only a
-  // column's lower returns (a car's side) would otherwise see past the wall
-  // its upper returns hit, in radial stripes. 0: each bin alone (the rule
-  // before, `visibility=shadow,objects-hit-observed`).
-  int shadow_spread_bins = 2;
+  // 2 mm into the box along the face normal (1.2 mrad of azimuth at 1.7 m,
+  // 2.4 bins where they are 0.5 mrad), Argoverse's two lidars sit 2 mm apart,
+  // a real spinning LiDAR fires its lasers one after another while it turns.
+  // A bin holding only a column's lower returns (a car's side) would
+  // otherwise see past the wall its upper returns hit, in radial stripes.
+  // 4 bins (2-4 mrad) cover that and stay under the 5.8 mrad between
+  // nuScenes' columns. 0: each bin alone (the rule before, labels.json
+  // `visibility=shadow,objects-hit-observed`).
+  int shadow_spread_bins = 4;
   // kShadow: a ground return ends an obstacle's shadow only this far or more
   // beyond the obstacle's nearest return, so that the recessed lower part of
   // a car (sills, tyres) does not cut the shadow at its own face.
