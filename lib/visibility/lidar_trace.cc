@@ -355,6 +355,7 @@ class SweepShadows {
   // returns of a column must not call "seen" what its upper beams hid.
   void SpreadShadows(int reach) {
     const int num_bins = static_cast<int>(first_interval_.size()) - 1;
+    reach = std::min(reach, num_bins / 2);  // one wrap at most (coarse bins)
     if (reach <= 0 || intervals_.empty()) return;
     spread_first_.assign(num_bins + 1, 0);
     spread_.clear();

@@ -146,8 +146,10 @@ struct TraceStats {
 // elevation above the return (infinitely far when that line does not descend:
 // walls and anything as high as the sensor), but no farther than the first
 // ground return of the bin beyond d (a beam that reached the ground there
-// passed over the obstacle). Every other cell of a bin holding returns is
-// observed, out to the grid edge: the bin's beams would have hit anything
+// passed over the obstacle). A bin holding returns then takes the union of
+// its shadows and those of the bins within shadow_spread_bins on either side
+// (one firing's returns need not share a bin). Every other cell of a bin
+// holding returns is observed, out to the grid edge: the bin's beams would have hit anything
 // tall enough to hide it, so open ground between rings and beyond the last
 // return (low beams hit it at grazing angles or not at all) counts as seen.
 // A bin without returns (between the LiDAR's azimuth steps, or where no beam
