@@ -98,6 +98,18 @@ struct TraceOptions {
   // bin with returns at most this many bins away (bins are 0.5-1 mrad wide, so
   // 12 bins bridge the 5.8 mrad step of nuScenes' LiDAR from either side).
   int max_azimuth_fill_bins = 12;
+  // kShadow: an obstacle's shadow also covers the azimuth bins this many bins
+  // (0.5-1 mrad each) on either side of its own. The returns of one firing of
+  // the beams need not share a bin: the synthetic LiDAR moves a box return
+  // 2 mm into the box along the face normal (1.2 mrad of azimuth at 1.7 m,
+  // 2.4 bins where they are 0.5 mrad), Argoverse's two lidars sit 2 mm apart,
+  // a real spinning LiDAR fires its lasers one after another while it turns.
+  // A bin holding only a column's lower returns (a car's side) would
+  // otherwise see past the wall its upper returns hit, in radial stripes.
+  // 4 bins (2-4 mrad) cover that and stay under the 5.8 mrad between
+  // nuScenes' columns. 0: each bin alone (the rule before, labels.json
+  // `visibility=shadow,objects-hit-observed`).
+  int shadow_spread_bins = 4;
   // kShadow: a ground return ends an obstacle's shadow only this far or more
   // beyond the obstacle's nearest return, so that the recessed lower part of
   // a car (sills, tyres) does not cut the shadow at its own face.
@@ -134,8 +146,10 @@ struct TraceStats {
 // elevation above the return (infinitely far when that line does not descend:
 // walls and anything as high as the sensor), but no farther than the first
 // ground return of the bin beyond d (a beam that reached the ground there
-// passed over the obstacle). Every other cell of a bin holding returns is
-// observed, out to the grid edge: the bin's beams would have hit anything
+// passed over the obstacle). A bin holding returns then takes the union of
+// its shadows and those of the bins within shadow_spread_bins on either side
+// (one firing's returns need not share a bin). Every other cell of a bin
+// holding returns is observed, out to the grid edge: the bin's beams would have hit anything
 // tall enough to hide it, so open ground between rings and beyond the last
 // return (low beams hit it at grazing angles or not at all) counts as seen.
 // A bin without returns (between the LiDAR's azimuth steps, or where no beam
