@@ -2,18 +2,25 @@
 # a module may include headers only from itself and from what it depends on
 # (tests/include_rules_test.py checks this against the same table).
 #
-# bev_module(name [DEPS public...] [PRIVATE_DEPS private...])
+# bev_module(name [DEPS public...] [PRIVATE_DEPS private...]
+#            [LOADABLE target LOADABLE_DEPS libs...])
 #   library bev_<name> from <name>/**/*.cc minus *_test.cc / *_benchmark.cc,
 #   test binary bev_<name>_test from <name>/**/*_test.cc (registered with CTest),
 #   benchmark binary bev_<name>_benchmark from <name>/**/*_benchmark.cc.
+#   LOADABLE: <name>/module/*.cc form a shared object `lib<target>.so` (a CMake
+#   MODULE, dlopened at run time, linked with LOADABLE_DEPS only); building
+#   bev_<name> builds it.
 function(bev_module name)
-  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LOADABLE" "DEPS;PRIVATE_DEPS;LOADABLE_DEPS" ${ARGN})
   file(GLOB_RECURSE all_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cc)
   set(lib_sources)
   set(test_sources)
   set(bench_sources)
+  set(loadable_sources)
   foreach(src IN LISTS all_sources)
-    if(src MATCHES "_test\\.cc$")
+    if(ARG_LOADABLE AND src MATCHES "/${name}/module/")
+      list(APPEND loadable_sources ${src})
+    elseif(src MATCHES "_test\\.cc$")
       list(APPEND test_sources ${src})
     elseif(src MATCHES "_benchmark\\.cc$")
       list(APPEND bench_sources ${src})
@@ -29,6 +36,12 @@ function(bev_module name)
     add_library(bev_${name} INTERFACE)
     target_include_directories(bev_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(bev_${name} INTERFACE ${ARG_DEPS})
+  endif()
+  if(ARG_LOADABLE)
+    add_library(${ARG_LOADABLE} MODULE ${loadable_sources})
+    target_include_directories(${ARG_LOADABLE} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${ARG_LOADABLE} PRIVATE ${ARG_LOADABLE_DEPS})
+    add_dependencies(bev_${name} ${ARG_LOADABLE})
   endif()
   if(test_sources)
     add_executable(bev_${name}_test ${test_sources})
@@ -64,7 +77,11 @@ bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEP
 bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json Threads::Threads)
 bev_module(fuse       DEPS bev_core bev_geom)
 bev_module(splits     DEPS bev_core bev_geom PRIVATE_DEPS GEOS::geos_c nlohmann_json::nlohmann_json)
-bev_module(fusemap    DEPS bev_fuse bev_records bev_eval bev_viewer PRIVATE_DEPS GDAL::GDAL nlohmann_json::nlohmann_json)
+# GDAL behind dlopen (gdalio/gdal_io.h): only the module libbevforge_gdal.so
+# links it, so a run that makes or reads no fused map never loads it.
+bev_module(gdalio     PRIVATE_DEPS ${CMAKE_DL_LIBS} LOADABLE bevforge_gdal LOADABLE_DEPS GDAL::GDAL)
+target_compile_definitions(bev_gdalio PRIVATE BEV_GDAL_MODULE_BUILD_PATH="$<TARGET_FILE:bevforge_gdal>")
+bev_module(fusemap    DEPS bev_fuse bev_records bev_eval bev_viewer PRIVATE_DEPS bev_gdalio nlohmann_json::nlohmann_json)
 bev_module(pipeline   DEPS bev_dataset bev_labels bev_records Threads::Threads PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_compile_definitions(bev_pipeline PRIVATE BEV_SPLITS_DIR="${CMAKE_SOURCE_DIR}/splits"
                            BEV_LAYERSETS_DIR="${CMAKE_SOURCE_DIR}/layersets"

@@ -69,8 +69,18 @@ def main():
     assert "dataset" not in closure(table, "records"), "records must never see a dataset"
     # The log-odds fusion is geometry over grids: no files, datasets or GDAL (fusemap has those).
     assert closure(table, "fuse") <= {"core", "geom"}, closure(table, "fuse")
+    # GDAL (~110 shared libraries) is linked by the dlopened module alone, and only
+    # its sources include GDAL headers (gdalio/gdal_io.h): other runs never load it.
+    cmake_text = "".join((ROOT / d / "CMakeLists.txt").read_text() for d in ("lib", "tools", "tests"))
+    assert cmake_text.count("GDAL::GDAL") == 1 and "LOADABLE_DEPS GDAL::GDAL" in cmake_text, \
+        "GDAL::GDAL must be linked only by gdalio's module (LOADABLE_DEPS)"
     violations = []
     checked = 0
+    gdal_header = re.compile(r'\s*#\s*include\s+[<"](gdal[\w.]*|cpl_\w+\.h|ogr_\w+\.h)[>"]', re.M)
+    for path in sorted(list(LIB.rglob("*")) + list(TOOLS.rglob("*"))):
+        if path.suffix in (".h", ".cc") and gdal_header.search(path.read_text()) and \
+                path.relative_to(ROOT).parts[:3] != ("lib", "gdalio", "module"):
+            violations.append(f"{path.relative_to(ROOT)}: includes a GDAL header outside lib/gdalio/module/")
     for path in sorted(LIB.rglob("*")):
         if path.suffix not in (".h", ".cc"):
             continue

@@ -5,3 +5,5 @@ target_compile_definitions(bevforge PRIVATE BEV_VERSION="${BEV_VERSION}")
 target_include_directories(bevforge PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(bevforge PRIVATE bev_pipeline bev_synth bev_dataset bev_records bev_labels
                       bev_viewer bev_splits bev_eval bev_fusemap CLI11::CLI11 nlohmann_json::nlohmann_json)
+# GDAL's module beside the binary, the first place gdalio/gdal_io.h looks.
+set_target_properties(bevforge_gdal PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -1,45 +1,21 @@
 #include "fusemap/cog_writer.h"
 
-#include <cpl_conv.h>
-#include <cpl_error.h>
-#include <cpl_string.h>
-#include <gdal.h>
-#include <gdal_version.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <mutex>
 #include <stdexcept>
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "gdalio/gdal_io.h"
 
 namespace bev::fusemap {
 
 namespace {
 
 namespace fs = std::filesystem;
-
-void InitGdal() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    GDALAllRegister();
-    // Errors come back as exceptions carrying GDAL's message; nothing is
-    // printed behind the caller's back.
-    CPLSetErrorHandler(CPLQuietErrorHandler);
-    // GDAL's block cache is bounded, so a city map streams through it.
-    GDALSetCacheMax64(256ll << 20);
-    // No GDALDestroy at exit: libgdal runs it itself when it is unloaded, and
-    // from an atexit handler it would free what thread-local destructors have
-    // already freed.
-  });
-}
-
-[[noreturn]] void ThrowGdal(const std::string& what, const fs::path& path) {
-  throw std::runtime_error(path.string() + ": " + what + ": " + CPLGetLastErrorMsg());
-}
 
 // A temp name beside `path` (core/files.h's, so a rerun recognises and sweeps
 // it); GDAL opens it by name.
@@ -57,65 +33,55 @@ void RemoveQuietly(const fs::path& path) {
 }  // namespace
 
 struct CogWriter::State {
-  GDALDatasetH scratch = nullptr;
+  std::unique_ptr<gdalio::RasterWriter> scratch;
   std::vector<float> floats;
   std::vector<std::uint8_t> bytes;
 };
 
 CogWriter::CogWriter(fs::path path, CogSpec spec)
     : path_(std::move(path)), spec_(std::move(spec)), state_(std::make_unique<State>()) {
-  InitGdal();
-  GDALDriverH gtiff = GDALGetDriverByName("GTiff");
-  if (!gtiff) ThrowGdal("GDAL has no GTiff driver", path_);
-  scratch_ = TempNameFor(path_);
+  gdalio::GdalApi& gdal = gdalio::LoadGdal();
+  const bool as_float = spec_.band_type == BandType::kFloat32;
   // The scratch file only lives until Finish(): tiled like the COG (so blocks
   // write whole tiles) and cheaply compressed (a city map is GBs of floats).
-  char** options = nullptr;
-  options = CSLSetNameValue(options, "TILED", "YES");
-  options = CSLSetNameValue(options, "BLOCKXSIZE", "512");
-  options = CSLSetNameValue(options, "BLOCKYSIZE", "512");
-  options = CSLSetNameValue(options, "COMPRESS", "ZSTD");
-  options = CSLSetNameValue(options, "ZSTD_LEVEL", "1");
-  options = CSLSetNameValue(options, "BIGTIFF", "IF_SAFER");
-  const int bands = static_cast<int>(spec_.layer_names.size()) + 1;
-  state_->scratch = GDALCreate(gtiff, scratch_.c_str(), spec_.grid.width, spec_.grid.height, bands,
-                               spec_.band_type == BandType::kFloat32 ? GDT_Float32 : GDT_Byte, options);
-  CSLDestroy(options);
-  if (!state_->scratch) {
-    RemoveQuietly(scratch_);
-    ThrowGdal("cannot create the scratch GeoTIFF", scratch_);
-  }
+  gdalio::TiledGeoTiffSpec scratch;
+  scratch.width = spec_.grid.width;
+  scratch.height = spec_.grid.height;
+  scratch.float32 = as_float;
+  scratch.tile_px = 512;
+  scratch.compress = "ZSTD";
+  scratch.zstd_level = "1";
   const fuse::MapGrid& g = spec_.grid;
-  double geotransform[6] = {g.x_min_m, g.resolution_m, 0, g.y_max_m, 0, -g.resolution_m};
-  GDALSetGeoTransform(state_->scratch, geotransform);
-  if (GDALSetProjection(state_->scratch, spec_.crs_wkt.c_str()) != CE_None)
-    ThrowGdal("cannot set the CRS", scratch_);
-  for (const auto& [key, value] : spec_.metadata)
-    GDALSetMetadataItem(state_->scratch, key.c_str(), value.c_str(), nullptr);
+  scratch.geotransform = {g.x_min_m, g.resolution_m, 0, g.y_max_m, 0, -g.resolution_m};
+  scratch.crs_wkt = spec_.crs_wkt;
+  scratch.metadata = spec_.metadata;
+  const int bands = static_cast<int>(spec_.layer_names.size()) + 1;
   for (int b = 0; b < bands; ++b) {
-    GDALRasterBandH band = GDALGetRasterBand(state_->scratch, b + 1);
     const bool count_band = b + 1 == bands;
-    const std::string name = count_band ? "observations" : spec_.layer_names[b];
-    GDALSetDescription(band, name.c_str());
-    GDALSetMetadataItem(band, "LAYER", name.c_str(), nullptr);
+    gdalio::TiledGeoTiffSpec::Band band;
+    band.description = count_band ? "observations" : spec_.layer_names[b];
+    band.metadata.emplace_back("LAYER", band.description);
     if (!count_band) {
-      GDALSetMetadataItem(band, "BIT", std::to_string(spec_.layer_bits[b]).c_str(), nullptr);
-      GDALSetMetadataItem(band, "MEANING",
-                          spec_.band_type == BandType::kFloat32 ? "fused probability of the layer"
-                                                                : "fused probability of the layer x 255",
-                          nullptr);
+      band.metadata.emplace_back("BIT", std::to_string(spec_.layer_bits[b]));
+      band.metadata.emplace_back("MEANING", as_float ? "fused probability of the layer"
+                                                     : "fused probability of the layer x 255");
     } else {
-      GDALSetMetadataItem(band, "MEANING",
-                          spec_.band_type == BandType::kFloat32
-                              ? "label cells that observed the map cell (not INVALID)"
-                              : "label cells that observed the map cell (not INVALID), at most 255",
-                          nullptr);
+      band.metadata.emplace_back("MEANING", as_float ? "label cells that observed the map cell (not INVALID)"
+                                                     : "label cells that observed the map cell (not INVALID), at most 255");
     }
+    scratch.bands.push_back(std::move(band));
+  }
+  scratch_ = TempNameFor(path_);
+  try {
+    state_->scratch = gdal.CreateTiledGeoTiff(scratch_, scratch);
+  } catch (...) {
+    RemoveQuietly(scratch_);
+    throw;
   }
 }
 
 CogWriter::~CogWriter() {
-  if (state_->scratch) GDALClose(state_->scratch);
+  state_->scratch.reset();
   if (!scratch_.empty()) RemoveQuietly(scratch_);
 }
 
@@ -140,41 +106,24 @@ void CogWriter::WriteBlock(const fuse::LogOddsBlock& block) {
           else state_->bytes[at] = static_cast<std::uint8_t>(std::lround(p * 255));
         }
       }
-    GDALRasterBandH band = GDALGetRasterBand(state_->scratch, b + 1);
-    void* data = as_float ? static_cast<void*>(state_->floats.data()) : state_->bytes.data();
-    if (GDALRasterIO(band, GF_Write, block.col0(), block.row0(), cols, rows, data, cols, rows,
-                     as_float ? GDT_Float32 : GDT_Byte, 0, 0) != CE_None)
-      ThrowGdal("cannot write a block", scratch_);
+    const void* data = as_float ? static_cast<const void*>(state_->floats.data()) : state_->bytes.data();
+    state_->scratch->WriteWindow(b + 1, block.col0(), block.row0(), cols, rows, data);
   }
 }
 
 void CogWriter::Finish() {
-  GDALClose(state_->scratch);  // flushes the scratch file
-  state_->scratch = nullptr;
-  GDALDatasetH source = GDALOpen(scratch_.c_str(), GA_ReadOnly);
-  if (!source) ThrowGdal("cannot reopen the scratch GeoTIFF", scratch_);
-  GDALDriverH cog = GDALGetDriverByName("COG");
-  if (!cog) {
-    GDALClose(source);
-    ThrowGdal("GDAL has no COG driver (GDAL >= 3.1 needed)", path_);
-  }
-  char** options = nullptr;
-  options = CSLSetNameValue(options, "COMPRESS", spec_.compression == Compression::kZstd ? "ZSTD" : "DEFLATE");
-  options = CSLSetNameValue(options, "PREDICTOR", "YES");
-  options = CSLSetNameValue(options, "BLOCKSIZE", "512");
-  options = CSLSetNameValue(options, "OVERVIEWS", "IGNORE_EXISTING");
-  options = CSLSetNameValue(options, "RESAMPLING", "AVERAGE");
-  options = CSLSetNameValue(options, "BIGTIFF", "IF_SAFER");
-  options = CSLSetNameValue(options, "NUM_THREADS", "1");
+  state_->scratch->Close();  // flushes the scratch file
+  state_->scratch.reset();
+  gdalio::CogOptions options;
+  options.compress = spec_.compression == Compression::kZstd ? "ZSTD" : "DEFLATE";
+  options.block_px = 512;
   const fs::path temp = TempNameFor(path_);
-  GDALDatasetH out = GDALCreateCopy(cog, temp.c_str(), source, FALSE, options, nullptr, nullptr);
-  CSLDestroy(options);
-  GDALClose(source);
-  if (!out) {
+  try {
+    gdalio::LoadGdal().CopyToCog(scratch_, temp, options, path_);
+  } catch (...) {
     RemoveQuietly(temp);
-    ThrowGdal("GDAL's COG driver failed", path_);
+    throw;
   }
-  GDALClose(out);
   RemoveQuietly(scratch_);
   scratch_.clear();
   std::error_code error;
@@ -192,22 +141,19 @@ std::string FusedMap::Metadata(const std::string& key) const {
 }
 
 FusedMap ReadFusedMap(const fs::path& path, int max_side_px) {
-  InitGdal();
   RequireRegularFile(path);
-  GDALDatasetH ds = GDALOpen(path.c_str(), GA_ReadOnly);
-  if (!ds) throw InputError(path, std::string("GDAL cannot read it: ") + CPLGetLastErrorMsg());
-  struct Closer {
-    GDALDatasetH ds;
-    ~Closer() { GDALClose(ds); }
-  } closer{ds};
-  const int bands = GDALGetRasterCount(ds);
-  const int width = GDALGetRasterXSize(ds), height = GDALGetRasterYSize(ds);
-  double gt[6];
-  if (bands < 2 || std::string(GDALGetDescription(GDALGetRasterBand(ds, bands))) != "observations")
+  gdalio::GdalApi& gdal = gdalio::LoadGdal();
+  const std::unique_ptr<gdalio::RasterReader> ds = gdal.Open(path);
+  if (!ds) throw InputError(path, "GDAL cannot read it: " + gdal.LastErrorMessage());
+  const int bands = ds->bands();
+  const int width = ds->width(), height = ds->height();
+  if (bands < 2 || ds->BandDescription(bands) != "observations")
     throw InputError(path, "band " + std::to_string(bands), "description",
                      "not a bevforge fused map (its last band is not 'observations')");
-  if (GDALGetGeoTransform(ds, gt) != CE_None || gt[2] != 0 || gt[4] != 0 || !(gt[1] > 0) ||
-      std::abs(gt[1] + gt[5]) > 1e-9 * gt[1])
+  const std::optional<std::array<double, 6>> geotransform = ds->GeoTransform();
+  if (!geotransform) throw InputError(path, "", "geotransform", "not north-up with square cells");
+  const std::array<double, 6>& gt = *geotransform;
+  if (gt[2] != 0 || gt[4] != 0 || !(gt[1] > 0) || std::abs(gt[1] + gt[5]) > 1e-9 * gt[1])
     throw InputError(path, "", "geotransform", "not north-up with square cells");
   FusedMap map;
   int out_w = width, out_h = height;
@@ -221,38 +167,27 @@ FusedMap ReadFusedMap(const fs::path& path, int max_side_px) {
   map.grid.width = out_w;
   map.grid.height = out_h;
   map.grid.resolution_m = gt[1] * width / out_w;
-  if (const char* wkt = GDALGetProjectionRef(ds)) map.crs_wkt = wkt;
-  if (char** md = GDALGetMetadata(ds, nullptr))
-    for (char** item = md; *item; ++item) {
-      char* key = nullptr;
-      const char* value = CPLParseNameValue(*item, &key);
-      if (key && value) map.metadata.emplace_back(key, value);
-      CPLFree(key);
-    }
+  map.crs_wkt = ds->ProjectionWkt();
+  map.metadata = ds->Metadata();
   const std::size_t cells = static_cast<std::size_t>(out_w) * out_h;
   for (int b = 1; b <= bands; ++b) {
-    GDALRasterBandH band = GDALGetRasterBand(ds, b);
     std::vector<float> plane(cells);
-    GDALRasterIOExtraArg extra;
-    INIT_RASTERIO_EXTRA_ARG(extra);
-    extra.eResampleAlg = GRIORA_NearestNeighbour;
-    if (GDALRasterIOEx(band, GF_Read, 0, 0, width, height, plane.data(), out_w, out_h, GDT_Float32, 0, 0,
-                       &extra) != CE_None)
-      throw InputError(path, "band " + std::to_string(b), "", std::string("GDAL cannot read it: ") + CPLGetLastErrorMsg());
+    if (!ds->ReadBand(b, out_w, out_h, plane.data()))
+      throw InputError(path, "band " + std::to_string(b), "", "GDAL cannot read it: " + gdal.LastErrorMessage());
     if (b == bands) {
       map.count = std::move(plane);
     } else {
-      if (GDALGetRasterDataType(band) == GDT_Byte)
+      if (ds->BandIsByte(b))
         for (float& v : plane) v /= 255.0f;
-      map.layer_names.push_back(GDALGetDescription(band));
-      const char* bit = GDALGetMetadataItem(band, "BIT", nullptr);
-      map.layer_bits.push_back(bit ? std::atoi(bit) : b - 1);
+      map.layer_names.push_back(ds->BandDescription(b));
+      const std::optional<std::string> bit = ds->BandMetadataItem(b, "BIT");
+      map.layer_bits.push_back(bit ? std::atoi(bit->c_str()) : b - 1);
       map.probability.push_back(std::move(plane));
     }
   }
   return map;
 }
 
-std::string GdalVersion() { return GDALVersionInfo("RELEASE_NAME"); }
+std::string GdalVersion() { return gdalio::LoadGdal().Version(); }
 
 }  // namespace bev::fusemap

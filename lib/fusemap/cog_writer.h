@@ -34,7 +34,9 @@ struct CogSpec {
 // renames that to `path`. So `path` is absent or complete, even after kill -9
 // (the temp names are core/files.h's, which a rerun sweeps). Destroyed before
 // Finish(), the temp files are removed. Throws std::runtime_error with GDAL's
-// message on a GDAL failure.
+// message on a GDAL failure. GDAL is reached through gdalio's module, loaded
+// on first use (gdalio/gdal_io.h): here, ReadFusedMap, GdalVersion and
+// CrsFor throw gdalio::GdalModuleError when it cannot be loaded.
 class CogWriter {
  public:
   CogWriter(std::filesystem::path path, CogSpec spec);

@@ -13,6 +13,7 @@
 #include "core/files.h"
 #include "core/input_error.h"
 #include "fusemap/prediction_inputs.h"
+#include "gdalio/gdal_io.h"
 #include "records/label_reader.h"
 #include "viewer/fused_map_figure.h"
 #include "viewer/render.h"
@@ -109,6 +110,8 @@ std::vector<std::uint8_t> FusedMapFigurePng(const FusedMap& fused, const std::st
 std::vector<FusedMapReport> RunFuse(const FuseOptions& options) {
   fuse::CheckFusionParams(options.params);
   if (!(options.resolution_m > 0)) throw std::invalid_argument("--resolution must be > 0");
+  // GDAL writes every map: a missing module is reported before any label is read.
+  gdalio::LoadGdal();
   const fs::path labels_json = options.labels_dir / "labels.json";
   const records::LabelSetSpec spec = records::ReadLabelSetSpec(labels_json);
   const std::vector<int> layer_bits = SelectLayers(spec, options.layers);

@@ -1,11 +1,10 @@
 #include "fusemap/map_crs.h"
 
-#include <cpl_conv.h>
-#include <ogr_spatialref.h>
-
 #include <array>
 #include <cstdio>
 #include <stdexcept>
+
+#include "gdalio/gdal_io.h"
 
 namespace bev::fusemap {
 
@@ -23,18 +22,6 @@ constexpr std::array<Origin, 4> kNuScenesOrigins = {{
     {"singapore-queenstown", {1.2782562240223188, 103.76741409301758}},
 }};
 
-std::string ExportWkt(const OGRSpatialReference& srs) {
-  char* text = nullptr;
-  const char* options[] = {"FORMAT=WKT2_2019", nullptr};
-  if (srs.exportToWkt(&text, options) != OGRERR_NONE || !text) {
-    CPLFree(text);
-    throw std::runtime_error("GDAL could not write the CRS as WKT");
-  }
-  std::string wkt(text);
-  CPLFree(text);
-  return wkt;
-}
-
 }  // namespace
 
 std::optional<LatLon> NuScenesOrigin(const std::string& location) {
@@ -46,7 +33,6 @@ std::optional<LatLon> NuScenesOrigin(const std::string& location) {
 MapCrs CrsFor(const std::string& dataset, const std::string& location) {
   if (location.empty()) throw std::invalid_argument("no location to place the map on the earth");
   MapCrs crs;
-  OGRSpatialReference srs;
   if (dataset == "nuscenes") {
     const std::optional<LatLon> origin = NuScenesOrigin(location);
     if (!origin)
@@ -62,15 +48,11 @@ MapCrs CrsFor(const std::string& dataset, const std::string& location) {
     crs.origin_lat_deg = origin->lat_deg;
     crs.origin_lon_deg = origin->lon_deg;
     crs.name = "bevforge nuscenes " + location + " map frame";
-    if (srs.importFromProj4(proj) != OGRERR_NONE)
-      throw std::runtime_error("GDAL refused the projection " + crs.proj);
-    srs.SetProjCS(crs.name.c_str());
+    crs.wkt = gdalio::LoadGdal().ProjectedCrsWkt(crs.proj, crs.name);
   } else {
     crs.name = "bevforge " + dataset + " " + location + " city frame";
-    srs.SetLocalCS(crs.name.c_str());
-    srs.SetLinearUnits(SRS_UL_METER, 1.0);
+    crs.wkt = gdalio::LoadGdal().LocalMetricCrsWkt(crs.name);
   }
-  crs.wkt = ExportWkt(srs);
   return crs;
 }
 
