@@ -55,16 +55,20 @@ def main():
     assert not gdal_objects(version), gdal_objects(version)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        ds = tmp / "ds"
-        synth = loaded_objects(["synth", "nuscenes", ds, "--scenes", 1, "--samples", 2, "--seed", 4])
-        generate = loaded_objects(["generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini",
-                                   "--out", tmp / "ego", "--preset", "lss", "--format", "shards", "--quiet"])
+        # The smallest dataset fuse can place (one Argoverse sweep: cheap under ASan too).
+        root = tmp / "av"
+        synth = loaded_objects(["synth", "argoverse", root, "--logs", 1, "--frames", 1, "--points", 2000])
+        label_args = ["generate", "argoverse", "--root", root, "--splits", "train1", "--preset", "lss",
+                      "--format", "shards", "--quiet"]
+        generate = loaded_objects([*label_args, "--out", tmp / "ego"])
         assert not gdal_objects(synth) and not gdal_objects(generate), (gdal_objects(synth), gdal_objects(generate))
         print(f"--version, synth, generate: {len(version)}, {len(synth)}, {len(generate)} objects, no GDAL")
 
         fuse = loaded_objects(["fuse", "--labels", tmp / "ego", "--out", tmp / "maps", "--quiet"])
         assert MODULE in fuse and any(f.startswith("libgdal.so") for f in fuse), gdal_objects(fuse)
-        tif = tmp / "maps" / "scene-0001.tif"
+        tifs = list((tmp / "maps").glob("*.tif"))
+        assert len(tifs) == 1, tifs
+        tif = tifs[0]
         assert tif.read_bytes()[:4] in (b"II*\0", b"II+\0"), tif  # a (Big)TIFF
         print(f"fuse: {len(fuse)} objects, {gdal_objects(fuse)}; wrote {tif.name}")
 
@@ -90,8 +94,7 @@ def main():
         print(f"unloadable module: exit 1, {bad.stderr.strip()}")
 
         # Labelling never needs it.
-        run(["generate", "nuscenes", "--dataroot", ds, "--version", "v1.0-mini", "--out", tmp / "ego2",
-             "--preset", "lss", "--format", "shards", "--quiet"], {"BEV_GDAL_MODULE": str(missing)})
+        run([*label_args, "--out", tmp / "ego2"], {"BEV_GDAL_MODULE": str(missing)})
         run(["view", tif, "--out", tmp / "fig.png"])
         assert (tmp / "fig.png").stat().st_size > 0
     return 0
