@@ -47,6 +47,9 @@ echo "bevforge eval (scripts/bench_eval.py):"
 echo "bevforge fuse (scripts/bench_fuse.py: a 40-sample scene, a 2 km city):"
 /usr/bin/python3 "$(dirname "$0")/bench_fuse.py" --bevforge "$bin"
 
+echo "start-up (scripts/bench_startup.py: --version and a 4-label generate, wall and CPU):"
+/usr/bin/python3 "$(dirname "$0")/bench_startup.py" --bevforge "$bin"
+
 if [ "${2:-}" = "--trainval" ]; then
   [ -d "$work/trainval" ] || "$bin" synth nuscenes "$work/trainval" --metadata-only --scale trainval --seed 1
   echo "trainval-scale table load:"

@@ -44,17 +44,17 @@ CogWriter::CogWriter(fs::path path, CogSpec spec)
   const bool as_float = spec_.band_type == BandType::kFloat32;
   // The scratch file only lives until Finish(): tiled like the COG (so blocks
   // write whole tiles) and cheaply compressed (a city map is GBs of floats).
-  gdalio::TiledGeoTiffSpec scratch;
-  scratch.width = spec_.grid.width;
-  scratch.height = spec_.grid.height;
-  scratch.float32 = as_float;
-  scratch.tile_px = 512;
-  scratch.compress = "ZSTD";
-  scratch.zstd_level = "1";
+  gdalio::TiledGeoTiffSpec scratch_spec;
+  scratch_spec.width = spec_.grid.width;
+  scratch_spec.height = spec_.grid.height;
+  scratch_spec.float32 = as_float;
+  scratch_spec.tile_px = 512;
+  scratch_spec.compress = "ZSTD";
+  scratch_spec.zstd_level = "1";
   const fuse::MapGrid& g = spec_.grid;
-  scratch.geotransform = {g.x_min_m, g.resolution_m, 0, g.y_max_m, 0, -g.resolution_m};
-  scratch.crs_wkt = spec_.crs_wkt;
-  scratch.metadata = spec_.metadata;
+  scratch_spec.geotransform = {g.x_min_m, g.resolution_m, 0, g.y_max_m, 0, -g.resolution_m};
+  scratch_spec.crs_wkt = spec_.crs_wkt;
+  scratch_spec.metadata = spec_.metadata;
   const int bands = static_cast<int>(spec_.layer_names.size()) + 1;
   for (int b = 0; b < bands; ++b) {
     const bool count_band = b + 1 == bands;
@@ -69,11 +69,11 @@ CogWriter::CogWriter(fs::path path, CogSpec spec)
       band.metadata.emplace_back("MEANING", as_float ? "label cells that observed the map cell (not INVALID)"
                                                      : "label cells that observed the map cell (not INVALID), at most 255");
     }
-    scratch.bands.push_back(std::move(band));
+    scratch_spec.bands.push_back(std::move(band));
   }
   scratch_ = TempNameFor(path_);
   try {
-    state_->scratch = gdal.CreateTiledGeoTiff(scratch_, scratch);
+    state_->scratch = gdal.CreateTiledGeoTiff(scratch_, scratch_spec);
   } catch (...) {
     RemoveQuietly(scratch_);
     throw;
