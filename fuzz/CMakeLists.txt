@@ -29,6 +29,10 @@ bev_fuzzer(tar_shard              bev_records)
 bev_fuzzer(shard_manifest         bev_records)
 bev_fuzzer(shard_index            bev_records)
 bev_fuzzer(labels_json            bev_viewer bev_records)
+# The chunk assembler deflates and checksums with zlib; libpng is its reference decoder.
+find_package(ZLIB REQUIRED)
+bev_fuzzer(label_png_chunks       bev_eval bev_imageio PkgConfig::PNG ZLIB::ZLIB)
+bev_fuzzer(fuse_inputs            bev_fusemap bev_eval bev_records)
 
 # Only what the fuzzers need: `cmake --build build-fuzz --target bev_fuzzers`.
 add_custom_target(bev_fuzzers DEPENDS ${BEV_FUZZERS})

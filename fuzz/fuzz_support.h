@@ -91,6 +91,13 @@ inline std::filesystem::path InputAsFile(const std::uint8_t* data, std::size_t s
   return path;
 }
 
+// BEV_FUZZ_TRACE=1: a target prints its verdicts per input (to see which
+// paths a seed reaches: `BEV_FUZZ_TRACE=1 build-asan/fuzz/fuzz_<target> FILE`).
+inline bool Tracing() {
+  static const bool on = std::getenv("BEV_FUZZ_TRACE") != nullptr;
+  return on;
+}
+
 inline std::string_view AsText(const std::uint8_t* data, std::size_t size) {
   return {reinterpret_cast<const char*>(data), size};
 }

@@ -20,13 +20,13 @@ mkdir -p "$findings"
 
 targets=(${FUZZ_TARGETS:-nuscenes_tables nuscenes_records nuscenes_map_expansion nuscenes_pcd_bin
   argoverse_calibration argoverse_pose argoverse_labels argoverse_ply argoverse_npy
-  label_png label_npy tar_shard shard_manifest shard_index labels_json})
+  label_png label_png_chunks label_npy tar_shard shard_manifest shard_index labels_json fuse_inputs})
 
 # The largest input libFuzzer makes (-max_len): room for the seeds; larger
 # inputs only slow every execution down.
 max_len() {
   case "$1" in
-    tar_shard) echo 16384 ;;
+    tar_shard | fuse_inputs) echo 16384 ;;
     nuscenes_tables | nuscenes_records | label_png) echo 8192 ;;
     *) echo 4096 ;;
   esac
