@@ -190,6 +190,45 @@ TEST(PngTest, AnythingButPlainGreyscaleIsLeftToLibpng) {
   }
 }
 
+// `png` with a chunk of `type` and `data` (its CRC right) put before IEND.
+std::vector<std::uint8_t> WithChunkBeforeIend(std::vector<std::uint8_t> png, const char type[4],
+                                              const std::vector<std::uint8_t>& data) {
+  std::vector<std::uint8_t> chunk;
+  auto put32 = [&](std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) chunk.push_back(static_cast<std::uint8_t>(v >> (24 - 8 * i)));
+  };
+  put32(static_cast<std::uint32_t>(data.size()));
+  chunk.insert(chunk.end(), type, type + 4);
+  chunk.insert(chunk.end(), data.begin(), data.end());
+  std::uint32_t crc = 0xffffffffu;  // CRC-32 over type and data, bitwise
+  for (std::size_t i = 4; i < chunk.size(); ++i) {
+    crc ^= chunk[i];
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  put32(~crc);
+  png.insert(png.end() - 12, chunk.begin(), chunk.end());  // IEND is the last 12 bytes
+  return png;
+}
+
+TEST(PngTest, UnknownCriticalChunkAfterTheImageDataIsAnInputError) {
+  // label_png_chunks found it: a chunk libpng cannot interpret ("IEDR": upper
+  // case first letter = critical) after the IDATs was skipped unread by
+  // DecodePng, which libpng's own reader (png_read_png) refuses.
+  const std::vector<std::uint16_t> pixels = Scores(9, 12, 3, 255);
+  const std::vector<std::uint8_t> plain = LibpngGrey(pixels, 9, 12, 8, PNG_ALL_FILTERS);
+  const std::vector<std::uint8_t> critical = WithChunkBeforeIend(plain, "IEDR", std::vector<std::uint8_t>(13, 0));
+  try {
+    DecodePng(critical, "critical.png");
+    FAIL() << "an unknown critical chunk was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("critical.png"), std::string::npos) << e.what();
+  }
+  // An unknown ancillary chunk (lower case first letter) is skipped, as the
+  // PNG specification has it.
+  const std::vector<std::uint8_t> ancillary = WithChunkBeforeIend(plain, "iEDR", std::vector<std::uint8_t>(13, 0));
+  EXPECT_EQ(DecodePng(ancillary, "ancillary.png").samples, pixels);
+}
+
 TEST(PngTest, DeclaredSizeIsBoundedBeforeAllocating) {
   // 40000 x 40000 x 16 bit would be 3.2 GB of rows: refused from the header.
   const std::vector<std::uint8_t> bomb = PngClaiming(40000, 40000);

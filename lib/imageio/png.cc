@@ -309,7 +309,9 @@ Image DecodePng(std::span<const std::uint8_t> bytes, const std::string& source, 
     std::vector<png_bytep> rows(image.height);
     for (int y = 0; y < image.height; ++y) rows[y] = raw.data() + y * row_bytes;
     png_read_image(png, rows.data());
-    png_read_end(png, nullptr);
+    // With the info struct, so chunks after the image data are read as chunks:
+    // an unknown critical one is an error there too (nullptr only skips them).
+    png_read_end(png, info);
     const std::size_t count = static_cast<std::size_t>(image.width) * image.height * image.channels;
     image.samples.resize(count);
     if (image.bit_depth == 16) {
