@@ -16,7 +16,8 @@
 //   mode % 4 == 1: a tar of predictions (<pred>/shards/p.tar), every key scored
 //   mode % 4 >= 2: one prediction file <pred>/k.<suffix>, the suffix picked by
 //                  bits 2-4 of byte 1 (npy, png, labels.png, labels.npy,
-//                  <layer 0>.png), scored
+//                  <layer 0>.png), scored; all but the per-layer PNG also by
+//                  eval's reader, which must agree (verdict and scores)
 // Checks on what is accepted: a label input has labels.json's grid, a pose
 // whose label plane maps onto the ground and a key of the manifest, in time
 // order; scores are one per cell and layer, each in [0, 1].
@@ -27,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "eval/metrics.h"
 #include "eval/predictions.h"
 #include "fusemap/label_inputs.h"
 #include "fusemap/prediction_inputs.h"
@@ -81,8 +83,10 @@ void CheckScores(const std::vector<float>& scores, const bev::records::LabelSetS
     if (!(s >= 0.0f && s <= 1.0f)) Finding("a score outside [0, 1]");
 }
 
-// Every key PredictionReader can be asked for, and the scores it gives.
-void ScoreEveryKey(const fs::path& root, const bev::records::LabelSetSpec& spec, const std::vector<int>& bits) {
+// Every key PredictionReader can be asked for, and the scores it gives
+// (those of key `wanted`, when it has them, in `wanted_scores`).
+void ScoreEveryKey(const fs::path& root, const bev::records::LabelSetSpec& spec, const std::vector<int>& bits,
+                   const std::string& wanted = "", std::vector<float>* wanted_scores = nullptr) {
   std::vector<std::string> keys;
   if (!bev::fuzz::ExpectOnlyInputErrors([&] {
         for (const auto& [key, where] : bev::eval::IndexPredictions(root).by_key) keys.push_back(key);
@@ -95,6 +99,7 @@ void ScoreEveryKey(const fs::path& root, const bev::records::LabelSetSpec& spec,
       if (bev::fuzz::ExpectOnlyInputErrors([&] { reader.Scores(keys[i], bits, &scores); })) {
         CheckScores(scores, spec, bits.size());
         if (bev::fuzz::Tracing()) std::fprintf(stderr, "prediction %s: %zu scores\n", keys[i].c_str(), scores.size());
+        if (wanted_scores && keys[i] == wanted) *wanted_scores = scores;
       }
   });
 }
@@ -175,6 +180,33 @@ void FuzzLabels(const Output& out, std::uint8_t mode, const std::uint8_t* data, 
   });
 }
 
+// eval's reader (DecodePredictionLevels) on one member; `fused`: fuse's
+// scores of every layer (cell-major), empty where fuse refused it.
+void CompareWithEval(const bev::records::LabelSetSpec& spec, const std::string& suffix,
+                     std::span<const std::uint8_t> bytes, const std::vector<float>& fused) {
+  static const bev::eval::ScoreCuts byte_cuts = bev::eval::ByteScoreCuts(0.5);
+  static const bev::eval::ScoreCuts float_cuts = bev::eval::FloatScoreCuts(0.5);
+  const bev::eval::PredictionMembers members = {{suffix, {bytes.begin(), bytes.end()}}};
+  std::vector<std::uint8_t> levels;
+  std::vector<std::uint64_t> scratch;
+  const bev::eval::ScoreCuts* cuts = nullptr;
+  const bool eval_ok = bev::fuzz::ExpectOnlyInputErrors([&] {
+    cuts = bev::eval::DecodePredictionLevels(members, "k", "pred", spec, byte_cuts, float_cuts, &levels, &scratch);
+  });
+  if (bev::fuzz::Tracing()) std::fprintf(stderr, "eval reads k.%s: %d, fuse: %d\n", suffix.c_str(), eval_ok, !fused.empty());
+  if (eval_ok != !fused.empty()) Finding("fuse and eval disagree on whether a prediction file is one");
+  if (!eval_ok) return;
+  const std::size_t layers = static_cast<std::size_t>(spec.num_layers());
+  const std::size_t stride = bev::eval::LevelStride(spec.num_layers());
+  for (std::size_t i = 0; i < spec.num_cells(); ++i)
+    for (std::size_t k = 0; k < layers; ++k) {
+      const float score = fused[i * layers + k];
+      const std::uint8_t want = cuts == &byte_cuts ? (score == 1.0f ? 255 : score == 0.0f ? 0 : 1)
+                                                   : bev::eval::FloatLevel(float_cuts, score);
+      if (levels[i * stride + k] != want) Finding("fuse's scores and eval's levels differ");
+    }
+}
+
 void FuzzPredictions(const Output& out, std::uint8_t mode, const std::uint8_t* data, std::size_t size) {
   static const fs::path root = [] {
     const fs::path dir = bev::fuzz::ScratchDir() / "pred";
@@ -193,6 +225,14 @@ void FuzzPredictions(const Output& out, std::uint8_t mode, const std::uint8_t* d
     const std::size_t pick = (mode >> 2) % 5;
     if (pick == 4) bits = {0};  // one PNG per layer: only layer 0's is there
     bev::fuzz::WriteBytes(root / ("k." + suffixes[pick]), {data, size});
+    if (pick < 4) {
+      // fuse reads predictions as `bevforge eval` does: the same verdict on
+      // a file of scores or a binary label, the same scores (eval's levels).
+      std::vector<float> fused;
+      ScoreEveryKey(root, out.spec, bits, "k", &fused);
+      CompareWithEval(out.spec, suffixes[pick], {data, size}, fused);
+      return;
+    }
   }
   ScoreEveryKey(root, out.spec, bits);
 }

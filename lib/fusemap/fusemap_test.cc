@@ -8,6 +8,8 @@
 #include "fuse/log_odds.h"
 #include "fusemap/cog_writer.h"
 #include "fusemap/map_crs.h"
+#include "fusemap/prediction_inputs.h"
+#include "core/npy.h"
 #include "core/input_error.h"
 #include "testing/testing.h"
 
@@ -108,6 +110,53 @@ TEST(ReadFusedMap, RefusesAFileThatIsNotOne) {
   std::fputs("not a tiff", f);
   std::fclose(f);
   EXPECT_THROW(ReadFusedMap(dir / "x.tif"), InputError);
+}
+
+// A 2 x 3 label set of one layer, and <dir>/k.npy of float scores.
+records::LabelSetSpec OneLayerSpec() {
+  records::LabelSetSpec spec;
+  spec.format_version = 2;
+  spec.frame = "ego";
+  spec.rows = 2;
+  spec.cols = 3;
+  spec.resolution_m = 1;
+  spec.layer_names = {"a"};
+  spec.invalid_bit = 1;
+  return spec;
+}
+
+fs::path ScoresNpy(const std::string& prefix, const std::string& descr, const std::vector<float>& scores,
+                   std::size_t trailing_bytes = 0) {
+  const fs::path dir = testing::MakeTempDir(prefix);
+  const std::size_t shape[] = {1, 2, 3};
+  std::vector<std::uint8_t> bytes = EncodeNpyHeader(descr, shape);
+  const auto* data = reinterpret_cast<const std::uint8_t*>(scores.data());
+  bytes.insert(bytes.end(), data, data + 4 * scores.size());
+  bytes.resize(bytes.size() + trailing_bytes, 0);
+  std::FILE* f = std::fopen((dir / "k.npy").c_str(), "wb");
+  std::fwrite(bytes.data(), 1, bytes.size(), f);
+  std::fclose(f);
+  return dir;
+}
+
+// fuse_inputs found both (fuse's reader against eval's on the same file):
+// fuse refused the '=' spelling of little-endian floats that eval takes, and
+// took data beyond the shape that eval refuses.
+TEST(PredictionReader, TakesTheFloatScoresEvalTakes) {
+  const std::vector<float> scores = {0.0f, 0.25f, 0.5f, 0.75f, 1.0f, 0.125f};
+  const std::vector<int> layer = {0};
+  std::vector<float> out;
+  PredictionReader native(ScoresNpy("fusemap_pred_native", "=f4", scores), OneLayerSpec());
+  native.Scores("k", layer, &out);
+  EXPECT_EQ(out, scores);
+  PredictionReader longer(ScoresNpy("fusemap_pred_trailing", "<f4", scores, 4), OneLayerSpec());
+  try {
+    longer.Scores("k", layer, &out);
+    FAIL() << "data beyond the shape was taken";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("k.npy"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("does not match the shape"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

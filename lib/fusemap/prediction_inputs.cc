@@ -54,8 +54,15 @@ void PredictionReader::Scores(const std::string& key, std::span<const int> layer
   for (const auto& [suffix, bytes] : members) {
     if (suffix == "npy") {
       const NpyHeader h = ParseNpyHeader(bytes, where + ".npy");
-      if (h.dtype.descr == "<f4" || h.dtype.descr == "<f2") {
+      // float16 / float32 in either little-endian spelling ('<' or '='), the
+      // data exactly the shape's: what `bevforge eval` takes (eval/predictions.cc).
+      const std::size_t item_bytes = static_cast<std::size_t>(h.dtype.item_size);
+      if (h.dtype.kind == 'f' && (item_bytes == 2 || item_bytes == 4)) {
         if (h.fortran_order) throw InputError(where + ".npy", key, "fortran_order", "expected C order");
+        if (bytes.size() - h.header_bytes != h.num_items() * item_bytes)
+          throw InputError(where + ".npy", key, "shape",
+                           "data size " + std::to_string(bytes.size() - h.header_bytes) +
+                               " bytes does not match the shape");
         if (h.shape.size() != 3 || h.shape[0] != static_cast<std::size_t>(spec_.num_layers()) ||
             h.shape[1] != static_cast<std::size_t>(spec_.rows) || h.shape[2] != static_cast<std::size_t>(spec_.cols))
           throw InputError(where + ".npy", key, "shape",
@@ -66,7 +73,7 @@ void PredictionReader::Scores(const std::string& key, std::span<const int> layer
           for (std::size_t c = 0; c < cells; ++c) {
             const std::size_t at = static_cast<std::size_t>(layer_bits[k]) * cells + c;
             float v;
-            if (h.dtype.descr == "<f4") {
+            if (item_bytes == 4) {
               std::memcpy(&v, data + 4 * at, 4);
             } else {
               std::uint16_t half;
