@@ -142,7 +142,7 @@ def label_cells(data, spec):
 
 
 def fuse_seeds(run, nu, tmp):
-    """fuse_inputs: three outputs of the generator (a v1 camera output, a v2
+    """fuse_inputs: three outputs of the generator (a v1 camera output cropped to 4 x 5, a v2
     ego view with PNG labels, a v2 lidar view of 16 layers with .npy labels);
     their labels.json go to fuzz/data/fuse/<name>/, their shards (sample JSON
     without the per-camera list) and predictions made from their labels are
@@ -162,11 +162,27 @@ def fuse_seeds(run, nu, tmp):
         run("generate", "nuscenes", "--dataroot", nu, "--version", "v1.0-mini", "--out", out,
             *options, "--format", "shards", "--quiet", "--jobs", 1)
         (FUSE_DATA / name).mkdir(parents=True)
-        shutil.copy(out / "labels.json", FUSE_DATA / name / "labels.json")
         spec = json.loads((out / "labels.json").read_text())
         layers = [entry["name"] for entry in spec.get("layers", spec.get("classes"))]
         with tarfile.open(next((out / "shards").glob("*.tar"))) as tar:
             members = [(m.name, tar.extractfile(m).read()) for m in tar.getmembers()]
+        if "grid" in spec:
+            # The v1 camera grid (196 x 200) cropped to its nearest 4 x 5
+            # cells: a full one costs each execution ~40 k cells x 14 layers.
+            crop = lambda grid: grid.update(rows=4, cols=5, x_max_m=grid["x_min_m"] + 5 * grid["resolution_m"],
+                                            z_max_m=grid["z_min_m"] + 4 * grid["resolution_m"])
+            crop(spec["grid"])
+            cropped = []
+            for member, data in members:
+                if member.endswith(".json"):
+                    record = json.loads(data)
+                    crop(record["grid"])
+                    data = json.dumps(record, separators=(",", ":")).encode()
+                else:
+                    data = png_bytes(np.array(Image.open(io.BytesIO(data)), dtype=np.uint16)[:4, :5])
+                cropped.append((member, data))
+            members = cropped
+        (FUSE_DATA / name / "labels.json").write_text(json.dumps(spec, indent=2) + "\n")
         trimmed = []
         for member, data in members:
             if member.endswith(".json"):
@@ -182,8 +198,7 @@ def fuse_seeds(run, nu, tmp):
         key, label = next((m.split(".")[0], d) for m, d in members if ".labels." in m)
         cells = label_cells(label, spec)
         planes = np.stack([(cells >> bit) & 1 for bit in range(len(layers))]).astype(np.float32) * 0.8 + 0.1
-        if cells.size <= 100:  # not the camera grid's 39 200 cells x 14 layers
-            seed("fuse_inputs", f"{name}-pred-npy-f16", bytes([index, 2]) + npy_bytes(planes.astype(np.float16)))
+        seed("fuse_inputs", f"{name}-pred-npy-f16", bytes([index, 2]) + npy_bytes(planes.astype(np.float16)))
         seed("fuse_inputs", f"{name}-pred-binary", bytes([index, 2 + 4 * (1 if label[:4] == b"\x89PNG" else 3)]) + label)
         layer0 = (((cells & 1) * 255).astype(np.uint8))
         seed("fuse_inputs", f"{name}-pred-layer-png", bytes([index, 2 + 4 * 4]) + png_bytes(layer0))
