@@ -7,17 +7,10 @@
 #include <cstdint>
 
 #include "geom/geos_context.h"
+#include "geom/geos_geometry.h"
 
 namespace bev::geom {
 namespace {
-
-// STRtree items are ids + 1 so that no item is a null pointer.
-void* ItemOf(int id) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(id) + 1); }
-
-void CollectId(void* item, void* userdata) {
-  static_cast<std::vector<int>*>(userdata)->push_back(
-      static_cast<int>(reinterpret_cast<std::intptr_t>(item) - 1));
-}
 
 bool Meets(const Envelope& b, const Envelope& w) {
   return b.x_max >= w.x_min && b.x_min <= w.x_max && b.y_max >= w.y_min && b.y_min <= w.y_max;
@@ -55,13 +48,13 @@ EnvelopeIndex::EnvelopeIndex(std::span<const Envelope> boxes)
       continue;
     }
     impl_->geometries.push_back(g);
-    GEOSSTRtree_insert_r(ctx, impl_->tree, g, ItemOf(id));
+    GEOSSTRtree_insert_r(ctx, impl_->tree, g, StrTreeItem(id));
   }
   // GEOS builds the tree on its first query: here, single-threaded, so that
   // later concurrent queries only read.
   GEOSGeometry* probe = GEOSGeom_createRectangle_r(ctx, 0, 0, 1, 1);
   std::vector<int> ignored;
-  GEOSSTRtree_query_r(ctx, impl_->tree, probe, CollectId, &ignored);
+  GEOSSTRtree_query_r(ctx, impl_->tree, probe, CollectStrTreeId, &ignored);
   GEOSGeom_destroy_r(ctx, probe);
 }
 
@@ -86,7 +79,7 @@ std::vector<int> EnvelopeIndex::Query(const Envelope& window) const {
       if (Meets(boxes_[id], window)) ids.push_back(id);
     return ids;
   }
-  GEOSSTRtree_query_r(ctx, impl_->tree, probe, CollectId, &ids);
+  GEOSSTRtree_query_r(ctx, impl_->tree, probe, CollectStrTreeId, &ids);
   GEOSGeom_destroy_r(ctx, probe);
   for (const int id : untreed_)
     if (Meets(boxes_[id], window)) ids.push_back(id);

@@ -102,14 +102,6 @@ std::vector<Polygon2> Intersect(GEOSContextHandle_t ctx, const GEOSGeometry* pol
   return out;
 }
 
-// STRtree items are ids + 1 so that no item is a null pointer.
-void* ItemOf(int id) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(id) + 1); }
-int IdOf(void* item) { return static_cast<int>(reinterpret_cast<std::intptr_t>(item) - 1); }
-
-void CollectId(void* item, void* userdata) {
-  static_cast<std::vector<int>*>(userdata)->push_back(IdOf(item));
-}
-
 GEOSGeometry* EnvelopeBox(GEOSContextHandle_t ctx, const Ring& ring) {
   double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
   for (const Point2& p : ring) {
@@ -164,13 +156,13 @@ PolygonIndex::PolygonIndex(std::span<const IndexedPolygon> polygons)
     }
     if (g != nullptr) {
       geoms_[id] = g;
-      GEOSSTRtree_insert_r(ctx, impl_->valid_trees[p.class_index], g, ItemOf(id));
+      GEOSSTRtree_insert_r(ctx, impl_->valid_trees[p.class_index], g, StrTreeItem(id));
       continue;
     }
     ++num_invalid_;
     if (GEOSGeometry* box = EnvelopeBox(ctx, p.polygon.exterior)) {
       impl_->invalid_envelopes.push_back(box);
-      GEOSSTRtree_insert_r(ctx, impl_->invalid_trees[p.class_index], box, ItemOf(id));
+      GEOSSTRtree_insert_r(ctx, impl_->invalid_trees[p.class_index], box, StrTreeItem(id));
     }
   }
   // GEOS builds a tree on its first query; do it here, single-threaded, so that
@@ -178,9 +170,9 @@ PolygonIndex::PolygonIndex(std::span<const IndexedPolygon> polygons)
   GEOSGeometry* probe = GEOSGeom_createRectangle_r(ctx, 0, 0, 1, 1);
   std::vector<int> ignored;
   for (GEOSSTRtree* tree : impl_->valid_trees)
-    GEOSSTRtree_query_r(ctx, tree, probe, CollectId, &ignored);
+    GEOSSTRtree_query_r(ctx, tree, probe, CollectStrTreeId, &ignored);
   for (GEOSSTRtree* tree : impl_->invalid_trees)
-    GEOSSTRtree_query_r(ctx, tree, probe, CollectId, &ignored);
+    GEOSSTRtree_query_r(ctx, tree, probe, CollectStrTreeId, &ignored);
   GEOSGeom_destroy_r(ctx, probe);
 }
 
@@ -201,9 +193,9 @@ PolygonQuery PolygonIndex::Query(int class_index, const Quad& world_window) cons
   if (class_index < 0 || class_index >= static_cast<int>(impl_->valid_trees.size())) return out;
   GEOSContextHandle_t ctx = Context();
   GEOSGeometry* window = MakeQuad(ctx, world_window);
-  GEOSSTRtree_query_r(ctx, impl_->valid_trees[class_index], window, CollectId, &out.ids);
+  GEOSSTRtree_query_r(ctx, impl_->valid_trees[class_index], window, CollectStrTreeId, &out.ids);
   std::vector<int> invalid;
-  GEOSSTRtree_query_r(ctx, impl_->invalid_trees[class_index], window, CollectId, &invalid);
+  GEOSSTRtree_query_r(ctx, impl_->invalid_trees[class_index], window, CollectStrTreeId, &invalid);
   out.num_invalid = static_cast<int>(invalid.size());
   GEOSGeom_destroy_r(ctx, window);
   return out;
