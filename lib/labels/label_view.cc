@@ -625,7 +625,8 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     and_into(in_some_view);
   }
   if (exact) {
-    Mask observed = visibility::ObservedMask(*observed_, spec, world_from_plane, point);
+    // The trace's mask of this view (sampled_grids above: this spec, plane, centres).
+    Mask observed = observed_->sampled[view_index];
     // An object the keyframe LiDAR hit was seen: its footprint's cells are
     // observed, though the ground under it (which the trace asks about) was not.
     for (const geom::Polygon2& footprint : seen_footprints) raster::FillPolygon(footprint, 1, &observed);

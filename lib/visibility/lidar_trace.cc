@@ -578,11 +578,12 @@ struct CellList {
     std::size_t first;  // entries [first, the next run's first)
     int quadrant;
   };
-  std::vector<std::uint32_t> index;  // into grid.observed
-  std::vector<float> centre_x;       // col + 0.5
-  std::vector<float> centre_y;       // row + 0.5
+  std::vector<std::uint32_t> mask_index;  // into its sampled grid's mask
+  std::vector<float> centre_x;            // col + 0.5
+  std::vector<float> centre_y;            // row + 0.5
   std::vector<Run> runs;
-  std::size_t size() const { return index.size(); }
+  std::vector<std::size_t> grid_first;  // sampled grid g: entries [grid_first[g], grid_first[g + 1])
+  std::size_t size() const { return mask_index.size(); }
 };
 
 // The keyframe's sweep, classified: its shadows, its boxes' shadows, and the
@@ -745,12 +746,18 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
       }
     }
   }
-  std::uint8_t* observed = grid->observed.data();
   const std::uint8_t* final_state = state.data();
   if (cells != nullptr) {
-    const std::uint32_t* index = cells->index.data();
-    for (std::size_t k = 0; k < num_states; ++k) observed[index[k]] = final_state[k] == kSeen;
+    // Straight into the sampled grids' masks; cells outside the trace stay 0.
+    for (std::size_t g = 0; g + 1 < cells->grid_first.size(); ++g) {
+      Mask& mask = grid->sampled.emplace_back(options.sampled_grids[g].spec, 0);
+      std::uint8_t* out = mask.data();
+      const std::uint32_t* index = cells->mask_index.data();
+      for (std::size_t k = cells->grid_first[g]; k < cells->grid_first[g + 1]; ++k)
+        out[index[k]] = final_state[k] == kSeen;
+    }
   } else {
+    std::uint8_t* observed = grid->observed.data();
     for (std::size_t i = 0; i < num_states; ++i) observed[i] = final_state[i] == kSeen;
   }
 }
@@ -773,27 +780,40 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
 const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
                              float fox, float foy) {
   thread_local CellList cells;
-  cells.index.clear();
-  cells.centre_x.clear();
-  cells.centre_y.clear();
-  cells.runs.clear();
-  const std::uint32_t size = static_cast<std::uint32_t>(grid.size);
-  int last_quadrant = -1;
+  std::size_t capacity = 0;  // every cell of every grid, at most
   for (const SampledGrid& g : sampled)
+    capacity += static_cast<std::size_t>(g.spec.rows) * static_cast<std::size_t>(g.spec.cols);
+  // Sized once and written through pointers: no capacity test per cell.
+  cells.mask_index.resize(capacity);
+  cells.centre_x.resize(capacity);
+  cells.centre_y.resize(capacity);
+  cells.runs.clear();
+  cells.grid_first.assign(1, 0);
+  std::uint32_t* mask_index = cells.mask_index.data();
+  float* centre_x = cells.centre_x.data();
+  float* centre_y = cells.centre_y.data();
+  std::size_t n = 0;
+  int last_quadrant = -1;
+  for (const SampledGrid& g : sampled) {
     ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
-                           [&](std::size_t, int col, int row) {
-                             const float centre_x = static_cast<float>(col) + 0.5f,
-                                         centre_y = static_cast<float>(row) + 0.5f;
-                             const int q = QuadrantOf(centre_x - fox, centre_y - foy);
-                             if (q != last_quadrant) {
-                               cells.runs.push_back({cells.index.size(), q});
+                           [&](std::size_t index, int col, int row) {
+                             const float x = static_cast<float>(col) + 0.5f,
+                                         y = static_cast<float>(row) + 0.5f;
+                             const int q = QuadrantOf(x - fox, y - foy);
+                             if (q != last_quadrant) [[unlikely]] {
+                               cells.runs.push_back({n, q});
                                last_quadrant = q;
                              }
-                             cells.index.push_back(static_cast<std::uint32_t>(row) * size +
-                                                   static_cast<std::uint32_t>(col));
-                             cells.centre_x.push_back(centre_x);
-                             cells.centre_y.push_back(centre_y);
+                             mask_index[n] = static_cast<std::uint32_t>(index);
+                             centre_x[n] = x;
+                             centre_y[n] = y;
+                             ++n;
                            });
+    cells.grid_first.push_back(n);
+  }
+  cells.mask_index.resize(n);
+  cells.centre_x.resize(n);
+  cells.centre_y.resize(n);
   return cells;
 }
 
@@ -806,8 +826,14 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   ObservationGrid grid;
   grid.resolution_m = options.resolution_m;
   grid.size = static_cast<int>(std::ceil(2 * options.half_extent_m / options.resolution_m));
-  grid.observed.assign(static_cast<std::size_t>(grid.size) * grid.size, 0);
-  if (sweeps.empty()) return grid;
+  const std::size_t num_cells = static_cast<std::size_t>(grid.size) * grid.size;
+  const bool sparse = options.rule == VisibilityRule::kShadow && !sweeps.empty() &&
+                      SparseIsCheaper(options.sampled_grids, num_cells);
+  if (!sparse) grid.observed.assign(num_cells, 0);
+  if (sweeps.empty()) {
+    for (const SampledGrid& g : options.sampled_grids) grid.sampled.emplace_back(g.spec, 0);
+    return grid;
+  }
   const Eigen::Vector3d centre = sweeps[0].world_from_points * sweeps[0].origin_in_points;
   grid.x_min_m = centre.x() - 0.5 * grid.size * grid.resolution_m;
   grid.y_min_m = centre.y() - 0.5 * grid.size * grid.resolution_m;
@@ -836,7 +862,7 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   TraceStats local;
   if (options.rule == VisibilityRule::kGroundTrace)
     TraceGroundBand(sweeps, options, world, ground, &grid, &local);
-  else if (!SparseIsCheaper(options.sampled_grids, grid.observed.size()))
+  else if (!sparse)
     TraceShadows(sweeps, options, world, ground_cells, ground, nullptr, &grid, &local);
   else {
     const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
@@ -845,6 +871,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
                      static_cast<float>(origin.y()));
     TraceShadows(sweeps, options, world, ground_cells, ground, &cells, &grid, &local);
   }
+  if (!sparse)
+    for (const SampledGrid& g : options.sampled_grids)
+      grid.sampled.push_back(ObservedMask(grid, g.spec, g.world_from_bev, g.point));
   if (stats != nullptr) {
     *stats = local;
     stats->num_points = static_cast<int>(total);
@@ -854,6 +883,7 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
 
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point) {
+  BEV_CHECK(grid.observed.size() == static_cast<std::size_t>(grid.size) * grid.size);
   Mask mask(spec, 0);
   const std::uint8_t* observed = grid.observed.data();
   std::uint8_t* out = mask.data();

@@ -9,6 +9,7 @@
 #include <span>
 #include <vector>
 
+#include "core/check.h"
 #include "core/grid.h"
 #include "core/grid_spec.h"
 #include "geom/bev_frame.h"
@@ -25,10 +26,15 @@ struct ObservationGrid {
   double y_min_m = 0;
   double resolution_m = 0.25;
   int size = 0;  // cells per side
+  // size x size cells; empty when only the sampled grids' cells were
+  // classified (TraceOptions::sampled_grids): then `sampled` holds the result.
   std::vector<std::uint8_t> observed;
+  // Per TraceOptions::sampled_grids, in order: ObservedMask of that grid.
+  std::vector<Mask> sampled;
 
   // Observed at world (x, y); false outside the grid.
   bool ObservedAt(double x_m, double y_m) const {
+    BEV_CHECK(observed.size() == static_cast<std::size_t>(size) * size);
     const double c = std::floor((x_m - x_min_m) / resolution_m);
     const double r = std::floor((y_m - y_min_m) / resolution_m);
     if (!(r >= 0 && r < size && c >= 0 && c < size)) return false;
@@ -117,11 +123,12 @@ struct TraceOptions {
   // kShadow: annotated obstacles of the keyframe (sweeps[0]); not owned. The
   // caller sets them per sample.
   std::span<const ObstacleBox> keyframe_boxes;
-  // kShadow: the grids that will read the trace. When they hold at most a
-  // quarter of its cells, only the cells they read are classified (a 200 x 200
-  // ego grid at 0.5 m reads 40 k of the 330 k cells of its 143 m trace grid)
-  // and every other cell is left unobserved; else every cell is. Either way
-  // ObservedMask returns for these grids what the full trace gives. Not owned.
+  // The grids that will read the trace: ObservationGrid::sampled holds
+  // ObservedMask of each. kShadow: when they hold at most a quarter of the
+  // trace's cells, only the cells they read are classified (a 200 x 200 ego
+  // grid at 0.5 m reads 40 k of the 330 k cells of its 143 m trace grid),
+  // straight into those masks, and ObservationGrid::observed stays empty;
+  // else every cell is. The masks are the same either way. Not owned.
   std::span<const SampledGrid> sampled_grids;
 };
 

@@ -56,7 +56,7 @@ BENCHMARK(BM_TraceObservations)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 // An ego label's trace (--preset lss): a 200 x 200 grid at 0.5 m around the
 // sensor, whose corners 70.7 m away grow the trace to 143 m (573 x 573 cells
 // at 0.25 m). Arg 0: every cell classified (no sampled grids, the rule
-// before), 1: only the 40 k cells the ego grid reads.
+// before), 1: only the 40 k cells the ego grid reads, straight into its mask.
 void BM_TraceEgoGrid(benchmark::State& state) {
   const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
@@ -68,7 +68,9 @@ void BM_TraceEgoGrid(benchmark::State& state) {
   if (state.range(0) == 1) options.sampled_grids = {&sampled, 1};
   for (auto _ : state) {
     ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
-    Mask observed = ObservedMask(grid, ego, geom::Affine2{}, CellPoint::kCenter);
+    // Arg 1: the trace wrote the ego mask itself.
+    Mask observed = state.range(0) == 1 ? std::move(grid.sampled[0])
+                                        : ObservedMask(grid, ego, geom::Affine2{}, CellPoint::kCenter);
     benchmark::DoNotOptimize(observed.data());
   }
   state.counters["labels/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);

@@ -503,15 +503,33 @@ TEST(ShadowRuleTest, SampledGridsReadWhatTheFullTraceGives) {
     const std::span<const SweepView> used(sweeps.data(), std::size_t(n));
     const ObservationGrid full = TraceObservations(used, full_options, nullptr);
     const ObservationGrid sparse = TraceObservations(used, sampled_options, nullptr);
-    for (const SampledGrid& g : sampled) {
+    ASSERT_EQ(sparse.sampled.size(), sampled.size());
+    EXPECT_TRUE(sparse.observed.empty()) << "only the sampled cells were classified";
+    // A grid over a quarter of the 480 x 480 trace cells: every cell is
+    // classified, and its mask is read off the full grid.
+    GridSpec wide_spec;
+    wide_spec.x_min_m = -40, wide_spec.z_min_m = -40, wide_spec.resolution_m = 0.25;
+    wide_spec.cols = 300, wide_spec.rows = 300;
+    const SampledGrid wide_grid{wide_spec, yawed, CellPoint::kCenter};
+    TraceOptions wide_options = full_options;
+    wide_options.sampled_grids = {&wide_grid, 1};
+    const ObservationGrid wide = TraceObservations(used, wide_options, nullptr);
+    ASSERT_EQ(wide.observed, full.observed);
+    ASSERT_EQ(wide.sampled.size(), 1u);
+    const Mask wide_want = ObservedMask(full, wide_spec, yawed, CellPoint::kCenter);
+    EXPECT_TRUE(std::equal(wide_want.data(), wide_want.data() + wide_want.size(),
+                           wide.sampled[0].data())) << n;
+    for (std::size_t i = 0; i < sampled.size(); ++i) {
+      const SampledGrid& g = sampled[i];
       const Mask want = ObservedMask(full, g.spec, g.world_from_bev, g.point);
-      const Mask got = ObservedMask(sparse, g.spec, g.world_from_bev, g.point);
+      const Mask& got = sparse.sampled[i];
+      ASSERT_EQ(got.size(), want.size());
       ASSERT_TRUE(std::equal(want.data(), want.data() + want.size(), got.data())) << n;
     }
     // The hand-derived cells of the box's shadow (centre y = 0.25, row 6):
     // x = 9.75 (col 3) seen, 11.25 (col 6) under the box, 26.75 (col 37)
     // inside the shadow that ends at 27 m, 27.25 (col 38) seen.
-    const Mask row = ObservedMask(sparse, row_spec, plane_is_world, CellPoint::kCenter);
+    const Mask& row = sparse.sampled[0];
     EXPECT_EQ(row.at(6, 3), 1) << n;
     EXPECT_EQ(row.at(6, 6), 0) << n;
     EXPECT_EQ(row.at(6, 37), 0) << n;
@@ -519,7 +537,6 @@ TEST(ShadowRuleTest, SampledGridsReadWhatTheFullTraceGives) {
     // Behind the keyframe LiDAR only the earlier sweep sees the ground, and
     // no sampled grid reads it: the full trace has it, the sampled one not.
     EXPECT_EQ(full.ObservedAt(-20, 0.1), n == 2) << n;
-    EXPECT_FALSE(sparse.ObservedAt(-20, 0.1)) << n;
   }
 }
 
