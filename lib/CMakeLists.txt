@@ -77,6 +77,11 @@ bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::ZLIB 
 bev_module(scene      DEPS bev_core bev_geom)
 bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)
 bev_module(visibility DEPS bev_core bev_geom)
+# The trace's per-return loops vectorise only with sqrt free of its errno
+# test (never read) and without trap semantics (no FP trap is ever enabled):
+# the same IEEE operations, the same results.
+set_source_files_properties(visibility/lidar_trace.cc PROPERTIES COMPILE_OPTIONS
+                            "-fno-math-errno;-fno-trapping-math")
 bev_module(dataset    DEPS bev_scene bev_imageio PRIVATE_DEPS simdjson::simdjson nlohmann_json::nlohmann_json GEOS::geos_c Threads::Threads)
 bev_module(synth      DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS nlohmann_json::nlohmann_json GEOS::geos_c)
 bev_module(labels     DEPS bev_scene bev_raster bev_visibility)

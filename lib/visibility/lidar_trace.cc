@@ -201,36 +201,61 @@ class SweepShadows {
     constexpr float kInf = std::numeric_limits<float>::infinity();
     bin_of_.resize(count);
     returns_.resize(count);
+    ground_z_.resize(count);
     count_.assign(num_bins + 1, 0);
     has_obstacle_.assign(num_bins, 0);
+    dx_.resize(count);
+    dy_.resize(count);
+    for (std::size_t i = 0; i < count; ++i) ground_z_[i] = ground.AtCell(ground_cells[first + i]);
+    // Two loops without branches, so that the compiler vectorises them.
+    // Each return's offset, range and shadow end; for an obstacle, the sight
+    // line over the top (the return's elevation plus the margin) meets the
+    // ground at H (1 + u t) / (u - t): u = tan of the return's depression,
+    // t = tan(margin), H = sensor above the ground.
+    const Eigen::Vector3f* points = world.data() + first;
+    const float* ground_z = ground_z_.data();
+    float* dxs = dx_.data();
+    float* dys = dy_.data();
+    BinnedReturn* returns = returns_.data();
+    for (std::size_t i = 0; i < count; ++i) {
+      const float wz = points[i].z(), gz = ground_z[i];
+      const float dx = points[i].x() * inv_res - fox;
+      const float dy = points[i].y() * inv_res - foy;
+      const float range = std::sqrt(dx * dx + dy * dy);
+      const float sensor_height = foz - gz;
+      const float u = (foz - wz) / (range * res);
+      const float reach =
+          std::max(range, sensor_height * (1 + u * tan_margin) / (u - tan_margin) * inv_res);
+      const float obstacle_end = (sensor_height > 0) & (u > tan_margin) ? reach : kInf;
+      returns[i] = {range, wz - gz > min_height ? obstacle_end : -1.0f};
+      dxs[i] = dx;
+      dys[i] = dy;
+    }
+    // Each return's bin (AzimuthBins::Of), -1 for one outside the grid (no
+    // ground) or straight above or below the sensor: ax + ay > 0 for the rest.
+    const int per_quadrant = bins.per_quadrant();
+    const float per_quadrant_f = static_cast<float>(per_quadrant);
+    int* bin_of = bin_of_.data();
+    for (std::size_t i = 0; i < count; ++i) {
+      const float dx = dxs[i], dy = dys[i];
+      const bool kept = (ground_z[i] != kInf) & (returns[i].range > 1e-3f);
+      const float ax = std::abs(dx), ay = std::abs(dy);
+      const int right = dx >= 0, up = dy >= 0;
+      const int odd = right ^ up;
+      const int quadrant = 2 * (1 - up) + odd;
+      const float t = std::min(1.0f, (odd ? ax : ay) / std::max(ax + ay, 1e-30f));
+      const int b = quadrant * per_quadrant +
+                    std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+      bin_of[i] = kept ? b : -1;
+    }
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count; ++i) {
-      const Eigen::Vector3f& w = world[first + i];
-      const float ground_z = ground.AtCell(ground_cells[first + i]);
-      bin_of_[i] = -1;
-      if (ground_z == kInf) continue;  // outside the grid
-      const float dx = w.x() * inv_res - fox;
-      const float dy = w.y() * inv_res - foy;
-      const float range = std::sqrt(dx * dx + dy * dy);
-      if (!(range > 1e-3f)) continue;  // straight above or below the sensor
+      const int b = bin_of[i];
+      if (b < 0) continue;
+      const bool obstacle = returns[i].shadow_end >= 0;
       ++num_in_grid;
-      BinnedReturn r{range, -1};
-      if (w.z() - ground_z > min_height) {
-        ++num_obstacles;
-        // The sight line over the top (the return's elevation plus the
-        // margin) meets the ground at H (1 + u t) / (u - t): u = tan of the
-        // return's depression, t = tan(margin), H = sensor above the ground.
-        const float sensor_height = foz - ground_z;
-        const float u = (foz - w.z()) / (range * res);
-        r.shadow_end = kInf;
-        if (sensor_height > 0 && u > tan_margin)
-          r.shadow_end = std::max(
-              range, sensor_height * (1 + u * tan_margin) / (u - tan_margin) * inv_res);
-      }
-      const int b = bins.Of(dx, dy);
-      bin_of_[i] = b;
-      has_obstacle_[b] |= r.shadow_end >= 0;
-      returns_[i] = r;
+      num_obstacles += obstacle;
+      has_obstacle_[b] |= obstacle;
       ++count_[b + 1];
     }
     stats->num_traced += num_in_grid;
@@ -414,6 +439,7 @@ class SweepShadows {
     if (a.range != b.range) return a.range < b.range;
     return a.shadow_end < b.shadow_end;  // ground (-1) first
   }
+  std::vector<float> ground_z_, dx_, dy_;  // per return
   std::vector<int> bin_of_;
   std::vector<BinnedReturn> returns_;
   std::vector<BinnedReturn> sorted_;
