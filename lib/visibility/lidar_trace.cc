@@ -416,11 +416,14 @@ class SweepShadows {
           int n = b + d;
           if (n < 0) n += num_bins;
           if (n >= num_bins) n -= num_bins;
-          window_.insert(window_.end(), intervals_.begin() + first_interval_[n],
-                         intervals_.begin() + first_interval_[n + 1]);
+          for (int i = first_interval_[n]; i < first_interval_[n + 1]; ++i)
+            window_.push_back(intervals_[i]);
         }
-        std::sort(window_.begin(), window_.end(),
-                  [](const ShadowInterval& x, const ShadowInterval& y) { return x.start2 < y.start2; });
+        // By start, by insertion: a handful (the union below is the same
+        // whatever the order of equal starts).
+        for (std::size_t p = 1; p < window_.size(); ++p)
+          for (std::size_t q = p; q > 0 && window_[q].start2 < window_[q - 1].start2; --q)
+            std::swap(window_[q], window_[q - 1]);
         const std::size_t first = spread_.size();
         for (const ShadowInterval& i : window_) {
           if (spread_.size() > first && i.start2 <= spread_.back().end2)

@@ -15,7 +15,10 @@ static_assert(std::endian::native == std::endian::little,
 PointCloud ReadPcdBin(const std::filesystem::path& path) {
   constexpr std::size_t kFloatsPerPoint = 5;
   constexpr std::size_t kBytesPerPoint = kFloatsPerPoint * sizeof(float);
-  const std::vector<std::uint8_t> bytes = ReadFileBytes(path);
+  // One buffer per thread, kept: a fresh vector per sweep zero-filled its
+  // half megabyte before the read overwrote it.
+  thread_local std::vector<std::uint8_t> bytes;
+  ReadFileInto(path, &bytes);
   if (bytes.size() % kBytesPerPoint != 0)
     throw InputError(path, "corrupt/truncated: " + std::to_string(bytes.size()) +
                                " bytes is not a multiple of " + std::to_string(kBytesPerPoint) +
