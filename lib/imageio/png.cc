@@ -264,12 +264,16 @@ void AppendChunk(const char* type, const std::uint8_t* data, std::size_t length,
 
 // One zlib deflate state per thread, reset between images: libpng allocates
 // and frees zlib's ~270 KB of state for every image, and on a label the page
-// faults of that cost several times the compression itself.
+// faults of that cost several times the compression itself. A raw stream
+// (window bits -15): the zlib header and Adler-32 trailer are written by
+// WriteGreyPng, the checksum by libdeflate's vectorised one (zlib 1.2's
+// scalar Adler-32 was a sixth of the encoding); the deflate data in between
+// is the same either way.
 class Deflater {
  public:
   Deflater() {
     // The settings libpng uses for labels (see Encode).
-    if (deflateInit2(&stream_, 6, Z_DEFLATED, 15, 8, Z_RLE) != Z_OK)
+    if (deflateInit2(&stream_, 6, Z_DEFLATED, -15, 8, Z_RLE) != Z_OK)
       throw std::runtime_error("deflateInit2 failed");
   }
   ~Deflater() { deflateEnd(&stream_); }
@@ -295,13 +299,20 @@ std::vector<std::uint8_t> WriteGreyPng(std::span<std::uint8_t> filtered, int wid
   thread_local Deflater deflater;
   z_stream* stream = deflater.Reset();
   thread_local std::vector<std::uint8_t> compressed;
-  compressed.resize(deflateBound(stream, filtered.size()));
+  // RFC 1950: CMF 0x78 (deflate, 32 KB window), FLG with FLEVEL 0 (zlib's
+  // for Z_RLE) and the check bits making CMF * 256 + FLG a multiple of 31.
+  constexpr unsigned kCmf = 0x78, kFlg = (31 - (kCmf << 8) % 31) % 31;
+  compressed.resize(2 + deflateBound(stream, filtered.size()) + 4);
+  compressed[0] = kCmf;
+  compressed[1] = kFlg;
   stream->next_in = filtered.data();
   stream->avail_in = static_cast<uInt>(filtered.size());
-  stream->next_out = compressed.data();
-  stream->avail_out = static_cast<uInt>(compressed.size());
+  stream->next_out = compressed.data() + 2;
+  stream->avail_out = static_cast<uInt>(compressed.size() - 6);
   if (deflate(stream, Z_FINISH) != Z_STREAM_END) throw std::runtime_error("deflate did not finish");
-  const std::size_t compressed_size = stream->total_out;
+  const std::size_t compressed_size = 2 + stream->total_out + 4;
+  PutBigEndian32(libdeflate_adler32(1, filtered.data(), filtered.size()),
+                 compressed.data() + compressed_size - 4);
 
   constexpr std::size_t kIdatBytes = 8192;  // libpng's PNG_ZBUF_SIZE
   std::vector<std::uint8_t> out;
