@@ -347,20 +347,6 @@ class SweepShadows {
     ResolveProfiles();
   }
 
-  // The keyframe's state of a cell in bin `b`: kUndecided (no returns near
-  // enough), kHidden (in a shadow) or kSeen.
-  template <typename Profile>
-  static std::uint8_t ClassifyStateIn(const Profile* profiles, const ShadowInterval* intervals,
-                                      int b, float range2) {
-    const Profile& p = profiles[b];
-    bool hidden = (range2 >= p.start2) & (range2 < p.end2);
-    if (p.more_begin < p.more_end) [[unlikely]]
-      for (int i = p.more_begin; i < p.more_end; ++i)
-        hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
-    const std::uint8_t known = hidden ? kHidden : kSeen;
-    return p.more_begin < 0 ? kUndecided : known;
-  }
-
   // Bin `b`: -1 = no returns near enough (unknown), 0 = seen, 1 = in a shadow.
   int Classify(int b, float range2) const {
     const BinProfile& p = profiles_[b];
@@ -615,13 +601,78 @@ struct CellList {
   std::size_t size() const { return mask_index.size(); }
 };
 
-// The keyframe's sweep, classified: its shadows, its boxes' shadows, and the
-// azimuth bins of its origin.
+// The keyframe's hidden ranges per azimuth bin: its returns' shadows and its
+// boxes' shadows in one union, so that a cell tests one list. Disjoint
+// intervals by start, the first inline (none: start2 = end2 = 0), the rest
+// in intervals(); known: the bin has returns near enough (SweepShadows), so
+// a cell outside every interval is seen, else undecided.
+class KeyframeProfiles {
+ public:
+  struct Profile {
+    float start2 = 0;
+    float end2 = 0;
+    int more_begin = 0;
+    int more_end = 0;
+    bool known = false;
+  };
+  void Build(const SweepShadows& shadows, const BoxShadows& boxes, int num_bins) {
+    profiles_.resize(num_bins);
+    more_.clear();
+    const SweepShadows::BinProfile* own = shadows.profiles();
+    const ShadowInterval* own_more = shadows.intervals();
+    const int* box_first = boxes.first();
+    const ShadowInterval* box_intervals = boxes.intervals();
+    for (int b = 0; b < num_bins; ++b) {
+      const SweepShadows::BinProfile& p = own[b];
+      const bool known = p.more_begin >= 0;
+      const int more_begin = known ? p.more_begin : 0, more_end = known ? p.more_end : 0;
+      Profile& out = profiles_[b];
+      out.known = known;
+      if (box_first[b] == box_first[b + 1] && more_begin == more_end) {
+        // No box and at most one shadow: the bin's own profile (most bins).
+        out.start2 = p.start2, out.end2 = p.end2;
+        out.more_begin = out.more_end = 0;
+        continue;
+      }
+      window_.clear();
+      if (p.start2 < p.end2) window_.push_back({p.start2, p.end2});
+      for (int i = more_begin; i < more_end; ++i) window_.push_back(own_more[i]);
+      for (int i = box_first[b]; i < box_first[b + 1]; ++i) window_.push_back(box_intervals[i]);
+      // By start, by insertion (a handful); the union of half-open intervals,
+      // touching ones joined, is the same whatever the order of equal starts.
+      for (std::size_t q = 1; q < window_.size(); ++q)
+        for (std::size_t r = q; r > 0 && window_[r].start2 < window_[r - 1].start2; --r)
+          std::swap(window_[r], window_[r - 1]);
+      std::size_t merged = 0;
+      for (std::size_t q = 1; q < window_.size(); ++q) {
+        if (window_[q].start2 <= window_[merged].end2)
+          window_[merged].end2 = std::max(window_[merged].end2, window_[q].end2);
+        else
+          window_[++merged] = window_[q];
+      }
+      out.start2 = window_.empty() ? 0 : window_[0].start2;
+      out.end2 = window_.empty() ? 0 : window_[0].end2;
+      out.more_begin = static_cast<int>(more_.size());
+      if (!window_.empty())
+        more_.insert(more_.end(), window_.begin() + 1, window_.begin() + merged + 1);
+      out.more_end = static_cast<int>(more_.size());
+    }
+  }
+  // Raw arrays for the cell loop: its uint8 stores may alias anything, so
+  // members would be reloaded per cell.
+  const Profile* profiles() const { return profiles_.data(); }
+  const ShadowInterval* intervals() const { return more_.data(); }
+
+ private:
+  std::vector<Profile> profiles_;
+  std::vector<ShadowInterval> more_, window_;
+};
+
+// The keyframe's sweep, classified: its hidden ranges and the azimuth bins
+// of its origin.
 struct KeyframeShadows {
-  const SweepShadows::BinProfile* profiles;
+  const KeyframeProfiles::Profile* profiles;
   const ShadowInterval* intervals;
-  const int* box_first;
-  const ShadowInterval* box_intervals;
   float origin_x, origin_y;  // cells
   int per_quadrant;
 };
@@ -654,20 +705,19 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
     const float t = (odd ? ax : ay) / sum;
     bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
   }
-  // Branch-free but for bins with a second shadow (rare).
-  const SweepShadows::BinProfile* profiles = key.profiles;
+  // Branch-free but for bins with a second hidden range.
+  const KeyframeProfiles::Profile* profiles = key.profiles;
   const ShadowInterval* intervals = key.intervals;
-  const int* box_first = key.box_first;
-  const ShadowInterval* box_intervals = key.box_intervals;
   for (std::size_t k = 0; k < n; ++k) {
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
-    const int b = bins[k];
-    const std::uint8_t state_here = SweepShadows::ClassifyStateIn(profiles, intervals, b, range2);
-    bool boxed = false;
-    for (int i = box_first[b]; i < box_first[b + 1]; ++i)
-      boxed |= (range2 >= box_intervals[i].start2) & (range2 < box_intervals[i].end2);
-    out[k] = boxed ? kHidden : state_here;
+    const KeyframeProfiles::Profile& p = profiles[bins[k]];
+    bool hidden = (range2 >= p.start2) & (range2 < p.end2);
+    if (p.more_begin < p.more_end) [[unlikely]]
+      for (int i = p.more_begin; i < p.more_end; ++i)
+        hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
+    const std::uint8_t seen_or_not = p.known ? kSeen : kUndecided;
+    out[k] = hidden ? kHidden : seen_or_not;
   }
 }
 
@@ -706,6 +756,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
   state.assign(num_states, kUndecided);
   thread_local SweepShadows shadows;
   thread_local BoxShadows boxes;
+  thread_local KeyframeProfiles keyframe;
   // Per half row of the full pass, or per chunk of listed cells (kept in L1).
   constexpr std::size_t kChunk = 1024;
   thread_local std::vector<int> bins_scratch;
@@ -723,9 +774,9 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz);
-      const KeyframeShadows key{
-          shadows.profiles(), shadows.intervals(), boxes.first(), boxes.intervals(), fox, foy,
-          bins.per_quadrant()};
+      keyframe.Build(shadows, boxes, bins.count());
+      const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), fox, foy,
+                                bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
         for (std::size_t r = 0; r < cells->runs.size(); ++r) {
