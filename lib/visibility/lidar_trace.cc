@@ -634,27 +634,29 @@ class KeyframeProfiles {
         out.more_begin = out.more_end = 0;
         continue;
       }
-      window_.clear();
-      if (p.start2 < p.end2) window_.push_back({p.start2, p.end2});
-      for (int i = more_begin; i < more_end; ++i) window_.push_back(own_more[i]);
-      for (int i = box_first[b]; i < box_first[b + 1]; ++i) window_.push_back(box_intervals[i]);
+      // Gathered through a pointer (sized first: no capacity test each).
+      const int num_boxes = box_first[b + 1] - box_first[b];
+      window_.resize(1 + (more_end - more_begin) + num_boxes);
+      ShadowInterval* w = window_.data();
+      int n = 0;
+      if (p.start2 < p.end2) w[n++] = {p.start2, p.end2};
+      for (int i = more_begin; i < more_end; ++i) w[n++] = own_more[i];
+      for (int i = box_first[b]; i < box_first[b + 1]; ++i) w[n++] = box_intervals[i];
       // By start, by insertion (a handful); the union of half-open intervals,
       // touching ones joined, is the same whatever the order of equal starts.
-      for (std::size_t q = 1; q < window_.size(); ++q)
-        for (std::size_t r = q; r > 0 && window_[r].start2 < window_[r - 1].start2; --r)
-          std::swap(window_[r], window_[r - 1]);
-      std::size_t merged = 0;
-      for (std::size_t q = 1; q < window_.size(); ++q) {
-        if (window_[q].start2 <= window_[merged].end2)
-          window_[merged].end2 = std::max(window_[merged].end2, window_[q].end2);
+      for (int q = 1; q < n; ++q)
+        for (int r = q; r > 0 && w[r].start2 < w[r - 1].start2; --r) std::swap(w[r], w[r - 1]);
+      int merged = 0;
+      for (int q = 1; q < n; ++q) {
+        if (w[q].start2 <= w[merged].end2)
+          w[merged].end2 = std::max(w[merged].end2, w[q].end2);
         else
-          window_[++merged] = window_[q];
+          w[++merged] = w[q];
       }
-      out.start2 = window_.empty() ? 0 : window_[0].start2;
-      out.end2 = window_.empty() ? 0 : window_[0].end2;
+      out.start2 = n > 0 ? w[0].start2 : 0;
+      out.end2 = n > 0 ? w[0].end2 : 0;
       out.more_begin = static_cast<int>(more_.size());
-      if (!window_.empty())
-        more_.insert(more_.end(), window_.begin() + 1, window_.begin() + merged + 1);
+      for (int q = 1; q <= merged; ++q) more_.push_back(w[q]);
       out.more_end = static_cast<int>(more_.size());
     }
   }
