@@ -248,23 +248,42 @@ class SweepShadows {
                     std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
       bin_of[i] = kept ? b : -1;
     }
+    // Counting sort by bin. A column's returns are consecutive and mostly
+    // share a bin: each run is counted in registers, not by a chain of
+    // increments through memory.
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
+    int run_bin = -1, run_count = 0;
+    bool run_obstacle = false;
     for (std::size_t i = 0; i < count; ++i) {
       const int b = bin_of[i];
       if (b < 0) continue;
       const bool obstacle = returns[i].shadow_end >= 0;
       ++num_in_grid;
       num_obstacles += obstacle;
-      has_obstacle_[b] |= obstacle;
-      ++count_[b + 1];
+      if (b != run_bin) {
+        if (run_bin >= 0) count_[run_bin + 1] += run_count, has_obstacle_[run_bin] |= run_obstacle;
+        run_bin = b, run_count = 0, run_obstacle = false;
+      }
+      ++run_count;
+      run_obstacle |= obstacle;
     }
+    if (run_bin >= 0) count_[run_bin + 1] += run_count, has_obstacle_[run_bin] |= run_obstacle;
     stats->num_traced += num_in_grid;
     stats->num_rays += num_obstacles;
     for (int b = 0; b < num_bins; ++b) count_[b + 1] += count_[b];
     sorted_.resize(count_[num_bins]);
     fill_ = count_;
-    for (std::size_t i = 0; i < count; ++i)
-      if (bin_of_[i] >= 0) sorted_[fill_[bin_of_[i]]++] = returns_[i];
+    run_bin = -1;
+    int run_fill = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+      const int b = bin_of[i];
+      if (b < 0) continue;
+      if (b != run_bin) {
+        if (run_bin >= 0) fill_[run_bin] = run_fill;
+        run_bin = b, run_fill = fill_[b];
+      }
+      sorted_[run_fill++] = returns[i];
+    }
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
     const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
@@ -397,13 +416,25 @@ class SweepShadows {
     spread_.clear();
     for (int b = 0; b < num_bins; ++b) {
       if (count_[b + 1] > count_[b]) {
-        window_.clear();
-        for (int d = -reach; d <= reach; ++d) {
-          int n = b + d;
-          if (n < 0) n += num_bins;
-          if (n >= num_bins) n -= num_bins;
-          for (int i = first_interval_[n]; i < first_interval_[n + 1]; ++i)
-            window_.push_back(intervals_[i]);
+        // Away from the wrap the window's intervals are one run of intervals_:
+        // none or one (most bins) need no sorting.
+        if (b >= reach && b + reach < num_bins) {
+          const int lo = first_interval_[b - reach], hi = first_interval_[b + reach + 1];
+          if (hi - lo <= 1) {
+            if (hi > lo) spread_.push_back(intervals_[lo]);
+            spread_first_[b + 1] = static_cast<int>(spread_.size());
+            continue;
+          }
+          window_.assign(intervals_.begin() + lo, intervals_.begin() + hi);
+        } else {
+          window_.clear();
+          for (int d = -reach; d <= reach; ++d) {
+            int n = b + d;
+            if (n < 0) n += num_bins;
+            if (n >= num_bins) n -= num_bins;
+            for (int i = first_interval_[n]; i < first_interval_[n + 1]; ++i)
+              window_.push_back(intervals_[i]);
+          }
         }
         // By start, by insertion: a handful (the union below is the same
         // whatever the order of equal starts).
