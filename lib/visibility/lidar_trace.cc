@@ -754,13 +754,6 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
   }
 }
 
-// The quadrant of AzimuthBins::Of of the direction (dx, dy), without branches:
-// 0 (dx, dy >= 0), 1 (dx < 0 <= dy), 2 (dx, dy < 0), 3 (dy < 0 <= dx).
-inline int QuadrantOf(float dx, float dy) {
-  const int right = dx >= 0, up = dy >= 0;
-  return 2 * (1 - up) + (right ^ up);
-}
-
 // Column where dx = col + 0.5 - fox turns >= 0 (the float test of the cell loops).
 int FirstColumnRightOf(float fox, int size) {
   int split = 0;
@@ -907,12 +900,17 @@ const CellList& SampledCells(const ObservationGrid& grid, std::span<const Sample
   float* centre_y = cells.centre_y.data();
   std::size_t n = 0;
   int last_quadrant = -1;
+  // The quadrant of AzimuthBins::Of at the centre (col + 0.5 - fox, row +
+  // 0.5 - foy), 0 (dx, dy >= 0), 1 (dx < 0 <= dy), 2 (dx, dy < 0), 3 (dy < 0
+  // <= dx), by integer tests: the float tests are monotone in col and row.
+  const int right_from = FirstColumnRightOf(fox, grid.size), up_from = FirstColumnRightOf(foy, grid.size);
   for (const SampledGrid& g : sampled) {
     ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
                            [&](std::size_t index, int col, int row) {
                              const float x = static_cast<float>(col) + 0.5f,
                                          y = static_cast<float>(row) + 0.5f;
-                             const int q = QuadrantOf(x - fox, y - foy);
+                             const int right = col >= right_from, up = row >= up_from;
+                             const int q = 2 * (1 - up) + (right ^ up);
                              if (q != last_quadrant) [[unlikely]] {
                                cells.runs.push_back({n, q});
                                last_quadrant = q;

@@ -233,6 +233,19 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
     const double dgx = step_col.x() * inv_res;
     const double dgy = step_col.y() * inv_res;
     const std::size_t row_start = static_cast<std::size_t>(row) * spec.cols;
+    // A row whose ends lie inside, with a margin, lies inside: the running
+    // sums are monotone, and drift from gx + col * dgx by under one rounding
+    // (size * 2^-53) per addition. Then no test per cell.
+    const double size = grid.size;
+    const double margin = (spec.cols + 4.0) * size * 0x1p-52;
+    const double last = spec.cols - 1.0;
+    const double end_x = gx + last * dgx, end_y = gy + last * dgy;
+    if (std::min(gx, end_x) >= margin && std::max(gx, end_x) < size - margin &&
+        std::min(gy, end_y) >= margin && std::max(gy, end_y) < size - margin) {
+      for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy)
+        visit(row_start + col, static_cast<int>(gx), static_cast<int>(gy));
+      continue;
+    }
     for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy) {
       if (!(gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size)) continue;
       visit(row_start + col, static_cast<int>(gx), static_cast<int>(gy));

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -579,6 +580,62 @@ TEST(ObservedMaskTest, SamplesCameraCellsThroughTheBevAffine) {
   EXPECT_EQ(observed.at(20, 100), 1);       // world x 7.125, before the wall
   EXPECT_EQ(observed.at(60, 100), 0);       // world x 17.125, behind it
   EXPECT_EQ(observed.at(60, 100 - 36), 1);  // x = -8.875 -> world y 8.875, beside it
+}
+
+}  // namespace
+}  // namespace bev::visibility
+
+namespace bev::visibility {
+namespace {
+
+TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
+  // The walk skips its per-cell bounds test on rows whose ends lie inside;
+  // against the plainly checked walk, on grids that reach past the trace
+  // grid's edges, end exactly on them, or lie well inside, at random yaws.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> angle(-std::numbers::pi, std::numbers::pi);
+  std::uniform_real_distribution<double> offset(-30, 30);
+  ObservationGrid grid;
+  grid.size = 240;  // 60 m at 0.25 m
+  grid.x_min_m = -30, grid.y_min_m = -30, grid.resolution_m = 0.25;
+  int rows_partly_outside = 0, visits = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    GridSpec spec;
+    spec.resolution_m = trial % 2 == 0 ? 0.5 : 0.25;
+    spec.cols = 40 + trial % 37;
+    spec.rows = 30 + trial % 23;
+    spec.x_min_m = trial % 5 == 0 ? -30 : offset(rng);  // some exactly on the edge
+    spec.z_min_m = trial % 7 == 0 ? -30 : offset(rng);
+    geom::Affine2 world_from_bev;
+    const double a = trial % 3 == 0 ? 0.0 : angle(rng);  // axis-aligned rows end on cell borders
+    world_from_bev.linear << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+    const CellPoint point = trial % 4 == 0 ? CellPoint::kCorner : CellPoint::kCenter;
+    std::vector<std::array<long, 3>> got, want;
+    ForEachSampledGridCell(grid, spec, world_from_bev, point, [&](std::size_t i, int col, int row) {
+      got.push_back({static_cast<long>(i), col, row});
+    });
+    // The checked walk: the same running sums, every cell tested.
+    const double o = point == CellPoint::kCenter ? 0.5 : 0.0;
+    const Eigen::Vector2d step = world_from_bev.linear.col(0) * spec.resolution_m;
+    for (int row = 0; row < spec.rows; ++row) {
+      const Eigen::Vector2d w = world_from_bev(
+          geom::Point2(spec.x_min_m + o * spec.resolution_m, spec.z_min_m + (row + o) * spec.resolution_m));
+      const double inv_res = 1.0 / grid.resolution_m;
+      double gx = (w.x() - grid.x_min_m) * inv_res, gy = (w.y() - grid.y_min_m) * inv_res;
+      const double dgx = step.x() * inv_res, dgy = step.y() * inv_res;
+      int inside = 0;
+      for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy)
+        if (gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size) {
+          want.push_back({static_cast<long>(row) * spec.cols + col, static_cast<int>(gx), static_cast<int>(gy)});
+          ++inside;
+        }
+      rows_partly_outside += inside > 0 && inside < spec.cols;
+    }
+    ASSERT_EQ(got, want) << "trial " << trial;
+    visits += static_cast<int>(got.size());
+  }
+  EXPECT_GT(rows_partly_outside, 100);  // the slow path was exercised
+  EXPECT_GT(visits, 100000);
 }
 
 }  // namespace
