@@ -1,6 +1,7 @@
 #include "visibility/lidar_trace.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <bit>
 #include <cstring>
@@ -473,15 +474,17 @@ class SweepShadows {
   std::vector<BinProfile> profiles_;
 };
 
-// Andrew's monotone chain; counter-clockwise, no collinear points.
-std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
+// Andrew's monotone chain of a box's four corners into hull[0, k), k
+// returned; counter-clockwise, no collinear points. Fixed arrays: no
+// allocation per box.
+int ConvexHull(std::array<Eigen::Vector2d, 4> points, std::array<Eigen::Vector2d, 8>* out) {
   std::sort(points.begin(), points.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
     return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
   });
   auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
     return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
   };
-  std::vector<Eigen::Vector2d> hull(2 * points.size());
+  std::array<Eigen::Vector2d, 8>& hull = *out;
   std::size_t k = 0;
   for (std::size_t i = 0; i < points.size(); ++i) {
     while (k >= 2 && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
@@ -491,8 +494,7 @@ std::vector<Eigen::Vector2d> ConvexHull(std::vector<Eigen::Vector2d> points) {
     while (k >= t && cross(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
     hull[k++] = points[i];
   }
-  hull.resize(k > 1 ? k - 1 : k);
-  return hull;
+  return static_cast<int>(k > 1 ? k - 1 : k);
 }
 
 // The direction (dx, dy) at the centre of azimuth bin `b`: the inverse of
@@ -527,11 +529,14 @@ class BoxShadows {
     }
     const double inv_res = 1.0 / grid.resolution_m;
     for (const ObstacleBox& box : boxes) {
-      std::vector<Eigen::Vector2d> corners;
-      for (const Eigen::Vector2d& p : box.footprint_world)
-        corners.push_back(
-            {(p.x() - grid.x_min_m) * inv_res - ox, (p.y() - grid.y_min_m) * inv_res - oy});
-      const std::vector<Eigen::Vector2d> hull = ConvexHull(corners);  // counter-clockwise
+      std::array<Eigen::Vector2d, 4> corners;
+      for (std::size_t i = 0; i < corners.size(); ++i) {
+        const Eigen::Vector2d& p = box.footprint_world[i];
+        corners[i] = {(p.x() - grid.x_min_m) * inv_res - ox, (p.y() - grid.y_min_m) * inv_res - oy};
+      }
+      std::array<Eigen::Vector2d, 8> hull_points;
+      const std::span<const Eigen::Vector2d> hull(
+          hull_points.data(), static_cast<std::size_t>(ConvexHull(corners, &hull_points)));  // counter-clockwise
       if (hull.size() < 3) continue;
       // A box holding the sensor (the ego's own) would hide everything.
       bool inside = true;
@@ -667,7 +672,8 @@ class KeyframeProfiles {
       }
       // Gathered through a pointer (sized first: no capacity test each).
       const int num_boxes = box_first[b + 1] - box_first[b];
-      window_.resize(1 + (more_end - more_begin) + num_boxes);
+      const std::size_t need = 1 + static_cast<std::size_t>(more_end - more_begin + num_boxes);
+      if (window_.size() < need) window_.resize(need);  // grows only: no refill per bin
       ShadowInterval* w = window_.data();
       int n = 0;
       if (p.start2 < p.end2) w[n++] = {p.start2, p.end2};
