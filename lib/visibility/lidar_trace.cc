@@ -12,6 +12,18 @@
 namespace bev::visibility {
 namespace {
 
+// Every sweep's returns in the grid frame as three arrays, so that the
+// per-return loops vectorise four points at a time.
+struct PointColumns {
+  std::vector<float> x, y, z;
+  std::size_t size() const { return x.size(); }
+  void Resize(std::size_t n) {
+    x.resize(n);
+    y.resize(n);
+    z.resize(n);
+  }
+};
+
 // Lowest world z per coarse cell, then the minimum over the (2k+1)^2 block
 // around each cell, so that a cell with no ground return (the shadow behind a
 // car or a bus) still takes the ground of its neighbours.
@@ -24,24 +36,27 @@ class GroundHeight {
         size_(std::max(1, static_cast<int>(std::ceil(extent_m / cell_m)))),
         lowest_(static_cast<std::size_t>(size_) * size_, kNone) {}
 
-  // Lowers the cells under the points (x, y, z), writing each one's cell
-  // (for AtCell; -1 outside the grid) to cells[k]. Consecutive returns mostly
-  // share a cell: its minimum is carried in a register meanwhile, the same
-  // std::min steps in the same order as one cell update per return.
-  void AddAll(std::span<const Eigen::Vector3f> points, int* cells) {
+  // Lowers the cells under the points, writing each one's cell (for AtCell;
+  // -1 outside the grid) to cells[k]. Consecutive returns mostly share a
+  // cell: its minimum is carried in a register meanwhile, the same std::min
+  // steps in the same order as one cell update per return.
+  void AddAll(const PointColumns& points, int* cells) {
+    const float* xs = points.x.data();
+    const float* ys = points.y.data();
+    const std::size_t n = points.size();
+    for (std::size_t k = 0; k < n; ++k) cells[k] = Index(xs[k], ys[k]);  // vectorised
+    const float* zs = points.z.data();
     int run_cell = -1;
     float run_min = kNone;
-    for (std::size_t k = 0; k < points.size(); ++k) {
-      const Eigen::Vector3f& p = points[k];
-      const int i = Index(p.x(), p.y());
-      cells[k] = i;
+    for (std::size_t k = 0; k < n; ++k) {
+      const int i = cells[k];
       if (i < 0) continue;
       if (i != run_cell) {
         if (run_cell >= 0) lowest_[run_cell] = run_min;
         run_cell = i;
         run_min = lowest_[i];
       }
-      run_min = std::min(run_min, p.z());
+      run_min = std::min(run_min, zs[k]);
     }
     if (run_cell >= 0) lowest_[run_cell] = run_min;
   }
@@ -73,12 +88,16 @@ class GroundHeight {
 
  private:
   static constexpr float kNone = std::numeric_limits<float>::infinity();
-  // A multiply, not a divide: this runs twice per return.
+  // A multiply, not a divide: this runs twice per return. Selects, not
+  // branches, so that AddAll's loop vectorises.
   int Index(float x, float y) const {
     const float c = x * inv_cell_;
     const float r = y * inv_cell_;
-    if (!(r >= 0 && r < size_ && c >= 0 && c < size_)) return -1;  // also NaN
-    return static_cast<int>(r) * size_ + static_cast<int>(c);
+    const float size = static_cast<float>(size_);
+    const bool inside = (r >= 0) & (r < size) & (c >= 0) & (c < size);  // false for NaN
+    // Clamped first: the conversion must not see what `inside` rejects.
+    const int ri = static_cast<int>(inside ? r : 0.0f), ci = static_cast<int>(inside ? c : 0.0f);
+    return inside ? ri * size_ + ci : -1;
   }
   float inv_cell_;
   int radius_;
@@ -119,7 +138,7 @@ struct FarthestReturn {
 
 // The old rule: ground-band returns ray-traced, sweeps OR-ed.
 void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& options,
-                     const std::vector<Eigen::Vector3f>& world, const GroundHeight& ground,
+                     const PointColumns& world, const GroundHeight& ground,
                      ObservationGrid* grid, TraceStats* stats) {
   const double inv_res = 1.0 / grid->resolution_m;
   std::uint8_t* observed = grid->observed.data();
@@ -137,13 +156,13 @@ void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& opti
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     const float inv_res_f = static_cast<float>(inv_res);
     for (std::size_t i = 0; i < s.points.size(); ++i, ++k) {
-      const Eigen::Vector3f& w = world[k];
+      const float wx = world.x[k], wy = world.y[k], wz = world.z[k];
       // Returns outside the grid have no ground estimate; their height is unknown.
-      const float ground_z = ground.At(w.x(), w.y());
-      if (!(ground_z != kNoGround && w.z() - ground_z <= max_height)) continue;
+      const float ground_z = ground.At(wx, wy);
+      if (!(ground_z != kNoGround && wz - ground_z <= max_height)) continue;
       ++stats->num_traced;
-      const float px = w.x() * inv_res_f;
-      const float py = w.y() * inv_res_f;
+      const float px = wx * inv_res_f;
+      const float py = wy * inv_res_f;
       // The return's own cell; px, py >= 0 since it has a ground.
       const int col = std::min(static_cast<int>(px), size - 1);
       const int row = std::min(static_cast<int>(py), size - 1);
@@ -157,8 +176,8 @@ void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& opti
     for (const FarthestReturn& f : farthest) {
       if (f.distance2 < 0) continue;
       ++stats->num_rays;
-      const Eigen::Vector3f& end = world[f.point];
-      TraceRay(ox, oy, end.x() * inv_res, end.y() * inv_res, size, [observed, size](int row, int col) {
+      const double end_x = world.x[f.point], end_y = world.y[f.point];
+      TraceRay(ox, oy, end_x * inv_res, end_y * inv_res, size, [observed, size](int row, int col) {
         observed[static_cast<std::size_t>(row) * size + col] = 1;
       });
     }
@@ -188,7 +207,7 @@ class SweepShadows {
   // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
   // in cells and oz in metres.
   // ground_cells[i]: world[i]'s ground cell (GroundHeight::AddAll).
-  void Build(const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+  void Build(const PointColumns& world, const std::vector<int>& ground_cells,
              std::size_t first, std::size_t count, const GroundHeight& ground,
              const AzimuthBins& bins, double ox, double oy, double oz, const TraceOptions& options,
              double resolution_m, TraceStats* stats) {
@@ -201,36 +220,36 @@ class SweepShadows {
     const float tan_margin = static_cast<float>(std::tan(options.obstacle_top_margin_rad));
     constexpr float kInf = std::numeric_limits<float>::infinity();
     bin_of_.resize(count);
-    returns_.resize(count);
+    range_.resize(count);
+    shadow_end_.resize(count);
     ground_z_.resize(count);
     count_.assign(num_bins + 1, 0);
     has_obstacle_.assign(num_bins, 0);
-    dx_.resize(count);
-    dy_.resize(count);
     for (std::size_t i = 0; i < count; ++i) ground_z_[i] = ground.AtCell(ground_cells[first + i]);
-    // Two loops without branches, so that the compiler vectorises them.
-    // Each return's offset, range and shadow end; for an obstacle, the sight
+    // Two loops without branches, so that the compiler vectorises them (few
+    // arrays each: the run-time alias checks of more would stop it).
+    // Each return's range and shadow end; for an obstacle, the sight
     // line over the top (the return's elevation plus the margin) meets the
     // ground at H (1 + u t) / (u - t): u = tan of the return's depression,
     // t = tan(margin), H = sensor above the ground.
-    const Eigen::Vector3f* points = world.data() + first;
+    const float* xs = world.x.data() + first;
+    const float* ys = world.y.data() + first;
+    const float* zs = world.z.data() + first;
     const float* ground_z = ground_z_.data();
-    float* dxs = dx_.data();
-    float* dys = dy_.data();
-    BinnedReturn* returns = returns_.data();
+    float* ranges = range_.data();
+    float* shadow_ends = shadow_end_.data();
     for (std::size_t i = 0; i < count; ++i) {
-      const float wz = points[i].z(), gz = ground_z[i];
-      const float dx = points[i].x() * inv_res - fox;
-      const float dy = points[i].y() * inv_res - foy;
+      const float wz = zs[i], gz = ground_z[i];
+      const float dx = xs[i] * inv_res - fox;
+      const float dy = ys[i] * inv_res - foy;
       const float range = std::sqrt(dx * dx + dy * dy);
       const float sensor_height = foz - gz;
       const float u = (foz - wz) / (range * res);
       const float reach =
           std::max(range, sensor_height * (1 + u * tan_margin) / (u - tan_margin) * inv_res);
-      const float obstacle_end = (sensor_height > 0) & (u > tan_margin) ? reach : kInf;
-      returns[i] = {range, wz - gz > min_height ? obstacle_end : -1.0f};
-      dxs[i] = dx;
-      dys[i] = dy;
+      const float obstacle_end = sensor_height > 0 ? (u > tan_margin ? reach : kInf) : kInf;
+      ranges[i] = range;
+      shadow_ends[i] = wz - gz > min_height ? obstacle_end : -1.0f;
     }
     // Each return's bin (AzimuthBins::Of), -1 for one outside the grid (no
     // ground) or straight above or below the sensor: ax + ay > 0 for the rest.
@@ -238,8 +257,8 @@ class SweepShadows {
     const float per_quadrant_f = static_cast<float>(per_quadrant);
     int* bin_of = bin_of_.data();
     for (std::size_t i = 0; i < count; ++i) {
-      const float dx = dxs[i], dy = dys[i];
-      const bool kept = (ground_z[i] != kInf) & (returns[i].range > 1e-3f);
+      const float dx = xs[i] * inv_res - fox, dy = ys[i] * inv_res - foy;  // as above
+      const bool kept = (ground_z[i] != kInf) & (ranges[i] > 1e-3f);
       const float ax = std::abs(dx), ay = std::abs(dy);
       const int right = dx >= 0, up = dy >= 0;
       const int odd = right ^ up;
@@ -258,7 +277,7 @@ class SweepShadows {
     for (std::size_t i = 0; i < count; ++i) {
       const int b = bin_of[i];
       if (b < 0) continue;
-      const bool obstacle = returns[i].shadow_end >= 0;
+      const bool obstacle = shadow_ends[i] >= 0;
       ++num_in_grid;
       num_obstacles += obstacle;
       if (b != run_bin) {
@@ -283,7 +302,7 @@ class SweepShadows {
         if (run_bin >= 0) fill_[run_bin] = run_fill;
         run_bin = b, run_fill = fill_[b];
       }
-      sorted_[run_fill++] = returns[i];
+      sorted_[run_fill++] = {ranges[i], shadow_ends[i]};
     }
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
@@ -460,9 +479,9 @@ class SweepShadows {
     if (a.range != b.range) return a.range < b.range;
     return a.shadow_end < b.shadow_end;  // ground (-1) first
   }
-  std::vector<float> ground_z_, dx_, dy_;  // per return
+  std::vector<float> ground_z_;  // per return
   std::vector<int> bin_of_;
-  std::vector<BinnedReturn> returns_;
+  std::vector<float> range_, shadow_end_;  // per return (BinnedReturn's fields)
   std::vector<BinnedReturn> sorted_;
   std::vector<int> count_, fill_;
   std::vector<std::uint8_t> has_obstacle_;
@@ -779,7 +798,7 @@ Eigen::Vector2d OriginInCells(const SweepView& sweep, const ObservationGrid& gri
 // The shadow rule on every cell of the grid (cells == nullptr) or on the
 // listed cells only (sampled_grids): the same per-cell arithmetic either way.
 void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options,
-                  const std::vector<Eigen::Vector3f>& world, const std::vector<int>& ground_cells,
+                  const PointColumns& world, const std::vector<int>& ground_cells,
                   const GroundHeight& ground, const CellList* cells, ObservationGrid* grid,
                   TraceStats* stats) {
   const int size = grid->size;
@@ -960,9 +979,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   // float keeps ~10 um); coordinates relative to the grid's lower corner.
   std::size_t total = 0;
   for (const SweepView& s : sweeps) total += s.points.size();
-  thread_local std::vector<Eigen::Vector3f> world;
+  thread_local PointColumns world;
   thread_local std::vector<int> ground_cells;  // each point's coarse ground cell
-  world.resize(total);
+  world.Resize(total);
   ground_cells.resize(total);
   GroundHeight ground(extent_m, options.ground_cell_m, options.ground_radius_cells);
   std::size_t k = 0;
@@ -971,7 +990,11 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
     grid_from_points.translation() -= Eigen::Vector3d(grid.x_min_m, grid.y_min_m, 0);
     const Eigen::Matrix3f rotation = grid_from_points.linear().cast<float>();
     const Eigen::Vector3f translation = grid_from_points.translation().cast<float>();
-    for (const Eigen::Vector3f& p : s.points) world[k++] = rotation * p + translation;
+    for (const Eigen::Vector3f& p : s.points) {
+      const Eigen::Vector3f w = rotation * p + translation;
+      world.x[k] = w.x(), world.y[k] = w.y(), world.z[k] = w.z();
+      ++k;
+    }
   }
   ground.AddAll(world, ground_cells.data());
   ground.Finish();
