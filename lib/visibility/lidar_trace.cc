@@ -533,11 +533,11 @@ Eigen::Vector2d BinDirection(int b, int per_quadrant) {
 // t_out H / (H - h) (endless when the top is at or above the sensor).
 class BoxShadows {
  public:
+  // Calls add(bin, interval) for each box and bin its shadow crosses.
+  template <typename Add>
   void Build(std::span<const ObstacleBox> boxes, const ObservationGrid& grid,
-             const AzimuthBins& bins, double ox, double oy, double oz) {
+             const AzimuthBins& bins, double ox, double oy, double oz, Add&& add) {
     const int num_bins = bins.count();
-    first_.assign(num_bins + 1, 0);
-    entries_.clear();
     if (boxes.empty()) return;
     if (directions_per_quadrant_ != bins.per_quadrant()) {
       // The unit centre direction of every bin, once per bin width.
@@ -607,25 +607,13 @@ class BoxShadows {
         }
         if (!(t_in < t_out)) continue;
         const double end = t_out * factor;
-        entries_.push_back({b, {static_cast<float>(t_in * t_in),
-                                static_cast<float>(std::isinf(end) ? end : end * end)}});
+        add(b, ShadowInterval{static_cast<float>(t_in * t_in),
+                              static_cast<float>(std::isinf(end) ? end : end * end)});
       }
     }
-    // Counting sort by bin.
-    for (const Entry& e : entries_) ++first_[e.bin + 1];
-    for (int b = 0; b < num_bins; ++b) first_[b + 1] += first_[b];
-    intervals_.resize(entries_.size());
-    fill_ = first_;
-    for (const Entry& e : entries_) intervals_[fill_[e.bin]++] = e.interval;
   }
-  const int* first() const { return first_.data(); }
-  const ShadowInterval* intervals() const { return intervals_.data(); }
 
  private:
-  struct Entry {
-    int bin;
-    ShadowInterval interval;
-  };
   struct Edge {
     Eigen::Vector2d e;
     double num;
@@ -633,9 +621,6 @@ class BoxShadows {
   std::vector<Edge> edges_;
   std::vector<Eigen::Vector2d> directions_;  // by bin
   int directions_per_quadrant_ = 0;          // the bins of directions_
-  std::vector<Entry> entries_;
-  std::vector<int> first_, fill_;
-  std::vector<ShadowInterval> intervals_;
 };
 
 // The cells the shadow rule classifies when sampled_grids ask for few: one
@@ -670,36 +655,50 @@ class KeyframeProfiles {
     int more_end = 0;
     bool known = false;
   };
-  void Build(const SweepShadows& shadows, const BoxShadows& boxes, int num_bins) {
+  // The returns' shadows; then Add the boxes', then Finish.
+  void Start(const SweepShadows& shadows, int num_bins) {
     profiles_.resize(num_bins);
-    more_.clear();
+    spilled_.clear();
     const SweepShadows::BinProfile* own = shadows.profiles();
     const ShadowInterval* own_more = shadows.intervals();
-    const int* box_first = boxes.first();
-    const ShadowInterval* box_intervals = boxes.intervals();
     for (int b = 0; b < num_bins; ++b) {
       const SweepShadows::BinProfile& p = own[b];
-      const bool known = p.more_begin >= 0;
-      const int more_begin = known ? p.more_begin : 0, more_end = known ? p.more_end : 0;
-      Profile& out = profiles_[b];
-      out.known = known;
-      if (box_first[b] == box_first[b + 1] && more_begin == more_end) {
-        // No box and at most one shadow: the bin's own profile (most bins).
-        out.start2 = p.start2, out.end2 = p.end2;
-        out.more_begin = out.more_end = 0;
-        continue;
-      }
-      // Gathered through a pointer (sized first: no capacity test each).
-      const int num_boxes = box_first[b + 1] - box_first[b];
-      const std::size_t need = 1 + static_cast<std::size_t>(more_end - more_begin + num_boxes);
-      if (window_.size() < need) window_.resize(need);  // grows only: no refill per bin
+      profiles_[b] = {p.start2, p.end2, 0, 0, p.more_begin >= 0};
+      for (int i = std::max(p.more_begin, 0); i < p.more_end; ++i) spilled_.push_back({b, own_more[i]});
+    }
+  }
+  // Most boxes' shadows along a bin overlap or touch its first interval
+  // (their shadows are long): then the union of the two is their hull, kept
+  // inline. The rest wait for Finish.
+  void Add(int b, const ShadowInterval& interval) {
+    Profile& p = profiles_[b];
+    if (!(p.start2 < p.end2)) {
+      p.start2 = interval.start2, p.end2 = interval.end2;
+    } else if (interval.start2 <= p.end2 && p.start2 <= interval.end2) {
+      p.start2 = std::min(p.start2, interval.start2);
+      p.end2 = std::max(p.end2, interval.end2);
+    } else {
+      spilled_.push_back({b, interval});
+    }
+  }
+  // The bins with waiting intervals: their union with the inline one, by
+  // start (insertion: a handful; the union of half-open intervals, touching
+  // ones joined, is the same whatever the order of equal starts).
+  void Finish() {
+    more_.clear();
+    std::sort(spilled_.begin(), spilled_.end(),
+              [](const Spilled& x, const Spilled& y) { return x.bin < y.bin; });
+    for (std::size_t first = 0; first < spilled_.size();) {
+      const int b = spilled_[first].bin;
+      std::size_t last = first;
+      window_.clear();
+      Profile& p = profiles_[b];
+      if (p.start2 < p.end2) window_.push_back({p.start2, p.end2});
+      for (; last < spilled_.size() && spilled_[last].bin == b; ++last)
+        window_.push_back(spilled_[last].interval);
+      first = last;
       ShadowInterval* w = window_.data();
-      int n = 0;
-      if (p.start2 < p.end2) w[n++] = {p.start2, p.end2};
-      for (int i = more_begin; i < more_end; ++i) w[n++] = own_more[i];
-      for (int i = box_first[b]; i < box_first[b + 1]; ++i) w[n++] = box_intervals[i];
-      // By start, by insertion (a handful); the union of half-open intervals,
-      // touching ones joined, is the same whatever the order of equal starts.
+      const int n = static_cast<int>(window_.size());
       for (int q = 1; q < n; ++q)
         for (int r = q; r > 0 && w[r].start2 < w[r - 1].start2; --r) std::swap(w[r], w[r - 1]);
       int merged = 0;
@@ -709,11 +708,10 @@ class KeyframeProfiles {
         else
           w[++merged] = w[q];
       }
-      out.start2 = n > 0 ? w[0].start2 : 0;
-      out.end2 = n > 0 ? w[0].end2 : 0;
-      out.more_begin = static_cast<int>(more_.size());
+      p.start2 = w[0].start2, p.end2 = w[0].end2;
+      p.more_begin = static_cast<int>(more_.size());
       for (int q = 1; q <= merged; ++q) more_.push_back(w[q]);
-      out.more_end = static_cast<int>(more_.size());
+      p.more_end = static_cast<int>(more_.size());
     }
   }
   // Raw arrays for the cell loop: its uint8 stores may alias anything, so
@@ -722,7 +720,12 @@ class KeyframeProfiles {
   const ShadowInterval* intervals() const { return more_.data(); }
 
  private:
+  struct Spilled {
+    int bin;
+    ShadowInterval interval;
+  };
   std::vector<Profile> profiles_;
+  std::vector<Spilled> spilled_;
   std::vector<ShadowInterval> more_, window_;
 };
 
@@ -824,8 +827,10 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
-      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz);
-      keyframe.Build(shadows, boxes, bins.count());
+      keyframe.Start(shadows, bins.count());
+      boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz,
+                  [](int b, const ShadowInterval& interval) { keyframe.Add(b, interval); });
+      keyframe.Finish();
       const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), fox, foy,
                                 bins.per_quadrant()};
       if (cells != nullptr) {
