@@ -184,12 +184,19 @@ void TraceGroundBand(std::span<const SweepView> sweeps, const TraceOptions& opti
   }
 }
 
-// A return as the shadow rule bins it: horizontal range from the sweep's
-// origin and, for an obstacle, where its shadow ends (cells).
-struct BinnedReturn {
-  float range = 0;
-  float shadow_end = -1;  // < 0: a ground return
-};
+// A return as the shadow rule sorts it within its bin: horizontal range from
+// the sweep's origin (> 0) in the high word and, for an obstacle, where its
+// shadow ends (cells, >= range) in the low word, 0 for a ground return. Both
+// are positive floats, whose bits order as they do, so one integer compare
+// orders by range, ground first on ties, then by shadow end.
+using BinnedReturn = std::uint64_t;
+inline BinnedReturn MakeBinnedReturn(float range, float shadow_end) {
+  const std::uint64_t low = shadow_end < 0 ? 0 : std::bit_cast<std::uint32_t>(shadow_end);
+  return std::uint64_t{std::bit_cast<std::uint32_t>(range)} << 32 | low;
+}
+inline float RangeOf(BinnedReturn r) { return std::bit_cast<float>(static_cast<std::uint32_t>(r >> 32)); }
+inline bool IsGround(BinnedReturn r) { return static_cast<std::uint32_t>(r) == 0; }
+inline float ShadowEndOf(BinnedReturn r) { return std::bit_cast<float>(static_cast<std::uint32_t>(r)); }
 
 // Shadowed range intervals of one sweep, per azimuth bin (squared cells).
 struct ShadowInterval {
@@ -302,7 +309,7 @@ class SweepShadows {
         if (run_bin >= 0) fill_[run_bin] = run_fill;
         run_bin = b, run_fill = fill_[b];
       }
-      sorted_[run_fill++] = {ranges[i], shadow_ends[i]};
+      sorted_[run_fill++] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
     }
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
@@ -320,24 +327,29 @@ class SweepShadows {
       }
       BinnedReturn* begin = sorted_.data() + count_[b];
       BinnedReturn* end = sorted_.data() + count_[b + 1];
-      for (BinnedReturn* p = begin + 1; p < end; ++p)  // insertion sort: a few dozen at most
-        for (BinnedReturn* q = p; q > begin && Before(*q, q[-1]); --q) std::swap(*q, q[-1]);
+      for (BinnedReturn* p = begin + 1; p < end; ++p) {  // insertion sort: a few dozen at most
+        const BinnedReturn r = *p;
+        BinnedReturn* q = p;
+        for (; q > begin && r < q[-1]; --q) *q = q[-1];
+        *q = r;
+      }
       bool active = false;
       float start = 0, stop = 0;
       for (const BinnedReturn* p = begin; p < end; ++p) {
-        if (p->shadow_end < 0) {
+        const float range = RangeOf(*p);
+        if (IsGround(*p)) {
           // A ground return well beyond the obstacle: the beam passed over it.
-          if (active && p->range >= start + clip_gap) {
-            emit(start, std::min(stop, p->range));
+          if (active && range >= start + clip_gap) {
+            emit(start, std::min(stop, range));
             active = false;
           }
-        } else if (active && p->range <= stop) {
-          stop = std::max(stop, p->shadow_end);
+        } else if (active && range <= stop) {
+          stop = std::max(stop, ShadowEndOf(*p));
         } else {
           if (active) emit(start, stop);
           active = true;
-          start = p->range;
-          stop = p->shadow_end;
+          start = range;
+          stop = ShadowEndOf(*p);
         }
       }
       if (active) emit(start, stop);
@@ -409,6 +421,7 @@ class SweepShadows {
   // members would be reloaded per cell.
   const BinProfile* profiles() const { return profiles_.data(); }
   const ShadowInterval* intervals() const { return intervals_.data(); }
+  std::size_t num_intervals() const { return intervals_.size(); }
 
  private:
   void ResolveProfiles() {
@@ -475,13 +488,9 @@ class SweepShadows {
     intervals_.swap(spread_);
   }
 
-  static bool Before(const BinnedReturn& a, const BinnedReturn& b) {
-    if (a.range != b.range) return a.range < b.range;
-    return a.shadow_end < b.shadow_end;  // ground (-1) first
-  }
   std::vector<float> ground_z_;  // per return
   std::vector<int> bin_of_;
-  std::vector<float> range_, shadow_end_;  // per return (BinnedReturn's fields)
+  std::vector<float> range_, shadow_end_;  // per return
   std::vector<BinnedReturn> sorted_;
   std::vector<int> count_, fill_;
   std::vector<std::uint8_t> has_obstacle_;
@@ -655,24 +664,27 @@ class KeyframeProfiles {
     int more_end = 0;
     bool known = false;
   };
-  // The returns' shadows; then Add the boxes', then Finish.
-  void Start(const SweepShadows& shadows, int num_bins) {
+  // The returns' shadows (already disjoint, by start); then Add the boxes',
+  // then Finish.
+  void Start(const SweepShadows& shadows, int num_bins, std::size_t num_intervals) {
     profiles_.resize(num_bins);
     spilled_.clear();
     const SweepShadows::BinProfile* own = shadows.profiles();
-    const ShadowInterval* own_more = shadows.intervals();
+    more_.assign(shadows.intervals(), shadows.intervals() + num_intervals);
     for (int b = 0; b < num_bins; ++b) {
       const SweepShadows::BinProfile& p = own[b];
-      profiles_[b] = {p.start2, p.end2, 0, 0, p.more_begin >= 0};
-      for (int i = std::max(p.more_begin, 0); i < p.more_end; ++i) spilled_.push_back({b, own_more[i]});
+      const bool known = p.more_begin >= 0;
+      profiles_[b] = {p.start2, p.end2, known ? p.more_begin : 0, known ? p.more_end : 0, known};
     }
   }
-  // Most boxes' shadows along a bin overlap or touch its first interval
+  // Most boxes' shadows along a bin overlap or touch its only interval
   // (their shadows are long): then the union of the two is their hull, kept
   // inline. The rest wait for Finish.
   void Add(int b, const ShadowInterval& interval) {
     Profile& p = profiles_[b];
-    if (!(p.start2 < p.end2)) {
+    if (p.more_begin < p.more_end) {
+      spilled_.push_back({b, interval});
+    } else if (!(p.start2 < p.end2)) {
       p.start2 = interval.start2, p.end2 = interval.end2;
     } else if (interval.start2 <= p.end2 && p.start2 <= interval.end2) {
       p.start2 = std::min(p.start2, interval.start2);
@@ -685,7 +697,6 @@ class KeyframeProfiles {
   // start (insertion: a handful; the union of half-open intervals, touching
   // ones joined, is the same whatever the order of equal starts).
   void Finish() {
-    more_.clear();
     std::sort(spilled_.begin(), spilled_.end(),
               [](const Spilled& x, const Spilled& y) { return x.bin < y.bin; });
     for (std::size_t first = 0; first < spilled_.size();) {
@@ -694,6 +705,7 @@ class KeyframeProfiles {
       window_.clear();
       Profile& p = profiles_[b];
       if (p.start2 < p.end2) window_.push_back({p.start2, p.end2});
+      window_.insert(window_.end(), more_.begin() + p.more_begin, more_.begin() + p.more_end);
       for (; last < spilled_.size() && spilled_[last].bin == b; ++last)
         window_.push_back(spilled_[last].interval);
       first = last;
@@ -827,7 +839,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
-      keyframe.Start(shadows, bins.count());
+      keyframe.Start(shadows, bins.count(), shadows.num_intervals());
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz,
                   [](int b, const ShadowInterval& interval) { keyframe.Add(b, interval); });
       keyframe.Finish();
