@@ -634,18 +634,11 @@ class BoxShadows {
 
 // The cells the shadow rule classifies when sampled_grids ask for few: one
 // entry per cell a sampled grid reads, in the grids' walk order (a cell read
-// twice is classified twice, the same way), with its centre in grid cells,
-// cut into runs of one quadrant of the keyframe's azimuth bins (a grid row
-// crosses the origin's axes at most twice).
+// twice is classified twice, the same way), with its centre in grid cells.
 struct CellList {
-  struct Run {
-    std::size_t first;  // entries [first, the next run's first)
-    int quadrant;
-  };
   std::vector<std::uint32_t> mask_index;  // into its sampled grid's mask
   std::vector<float> centre_x;            // col + 0.5
   std::vector<float> centre_y;            // row + 0.5
-  std::vector<Run> runs;
   std::vector<std::size_t> grid_first;  // sampled grid g: entries [grid_first[g], grid_first[g + 1])
   std::size_t size() const { return mask_index.size(); }
 };
@@ -755,28 +748,41 @@ inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k];
 inline float CentreY(float centre_y, std::size_t) { return centre_y; }
 
 // The keyframe's state of n cells with centres (centre_x[k], CentreY(centre_y, k))
-// in grid cells, all in bin quadrant `quadrant` (AzimuthBins::Of), into
-// out[k]; bins: scratch of n. The one classification loop of both passes
-// (every cell, half a row at a time, or the listed cells).
+// in grid cells into out[k]; bins: scratch of n. All in bin quadrant
+// `quadrant` (AzimuthBins::Of), or each in its own for quadrant < 0. The one
+// classification loop of both passes (every cell, half a row at a time, or
+// the listed cells).
 template <typename CentreYs>
 void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* centre_x,
                       CentreYs centre_y, std::size_t n, int* bins, std::uint8_t* out) {
   const float fox = key.origin_x, foy = key.origin_y;
   const int per_quadrant = key.per_quadrant;
   const float per_quadrant_f = static_cast<float>(per_quadrant);
-  // The bins first, in a loop the compiler vectorises (one quadrant: no
-  // per-cell sign tests): AzimuthBins::Of's formula but for its zero-length
-  // guard, never met at a cell centre.
-  const bool right = quadrant == 0 || quadrant == 3;  // dx >= 0
-  const bool up = quadrant <= 1;                      // dy >= 0
-  const bool odd = right != up;
-  const int base = quadrant * per_quadrant;
-  for (std::size_t k = 0; k < n; ++k) {
-    const float ax = std::abs(centre_x[k] - fox);
-    const float ay = std::abs(CentreY(centre_y, k) - foy);
-    const float sum = std::max(ax + ay, 1e-30f);
-    const float t = (odd ? ax : ay) / sum;
-    bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+  // The bins first, in loops the compiler vectorises: AzimuthBins::Of's
+  // formula, its zero-length guard as a floor on the sum.
+  if (quadrant >= 0) {
+    // One quadrant: no per-cell sign tests.
+    const bool right = quadrant == 0 || quadrant == 3;  // dx >= 0
+    const bool up = quadrant <= 1;                      // dy >= 0
+    const bool odd = right != up;
+    const int base = quadrant * per_quadrant;
+    for (std::size_t k = 0; k < n; ++k) {
+      const float ax = std::abs(centre_x[k] - fox);
+      const float ay = std::abs(CentreY(centre_y, k) - foy);
+      const float sum = std::max(ax + ay, 1e-30f);
+      const float t = (odd ? ax : ay) / sum;
+      bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+    }
+  } else {
+    for (std::size_t k = 0; k < n; ++k) {
+      const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
+      const float ax = std::abs(dx), ay = std::abs(dy);
+      const int right = dx >= 0, up = dy >= 0;
+      const int odd = right ^ up;
+      const int base = (2 * (1 - up) + odd) * per_quadrant;
+      const float t = (odd ? ax : ay) / std::max(ax + ay, 1e-30f);
+      bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+    }
   }
   // Branch-free but for bins with a second hidden range.
   const KeyframeProfiles::Profile* profiles = key.profiles;
@@ -847,14 +853,9 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
                                 bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
-        for (std::size_t r = 0; r < cells->runs.size(); ++r) {
-          const std::size_t end =
-              r + 1 < cells->runs.size() ? cells->runs[r + 1].first : num_states;
-          for (std::size_t k = cells->runs[r].first; k < end; k += kChunk)
-            ClassifyKeyframe(key, cells->runs[r].quadrant, cells->centre_x.data() + k,
-                             cells->centre_y.data() + k, std::min(kChunk, end - k),
-                             bins_scratch.data(), state.data() + k);
-        }
+        for (std::size_t k = 0; k < num_states; k += kChunk)  // each cell in its own quadrant
+          ClassifyKeyframe(key, -1, cells->centre_x.data() + k, cells->centre_y.data() + k,
+                           std::min(kChunk, num_states - k), bins_scratch.data(), state.data() + k);
       } else {
         bins_scratch.resize(size);
         row_x.resize(size);
@@ -923,10 +924,8 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
   return 4 * upper_bound <= num_cells;
 }
 
-// The cells of `grid` that `sampled` reads, in the grids' walk order, cut
-// into runs of one quadrant of the keyframe's bins (origin (fox, foy) in cells).
-const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
-                             float fox, float foy) {
+// The cells of `grid` that `sampled` reads, in the grids' walk order.
+const CellList& SampledCells(const ObservationGrid& grid, std::span<const SampledGrid> sampled) {
   thread_local CellList cells;
   std::size_t capacity = 0;  // every cell of every grid, at most
   for (const SampledGrid& g : sampled)
@@ -935,31 +934,17 @@ const CellList& SampledCells(const ObservationGrid& grid, std::span<const Sample
   cells.mask_index.resize(capacity);
   cells.centre_x.resize(capacity);
   cells.centre_y.resize(capacity);
-  cells.runs.clear();
   cells.grid_first.assign(1, 0);
   std::uint32_t* mask_index = cells.mask_index.data();
   float* centre_x = cells.centre_x.data();
   float* centre_y = cells.centre_y.data();
   std::size_t n = 0;
-  int last_quadrant = -1;
-  // The quadrant of AzimuthBins::Of at the centre (col + 0.5 - fox, row +
-  // 0.5 - foy), 0 (dx, dy >= 0), 1 (dx < 0 <= dy), 2 (dx, dy < 0), 3 (dy < 0
-  // <= dx), by integer tests: the float tests are monotone in col and row.
-  const int right_from = FirstColumnRightOf(fox, grid.size), up_from = FirstColumnRightOf(foy, grid.size);
   for (const SampledGrid& g : sampled) {
     ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
                            [&](std::size_t index, int col, int row) {
-                             const float x = static_cast<float>(col) + 0.5f,
-                                         y = static_cast<float>(row) + 0.5f;
-                             const int right = col >= right_from, up = row >= up_from;
-                             const int q = 2 * (1 - up) + (right ^ up);
-                             if (q != last_quadrant) [[unlikely]] {
-                               cells.runs.push_back({n, q});
-                               last_quadrant = q;
-                             }
                              mask_index[n] = static_cast<std::uint32_t>(index);
-                             centre_x[n] = x;
-                             centre_y[n] = y;
+                             centre_x[n] = static_cast<float>(col) + 0.5f;
+                             centre_y[n] = static_cast<float>(row) + 0.5f;
                              ++n;
                            });
     cells.grid_first.push_back(n);
@@ -1022,10 +1007,7 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
   else if (!sparse)
     TraceShadows(sweeps, options, world, ground_cells, ground, nullptr, &grid, &local);
   else {
-    const Eigen::Vector2d origin = OriginInCells(sweeps[0], grid);
-    const CellList& cells =
-        SampledCells(grid, options.sampled_grids, static_cast<float>(origin.x()),
-                     static_cast<float>(origin.y()));
+    const CellList& cells = SampledCells(grid, options.sampled_grids);
     TraceShadows(sweeps, options, world, ground_cells, ground, &cells, &grid, &local);
   }
   if (!sparse)
