@@ -349,7 +349,9 @@ std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int
     }
     return Encode(big_endian.data(), width, height, PNG_COLOR_TYPE_GRAY, 16, width * 2);
   }
-  std::vector<std::uint8_t> filtered(data_size);
+  // Per thread, kept: every byte is written below (no zero-fill per label).
+  thread_local std::vector<std::uint8_t> filtered;
+  if (filtered.size() < data_size) filtered.resize(data_size);
   for (int y = 0; y < height; ++y) {
     const std::uint16_t* row = pixels.data() + std::size_t(y) * width;
     std::uint8_t* out = filtered.data() + std::size_t(y) * row_bytes;
@@ -367,7 +369,7 @@ std::vector<std::uint8_t> EncodePng16(std::span<const std::uint16_t> pixels, int
       }
     }
   }
-  return WriteGreyPng(filtered, width, height, 16);
+  return WriteGreyPng(std::span(filtered.data(), data_size), width, height, 16);
 }
 
 std::vector<std::uint8_t> EncodePngGrey8(std::span<const std::uint8_t> grey, int width, int height) {

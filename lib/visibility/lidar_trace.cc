@@ -64,7 +64,8 @@ class GroundHeight {
   void Finish() {
     // The block minimum as a row pass then a column pass: min is exact and
     // (no NaN gets into lowest_: std::min keeps the old value) order-free.
-    std::vector<float> rows(lowest_.size(), kNone);
+    thread_local std::vector<float> rows;  // every entry written below
+    rows.resize(lowest_.size());
     for (int r = 0; r < size_; ++r)
       for (int c = 0; c < size_; ++c) {
         float m = kNone;
