@@ -468,6 +468,38 @@ TEST(ShadowRuleTest, KeyframeBoxShadowStaysHiddenWhateverEarlierSweepsSaw) {
   EXPECT_TRUE(open.ObservedAt(20, 0.1));
 }
 
+TEST(ShadowRuleTest, BoxShadowsAlongOneRayUnite) {
+  // Four boxes across the +x axis (|y| < 1, standing on z = 0) that no
+  // return hit; the LiDAR at 1.8 m. A box x a..b, h high hides [a, b H / (H
+  // - h)): A 6..7, 0.9 m: [6, 14); B 20..21, 0.45 m: [20, 28); C 13..15,
+  // 0.6 m: [13, 22.5), which joins A's to B's; D 34..35, 0.3 m: [34, 42).
+  // Hidden: [6, 28) and [34, 42), whatever order the boxes come in (C last:
+  // after A's and B's were kept apart).
+  const Eigen::Vector3d origin(0, 0, 1.8);
+  const std::vector<Eigen::Vector3f> points = GroundFan(origin, false);
+  const SweepView sweep{points, geom::Rigid3::Identity(), origin};
+  auto box = [](double x0, double x1, double h) {
+    return ObstacleBox{{Eigen::Vector2d(x0, -1), Eigen::Vector2d(x1, -1), Eigen::Vector2d(x1, 1),
+                        Eigen::Vector2d(x0, 1)},
+                       0.0, h};
+  };
+  const ObstacleBox a = box(6, 7, 0.9), b = box(20, 21, 0.45), c = box(13, 15, 0.6),
+                    d = box(34, 35, 0.3);
+  std::vector<std::uint8_t> first_observed;
+  for (const std::vector<ObstacleBox>& boxes :
+       {std::vector<ObstacleBox>{a, b, d, c}, std::vector<ObstacleBox>{c, d, b, a},
+        std::vector<ObstacleBox>{a, c, b, d}}) {
+    TraceOptions options;
+    options.keyframe_boxes = boxes;
+    const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+    for (const double x : {5.8, 28.3, 33.8, 42.3}) EXPECT_TRUE(grid.ObservedAt(x, 0.1)) << x;
+    for (const double x : {6.2, 13.9, 17.0, 21.0, 27.8, 34.2, 41.8})
+      EXPECT_FALSE(grid.ObservedAt(x, 0.1)) << x;
+    if (first_observed.empty()) first_observed = grid.observed;
+    EXPECT_EQ(grid.observed, first_observed);
+  }
+}
+
 TEST(ShadowRuleTest, SampledGridsReadWhatTheFullTraceGives) {
   // The box scene of the test above, keyframe and the earlier sweep. Two
   // 0.5 m grids read the trace: one axis-aligned along the box's row (bev x =
