@@ -216,18 +216,30 @@ std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
   if (world.empty()) return hit;
   const int cols = static_cast<int>(std::min(4096.0, std::floor((x1 - x0) / kBucket) + 1));
   const int rows = static_cast<int>(std::min(4096.0, std::floor((y1 - y0) / kBucket) + 1));
-  const auto cell_of = [&](double x, double y) {
-    const int c = std::clamp(static_cast<int>((x - x0) / kBucket), 0, cols - 1);
-    const int r = std::clamp(static_cast<int>((y - y0) / kBucket), 0, rows - 1);
-    return static_cast<std::size_t>(r) * cols + c;
-  };
-  // Counting sort of the returns by bucket (CSR).
+  // Each return's bucket once (x / 2 is x * 0.5 exactly); then a counting
+  // sort by bucket (CSR), a run of consecutive returns in one bucket counted
+  // in a register (a sweep's returns come in scan order).
+  constexpr double kPerBucket = 1.0 / kBucket;
+  std::vector<std::uint32_t> bucket(world.size());
+  for (std::size_t i = 0; i < world.size(); ++i) {
+    const int c = std::clamp(static_cast<int>((world[i].x() - x0) * kPerBucket), 0, cols - 1);
+    const int r = std::clamp(static_cast<int>((world[i].y() - y0) * kPerBucket), 0, rows - 1);
+    bucket[i] = static_cast<std::uint32_t>(r * cols + c);
+  }
   std::vector<std::uint32_t> start(static_cast<std::size_t>(rows) * cols + 1, 0);
-  for (const Eigen::Vector3d& w : world) ++start[cell_of(w.x(), w.y()) + 1];
+  std::uint32_t run_bucket = bucket[0], run = 0;
+  for (const std::uint32_t k : bucket) {
+    if (k != run_bucket) {
+      start[run_bucket + 1] += run;
+      run_bucket = k, run = 0;
+    }
+    ++run;
+  }
+  start[run_bucket + 1] += run;
   for (std::size_t i = 1; i < start.size(); ++i) start[i] += start[i - 1];
   std::vector<std::uint32_t> order(world.size());
   std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-  for (std::uint32_t i = 0; i < world.size(); ++i) order[fill[cell_of(world[i].x(), world[i].y())]++] = i;
+  for (std::uint32_t i = 0; i < world.size(); ++i) order[fill[bucket[i]]++] = i;
   for (std::size_t b = 0; b < n; ++b) {
     const scene::Box& box = sample.boxes[b];
     if (box.num_lidar_points >= 0) continue;
