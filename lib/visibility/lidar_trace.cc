@@ -205,6 +205,23 @@ struct ShadowInterval {
   float end2 = 0;
 };
 
+// Sorts w by start (insertion: a handful) and replaces it, in place, by the
+// union as disjoint intervals, touching ones joined; returns their count.
+// The union is the same whatever the order of equal starts.
+std::size_t UniteIntervals(std::span<ShadowInterval> w) {
+  if (w.empty()) return 0;
+  for (std::size_t p = 1; p < w.size(); ++p)
+    for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
+  std::size_t merged = 0;
+  for (std::size_t q = 1; q < w.size(); ++q) {
+    if (w[q].start2 <= w[merged].end2)
+      w[merged].end2 = std::max(w[merged].end2, w[q].end2);
+    else
+      w[++merged] = w[q];
+  }
+  return merged + 1;
+}
+
 // Cell states of the shadow rule.
 constexpr std::uint8_t kUndecided = 0;
 constexpr std::uint8_t kSeen = 1;
@@ -470,18 +487,8 @@ class SweepShadows {
               window_.push_back(intervals_[i]);
           }
         }
-        // By start, by insertion: a handful (the union below is the same
-        // whatever the order of equal starts).
-        for (std::size_t p = 1; p < window_.size(); ++p)
-          for (std::size_t q = p; q > 0 && window_[q].start2 < window_[q - 1].start2; --q)
-            std::swap(window_[q], window_[q - 1]);
-        const std::size_t first = spread_.size();
-        for (const ShadowInterval& i : window_) {
-          if (spread_.size() > first && i.start2 <= spread_.back().end2)
-            spread_.back().end2 = std::max(spread_.back().end2, i.end2);
-          else
-            spread_.push_back(i);
-        }
+        const std::size_t n = UniteIntervals(window_);
+        spread_.insert(spread_.end(), window_.begin(), window_.begin() + n);
       }
       spread_first_[b + 1] = static_cast<int>(spread_.size());
     }
@@ -687,9 +694,7 @@ class KeyframeProfiles {
       spilled_.push_back({b, interval});
     }
   }
-  // The bins with waiting intervals: their union with the inline one, by
-  // start (insertion: a handful; the union of half-open intervals, touching
-  // ones joined, is the same whatever the order of equal starts).
+  // The bins with waiting intervals: their union with the bin's own.
   void Finish() {
     std::sort(spilled_.begin(), spilled_.end(),
               [](const Spilled& x, const Spilled& y) { return x.bin < y.bin; });
@@ -703,20 +708,10 @@ class KeyframeProfiles {
       for (; last < spilled_.size() && spilled_[last].bin == b; ++last)
         window_.push_back(spilled_[last].interval);
       first = last;
-      ShadowInterval* w = window_.data();
-      const int n = static_cast<int>(window_.size());
-      for (int q = 1; q < n; ++q)
-        for (int r = q; r > 0 && w[r].start2 < w[r - 1].start2; --r) std::swap(w[r], w[r - 1]);
-      int merged = 0;
-      for (int q = 1; q < n; ++q) {
-        if (w[q].start2 <= w[merged].end2)
-          w[merged].end2 = std::max(w[merged].end2, w[q].end2);
-        else
-          w[++merged] = w[q];
-      }
-      p.start2 = w[0].start2, p.end2 = w[0].end2;
+      const std::size_t n = UniteIntervals(window_);  // >= 1: a spill was added
+      p.start2 = window_[0].start2, p.end2 = window_[0].end2;
       p.more_begin = static_cast<int>(more_.size());
-      for (int q = 1; q <= merged; ++q) more_.push_back(w[q]);
+      more_.insert(more_.end(), window_.begin() + 1, window_.begin() + n);
       p.more_end = static_cast<int>(more_.size());
     }
   }
