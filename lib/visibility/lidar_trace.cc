@@ -126,6 +126,17 @@ class AzimuthBins {
     const int in_quadrant = std::min(per_quadrant_ - 1, static_cast<int>(t * per_quadrant_));
     return quadrant * per_quadrant_ + in_quadrant;
   }
+  // Of for finite (dx, dy), without branches, for loops the compiler
+  // vectorises: the zero-length guard as a floor on the sum, the position
+  // clamped so that a rejected NaN lane converts safely.
+  static int OfFinite(float dx, float dy, int per_quadrant, float per_quadrant_f) {
+    const float ax = std::abs(dx), ay = std::abs(dy);
+    const int right = dx >= 0, up = dy >= 0;
+    const int odd = right ^ up;
+    const int quadrant = 2 * (1 - up) + odd;
+    const float t = std::min(1.0f, (odd ? ax : ay) / std::max(ax + ay, 1e-30f));
+    return quadrant * per_quadrant + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+  }
 
  private:
   int per_quadrant_;
@@ -284,13 +295,7 @@ class SweepShadows {
     for (std::size_t i = 0; i < count; ++i) {
       const float dx = xs[i] * inv_res - fox, dy = ys[i] * inv_res - foy;  // as above
       const bool kept = (ground_z[i] != kInf) & (ranges[i] > 1e-3f);
-      const float ax = std::abs(dx), ay = std::abs(dy);
-      const int right = dx >= 0, up = dy >= 0;
-      const int odd = right ^ up;
-      const int quadrant = 2 * (1 - up) + odd;
-      const float t = std::min(1.0f, (odd ? ax : ay) / std::max(ax + ay, 1e-30f));
-      const int b = quadrant * per_quadrant +
-                    std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
+      const int b = AzimuthBins::OfFinite(dx, dy, per_quadrant, per_quadrant_f);
       bin_of[i] = kept ? b : -1;
     }
     // Counting sort by bin. A column's returns are consecutive and mostly
@@ -770,15 +775,9 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
       bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
     }
   } else {
-    for (std::size_t k = 0; k < n; ++k) {
-      const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
-      const float ax = std::abs(dx), ay = std::abs(dy);
-      const int right = dx >= 0, up = dy >= 0;
-      const int odd = right ^ up;
-      const int base = (2 * (1 - up) + odd) * per_quadrant;
-      const float t = (odd ? ax : ay) / std::max(ax + ay, 1e-30f);
-      bins[k] = base + std::min(per_quadrant - 1, static_cast<int>(t * per_quadrant_f));
-    }
+    for (std::size_t k = 0; k < n; ++k)
+      bins[k] = AzimuthBins::OfFinite(centre_x[k] - fox, CentreY(centre_y, k) - foy, per_quadrant,
+                                      per_quadrant_f);
   }
   // Branch-free but for bins with a second hidden range.
   const KeyframeProfiles::Profile* profiles = key.profiles;
