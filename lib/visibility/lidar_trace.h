@@ -72,8 +72,20 @@ struct SampledGrid {
   CellPoint point = CellPoint::kCenter;
 };
 
+// Which compilation of the trace's code runs (lidar_trace.cc). Both give the
+// same bits; kBaseline is there for the test that holds them to it and for
+// the benchmarks.
+enum class TraceCode {
+  kFastest,   // kShadow: AVX2 where the CPU has it (TraceHasAvx2Code); else the baseline
+  kBaseline,  // x86-64's baseline instruction set (SSE2) on every CPU
+};
+
+// Whether TraceCode::kFastest runs the AVX2 code on this CPU.
+bool TraceHasAvx2Code();
+
 struct TraceOptions {
   VisibilityRule rule = VisibilityRule::kShadow;
+  TraceCode code = TraceCode::kFastest;
   // The grid is centred on the first sweep's origin; 60 m covers the default
   // 50 m x 49 m camera grids of cameras mounted up to ~3 m from the LiDAR.
   double half_extent_m = 60.0;

@@ -35,13 +35,21 @@ std::vector<Eigen::Vector3f> NuScenesLikeSweep() {
   return points;
 }
 
-// Arg 0: the default rule (shadow), 1: the ground trace (the rule before).
+// The trace's code the second argument picks: 0 the fastest this CPU runs
+// (the shadow rule's AVX2 where it has it), 1 the baseline (SSE2).
+TraceCode CodeArg(const benchmark::State& state) {
+  return state.range(1) == 1 ? TraceCode::kBaseline : TraceCode::kFastest;
+}
+
+// Arg 0: the default rule (shadow), 1: the ground trace (the rule before);
+// then the code (CodeArg).
 void BM_TraceObservations(benchmark::State& state) {
   const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
   TraceStats stats;
   TraceOptions options;
   if (state.range(0) == 1) options.rule = VisibilityRule::kGroundTrace;
+  options.code = CodeArg(state);
   for (auto _ : state) {
     ObservationGrid grid = TraceObservations({&sweep, 1}, options, &stats);
     benchmark::DoNotOptimize(grid.observed.data());
@@ -51,12 +59,15 @@ void BM_TraceObservations(benchmark::State& state) {
   state.counters["rays"] = stats.num_rays;
   state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_TraceObservations)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TraceObservations)
+    ->Args({0, 0})->Args({0, 1})->Args({1, 0})
+    ->Unit(benchmark::kMillisecond);
 
 // An ego label's trace (--preset lss): a 200 x 200 grid at 0.5 m around the
 // sensor, whose corners 70.7 m away grow the trace to 143 m (573 x 573 cells
 // at 0.25 m). Arg 0: every cell classified (no sampled grids, the rule
-// before), 1: only the 40 k cells the ego grid reads, straight into its mask.
+// before), 1: only the 40 k cells the ego grid reads, straight into its mask;
+// then the code (CodeArg).
 void BM_TraceEgoGrid(benchmark::State& state) {
   const std::vector<Eigen::Vector3f> points = NuScenesLikeSweep();
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
@@ -66,16 +77,20 @@ void BM_TraceEgoGrid(benchmark::State& state) {
   TraceOptions options;
   options.half_extent_m = 50 * std::numbers::sqrt2 + 0.25;
   if (state.range(0) == 1) options.sampled_grids = {&sampled, 1};
+  options.code = CodeArg(state);
   for (auto _ : state) {
     ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
     // Arg 1: the trace wrote the ego mask itself.
-    Mask observed = state.range(0) == 1 ? std::move(grid.sampled[0])
-                                        : ObservedMask(grid, ego, geom::Affine2{}, CellPoint::kCenter);
+    Mask observed = state.range(0) == 1
+                        ? std::move(grid.sampled[0])
+                        : ObservedMask(grid, ego, geom::Affine2{}, CellPoint::kCenter);
     benchmark::DoNotOptimize(observed.data());
   }
   state.counters["labels/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_TraceEgoGrid)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TraceEgoGrid)
+    ->Args({0, 0})->Args({1, 0})->Args({1, 1})
+    ->Unit(benchmark::kMillisecond);
 
 // The keyframe and 9 earlier sweeps (--lidar-sweeps 9), each 0.4 m behind the
 // next (8 m/s at 20 Hz); arg as above.

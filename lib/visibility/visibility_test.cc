@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <utility>
@@ -668,6 +671,155 @@ TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
   }
   EXPECT_GT(rows_partly_outside, 100);  // the slow path was exercised
   EXPECT_GT(visits, 100000);
+}
+
+
+// A busy street for a spinning 32-beam LiDAR at `sensor` (world frame,
+// 1.84 m above flat ground z = 0): 1085 columns from -30 to +10 degrees,
+// each ray ending at its nearest hit among the ground, `boxes` (the cars,
+// vans and buses around it) and a building front 8 m high whose distance
+// changes every 3 degrees; rays that hit nothing return nothing. Returns in
+// the frame of a sensor yawed by `yaw` (so the sweep's pose is exercised),
+// with 1 cm of range noise.
+struct StreetBox {
+  double cx, cy, yaw, length, width, height;
+};
+
+std::vector<StreetBox> StreetBoxes(std::mt19937* rng, int n) {
+  std::uniform_real_distribution<double> pos(-60, 60), yaw(-std::numbers::pi, std::numbers::pi);
+  std::uniform_int_distribution<int> kind(0, 9);
+  std::vector<StreetBox> boxes;
+  while (static_cast<int>(boxes.size()) < n) {
+    const double x = pos(*rng), y = pos(*rng);
+    if (std::hypot(x, y) < 4) continue;  // not on the ego car
+    const int k = kind(*rng);
+    const double length = k < 7 ? 4.5 : (k < 9 ? 6.0 : 12.0), width = k < 7 ? 1.9 : 2.5;
+    const double height = k < 7 ? 1.6 : (k < 9 ? 2.4 : 3.4);
+    boxes.push_back({x, y, yaw(*rng), length, width, height});
+  }
+  return boxes;
+}
+
+std::vector<Eigen::Vector3f> StreetSweep(const std::vector<StreetBox>& boxes,
+                                         const Eigen::Vector3d& sensor, double yaw, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> building(18, 70), noise(-0.01, 0.01);
+  std::vector<double> building_at(120);
+  for (double& d : building_at) d = building(rng);
+  const Eigen::Matrix3d local_from_world =
+      Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix().transpose();
+  std::vector<Eigen::Vector3f> points;
+  constexpr int kColumns = 1085;
+  for (int c = 0; c < kColumns; ++c) {
+    const double az = 2 * std::numbers::pi * c / kColumns;
+    const double wall = building_at[static_cast<std::size_t>(c * 120 / kColumns)];
+    for (int b = 0; b < 32; ++b) {
+      const double el = (-30.0 + 40.0 * b / 31) * std::numbers::pi / 180;
+      const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      double t = std::numeric_limits<double>::infinity();
+      if (d.z() < 0) t = -sensor.z() / d.z();
+      const double t_wall = wall / std::cos(el);
+      if (sensor.z() + t_wall * d.z() < 8) t = std::min(t, t_wall);
+      for (const StreetBox& box : boxes) {
+        // Slabs in the box's frame.
+        const double cy = std::cos(box.yaw), sy = std::sin(box.yaw);
+        const Eigen::Vector3d o(cy * (sensor.x() - box.cx) + sy * (sensor.y() - box.cy),
+                                -sy * (sensor.x() - box.cx) + cy * (sensor.y() - box.cy), sensor.z());
+        const Eigen::Vector3d v(cy * d.x() + sy * d.y(), -sy * d.x() + cy * d.y(), d.z());
+        const Eigen::Vector3d lo(-box.length / 2, -box.width / 2, 0), hi(box.length / 2, box.width / 2, box.height);
+        double t0 = 0, t1 = t;
+        for (int i = 0; i < 3 && t0 <= t1; ++i) {
+          if (v[i] == 0) {
+            if (o[i] < lo[i] || o[i] > hi[i]) t1 = -1;
+            continue;
+          }
+          double a = (lo[i] - o[i]) / v[i], z = (hi[i] - o[i]) / v[i];
+          if (a > z) std::swap(a, z);
+          t0 = std::max(t0, a), t1 = std::min(t1, z);
+        }
+        if (t0 <= t1 && t0 < t) t = t0;
+      }
+      if (!std::isfinite(t)) continue;  // sky
+      const Eigen::Vector3d hit = d * (t + noise(rng));
+      points.push_back((local_from_world * hit).cast<float>());
+    }
+  }
+  return points;
+}
+
+void ExpectSameTrace(std::span<const SweepView> sweeps, TraceOptions options, const char* what) {
+  options.code = TraceCode::kBaseline;
+  TraceStats baseline_stats, fastest_stats;
+  const ObservationGrid baseline = TraceObservations(sweeps, options, &baseline_stats);
+  options.code = TraceCode::kFastest;
+  const ObservationGrid fastest = TraceObservations(sweeps, options, &fastest_stats);
+  EXPECT_EQ(baseline.observed, fastest.observed) << what;
+  ASSERT_EQ(baseline.sampled.size(), fastest.sampled.size()) << what;
+  for (std::size_t g = 0; g < baseline.sampled.size(); ++g) {
+    const Mask& a = baseline.sampled[g];
+    const Mask& b = fastest.sampled[g];
+    ASSERT_EQ(a.size(), b.size()) << what;
+    EXPECT_TRUE(std::equal(a.data(), a.data() + a.size(), b.data())) << what << ", grid " << g;
+  }
+  EXPECT_EQ(baseline_stats.num_traced, fastest_stats.num_traced) << what;
+  EXPECT_EQ(baseline_stats.num_rays, fastest_stats.num_rays) << what;
+}
+
+TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
+  if (!TraceHasAvx2Code()) GTEST_SKIP() << "this CPU has no AVX2: the trace has one code path here";
+  // 150 boxes around the car, 100 of them annotated (the keyframe's boxes);
+  // the keyframe and two earlier sweeps 0.4 and 0.8 m back, yawed.
+  std::mt19937 rng(11);
+  const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
+  std::vector<ObstacleBox> annotated;
+  for (std::size_t i = 0; i < 100; ++i) {
+    const StreetBox& b = street[i];
+    ObstacleBox box;
+    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+    const double corners[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
+    for (int k = 0; k < 4; ++k) {
+      const double u = corners[k][0] * b.length / 2, v = corners[k][1] * b.width / 2;
+      box.footprint_world[k] = {b.cx + c * u - s * v, b.cy + s * u + c * v};
+    }
+    box.bottom_z_m = 0, box.top_z_m = b.height;
+    annotated.push_back(box);
+  }
+  std::vector<std::vector<Eigen::Vector3f>> points;
+  std::vector<SweepView> sweeps;
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector3d sensor(-0.4 * i, 0.05 * i, 1.84);
+    const double yaw = 0.3 + 0.02 * i;
+    points.push_back(StreetSweep(street, sensor, yaw, 100 + i));
+  }
+  for (int i = 0; i < 3; ++i) {
+    geom::Rigid3 world_from_sensor = geom::Rigid3::Identity();
+    world_from_sensor.linear() = Eigen::AngleAxisd(0.3 + 0.02 * i, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    world_from_sensor.translation() = Eigen::Vector3d(-0.4 * i, 0.05 * i, 1.84);
+    sweeps.push_back({points[i], world_from_sensor, Eigen::Vector3d::Zero()});
+  }
+  ASSERT_GT(points[0].size(), 25000u);
+
+  TraceOptions options;
+  options.keyframe_boxes = annotated;
+  const ObservationGrid keyframe = TraceObservations({sweeps.data(), 1}, options, nullptr);
+  // The street is busy: buildings and cars hide most of the 120 m grid, not all.
+  const double seen = std::count(keyframe.observed.begin(), keyframe.observed.end(), 1) /
+                      static_cast<double>(keyframe.observed.size());
+  EXPECT_GT(seen, 0.1);
+  EXPECT_LT(seen, 0.8);
+
+  ExpectSameTrace({sweeps.data(), 1}, options, "keyframe, every cell");
+  ExpectSameTrace(sweeps, options, "three sweeps, every cell");
+  // An ego grid at 0.5 m, yawed with the car: only its cells are classified.
+  GridSpec ego;
+  ego.x_min_m = -50, ego.z_min_m = -50, ego.resolution_m = 0.5, ego.rows = 200, ego.cols = 200;
+  geom::Affine2 world_from_ego;
+  world_from_ego.linear << std::cos(0.3), -std::sin(0.3), std::sin(0.3), std::cos(0.3);
+  const SampledGrid sampled{ego, world_from_ego, CellPoint::kCenter};
+  TraceOptions ego_options = options;
+  ego_options.half_extent_m = 50 * std::numbers::sqrt2 + 0.25;
+  ego_options.sampled_grids = {&sampled, 1};
+  ExpectSameTrace(sweeps, ego_options, "three sweeps, the ego grid's cells");
 }
 
 }  // namespace
