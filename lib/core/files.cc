@@ -45,21 +45,26 @@ int OpenRegularFile(const std::filesystem::path& path, std::size_t* size_bytes) 
   return fd;
 }
 
-void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
-  std::size_t size = 0;
-  const int fd = OpenRegularFile(path, &size);
-  buffer->resize(size);
+SequentialFile::SequentialFile(const std::filesystem::path& path) : path_(path) {
+  fd_ = OpenRegularFile(path, &size_);  // here: size_'s initializer runs after fd_'s
+}
+
+SequentialFile::~SequentialFile() { ::close(fd_); }
+
+void SequentialFile::Read(std::span<std::uint8_t> out) {
   std::size_t done = 0;
-  while (done < buffer->size()) {
-    const ssize_t n = ::read(fd, buffer->data() + done, buffer->size() - done);
+  while (done < out.size()) {
+    const ssize_t n = ::read(fd_, out.data() + done, out.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      ::close(fd);
-      throw InputError(path, n == 0 ? "file shrank while being read" : "read failed");
-    }
+    if (n <= 0) throw InputError(path_, n == 0 ? "file shrank while being read" : "read failed");
     done += static_cast<std::size_t>(n);
   }
-  ::close(fd);
+}
+
+void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer) {
+  SequentialFile file(path);
+  buffer->resize(file.size());
+  file.Read(*buffer);
 }
 
 namespace {

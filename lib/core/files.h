@@ -19,6 +19,28 @@ std::string ReadFileText(const std::filesystem::path& path);
 // faults per call.
 void ReadFileInto(const std::filesystem::path& path, std::vector<std::uint8_t>* buffer);
 
+// A regular file (OpenRegularFile's checks) read front to back in pieces the
+// caller sizes: a reader that converts records can do so while a piece is
+// still in cache, instead of reading the whole file and then walking it again
+// from memory. Throws InputError naming the file.
+class SequentialFile {
+ public:
+  explicit SequentialFile(const std::filesystem::path& path);
+  SequentialFile(const SequentialFile&) = delete;
+  SequentialFile& operator=(const SequentialFile&) = delete;
+  ~SequentialFile();
+  // In bytes, when opened.
+  std::size_t size() const { return size_; }
+  // Fills `out` with the next out.size() bytes ("file shrank while being
+  // read" when the file ends first).
+  void Read(std::span<std::uint8_t> out);
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+  std::size_t size_ = 0;
+};
+
 // Throws InputError unless `path` is a regular file (symlinks followed).
 void RequireRegularFile(const std::filesystem::path& path);
 

@@ -16,5 +16,7 @@ struct PointCloud {
 // ring index), 20 bytes each. Throws InputError "corrupt/truncated" when the
 // size is not a multiple of 20, or when the file cannot be read.
 PointCloud ReadPcdBin(const std::filesystem::path& path);
+// The same without the intensities: what a label reads.
+std::vector<Eigen::Vector3f> ReadPcdBinPoints(const std::filesystem::path& path);
 
 }  // namespace bev::dataset::nuscenes

@@ -51,7 +51,7 @@ scene::Sweep MakeSweep(const Tables& tables, const SampleData& data, bool load_p
   sweep.timestamp = data.timestamp_us;
   if (load_points) {
     const std::filesystem::path file = DataFile(tables, data);
-    sweep.points = ReadPcdBin(file).points;
+    sweep.points = ReadPcdBinPoints(file);
     scene::RequireSweepPoints(sweep.points.size(), file);
   }
   return sweep;
