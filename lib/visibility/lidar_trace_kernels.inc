@@ -236,6 +236,18 @@ constexpr std::uint8_t kUndecided = 0;
 constexpr std::uint8_t kSeen = 1;
 constexpr std::uint8_t kHidden = 2;  // by the keyframe: no earlier sweep may undo it
 
+// A bin's hidden ranges: disjoint, by start, the first inline (most bins
+// have at most one; none: start2 = end2 = 0), the rest at [more_begin,
+// more_end) of an interval array. known: the bin has returns near enough,
+// so a cell outside every range is seen (else undecided).
+struct Profile {
+  float start2 = 0;
+  float end2 = 0;
+  int more_begin = 0;
+  int more_end = 0;
+  bool known = false;
+};
+
 class SweepShadows {
  public:
   // Bins the returns world[first, first + count) of one sweep, origin (ox, oy)
@@ -318,7 +330,11 @@ class SweepShadows {
     if (run_bin >= 0) count_[run_bin + 1] += run_count, has_obstacle_[run_bin] |= run_obstacle;
     stats->num_traced += num_in_grid;
     stats->num_rays += num_obstacles;
-    for (int b = 0; b < num_bins; ++b) count_[b + 1] += count_[b];
+    filled_.clear();
+    for (int b = 0; b < num_bins; ++b) {
+      if (count_[b + 1] > 0) filled_.push_back(b);
+      count_[b + 1] += count_[b];
+    }
     sorted_.resize(count_[num_bins]);
     fill_ = count_;
     run_bin = -1;
@@ -335,17 +351,21 @@ class SweepShadows {
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
     const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
-    first_interval_.assign(num_bins + 1, 0);
+    // first_interval_[b]: where bin b's intervals start; set up to `done`.
+    first_interval_.resize(num_bins + 1);
+    first_interval_[0] = 0;
     intervals_.clear();
     auto emit = [this](float start, float end) {
       if (end > start) intervals_.push_back({start * start, end * end});
     };
-    for (int b = 0; b < num_bins; ++b) {
+    int done = 0;
+    for (const int b : filled_) {
+      std::fill(first_interval_.begin() + done + 1, first_interval_.begin() + b + 1,
+                static_cast<int>(intervals_.size()));  // the bins between: none
+      done = b + 1;
+      first_interval_[b + 1] = static_cast<int>(intervals_.size());
       // Ground returns alone cast no shadow.
-      if (!has_obstacle_[b]) {
-        first_interval_[b + 1] = static_cast<int>(intervals_.size());
-        continue;
-      }
+      if (!has_obstacle_[b]) continue;
       BinnedReturn* begin = sorted_.data() + count_[b];
       BinnedReturn* end = sorted_.data() + count_[b + 1];
       for (BinnedReturn* p = begin + 1; p < end; ++p) {  // insertion sort: a few dozen at most
@@ -376,127 +396,106 @@ class SweepShadows {
       if (active) emit(start, stop);
       first_interval_[b + 1] = static_cast<int>(intervals_.size());
     }
+    std::fill(first_interval_.begin() + done + 1, first_interval_.end(),
+              static_cast<int>(intervals_.size()));
 
-    SpreadShadows(options.shadow_spread_bins);
-
-    // Bins without returns borrow the nearest bin with returns (circularly;
-    // on a tie the lower index), within max_azimuth_fill_bins.
-    source_.assign(num_bins, -1);
-    const int reach = options.max_azimuth_fill_bins;
-    int any = -1;
-    for (int b = 0; b < num_bins && any < 0; ++b)
-      if (count_[b + 1] > count_[b]) any = b;
-    if (any < 0) {
-      ResolveProfiles();
-      return;
-    }
-    distance_.assign(num_bins, std::numeric_limits<int>::max());
-    // Forward (bins after a bin with returns), then backward.
-    for (int pass = 0; pass < 2; ++pass) {
-      int last = -1, gap = 0;
-      for (int n = 0; n <= num_bins; ++n) {
-        // (any + n) mod num_bins and (any - n) mod num_bins, n <= num_bins:
-        // one wrap each, no division per bin.
-        int b = pass == 0 ? any + n : any - n;
-        if (b >= num_bins) b -= num_bins;
-        if (b < 0) b += num_bins;
-        if (count_[b + 1] > count_[b]) {
-          last = b;
-          gap = 0;
-          source_[b] = b;
-          distance_[b] = 0;
-          continue;
-        }
-        ++gap;
-        if (last < 0 || gap > reach) continue;
-        // The backward pass wins ties when its source has the lower index.
-        if (gap < distance_[b] || (gap == distance_[b] && last < source_[b])) {
-          distance_[b] = gap;
-          source_[b] = last;
-        }
-      }
-    }
-    ResolveProfiles();
+    profiles_.assign(num_bins, Profile{});
+    ResolveOwnProfiles(options.shadow_spread_bins);
+    BorrowProfiles(options.max_azimuth_fill_bins);
   }
+
 
   // Bin `b`: -1 = no returns near enough (unknown), 0 = seen, 1 = in a shadow.
   int Classify(int b, float range2) const {
-    const BinProfile& p = profiles_[b];
-    if (p.more_begin < 0) return -1;
+    const Profile& p = profiles_[b];
+    if (!p.known) return -1;
     if (range2 >= p.start2 && range2 < p.end2) return 1;
     for (int i = p.more_begin; i < p.more_end; ++i)
       if (range2 >= intervals_[i].start2 && range2 < intervals_[i].end2) return 1;
     return 0;
   }
 
- public:
-  // A bin's first shadow inline (most bins have at most one; none: start2 =
-  // end2 = 0) and the rest in intervals_; more_begin < 0: unknown.
-  struct BinProfile {
-    float start2 = 0;
-    float end2 = 0;
-    int more_begin = -1;
-    int more_end = -1;
-  };
   // Raw arrays for the cell loop: its uint8 stores may alias anything, so
   // members would be reloaded per cell.
-  const BinProfile* profiles() const { return profiles_.data(); }
+  const Profile* profiles() const { return profiles_.data(); }
   const ShadowInterval* intervals() const { return intervals_.data(); }
   std::size_t num_intervals() const { return intervals_.size(); }
 
  private:
-  void ResolveProfiles() {
-    profiles_.assign(source_.size(), BinProfile{});
-    for (std::size_t b = 0; b < source_.size(); ++b) {
-      const int src = source_[b];
-      if (src < 0) continue;
-      BinProfile& p = profiles_[b];
-      const int first = first_interval_[src], last = first_interval_[src + 1];
-      if (first < last) p.start2 = intervals_[first].start2, p.end2 = intervals_[first].end2;
-      p.more_begin = std::min(first + 1, last);
-      p.more_end = last;
-    }
+  // Bin b's profile: the intervals [first, last) of `all`.
+  void SetProfile(int b, const std::vector<ShadowInterval>& all, int first, int last) {
+    Profile& p = profiles_[b];
+    if (first < last) p.start2 = all[first].start2, p.end2 = all[first].end2;
+    p.more_begin = std::min(first + 1, last);
+    p.more_end = last;
+    p.known = true;
   }
 
-  // Each bin with returns also takes the shadows of the bins within `reach`
-  // on either side, merged: one firing's returns need not share a bin (see
-  // TraceOptions::shadow_spread_bins), so a bin holding only the lower beams'
-  // returns of a column must not call "seen" what its upper beams hid.
-  void SpreadShadows(int reach) {
-    const int num_bins = static_cast<int>(first_interval_.size()) - 1;
+  // The profile of each bin with returns: its shadows and those of the bins
+  // within `reach` on either side, merged: one firing's returns need not
+  // share a bin (see TraceOptions::shadow_spread_bins), so a bin holding only
+  // the lower beams' returns of a column must not call "seen" what its upper
+  // beams hid.
+  void ResolveOwnProfiles(int reach) {
+    const int num_bins = static_cast<int>(profiles_.size());
     reach = std::min(reach, num_bins / 2);  // one wrap at most (coarse bins)
-    if (reach <= 0 || intervals_.empty()) return;
-    spread_first_.assign(num_bins + 1, 0);
-    spread_.clear();
-    for (int b = 0; b < num_bins; ++b) {
-      if (count_[b + 1] > count_[b]) {
-        // Away from the wrap the window's intervals are one run of intervals_:
-        // none or one (most bins) need no sorting.
-        if (b >= reach && b + reach < num_bins) {
-          const int lo = first_interval_[b - reach], hi = first_interval_[b + reach + 1];
-          if (hi - lo <= 1) {
-            if (hi > lo) spread_.push_back(intervals_[lo]);
-            spread_first_[b + 1] = static_cast<int>(spread_.size());
-            continue;
-          }
-          window_.assign(intervals_.begin() + lo, intervals_.begin() + hi);
-        } else {
-          window_.clear();
-          for (int d = -reach; d <= reach; ++d) {
-            int n = b + d;
-            if (n < 0) n += num_bins;
-            if (n >= num_bins) n -= num_bins;
-            for (int i = first_interval_[n]; i < first_interval_[n + 1]; ++i)
-              window_.push_back(intervals_[i]);
-          }
-        }
-        const std::size_t n = UniteIntervals(window_);
-        spread_.insert(spread_.end(), window_.begin(), window_.begin() + n);
-      }
-      spread_first_[b + 1] = static_cast<int>(spread_.size());
+    if (reach <= 0 || intervals_.empty()) {
+      for (const int b : filled_) SetProfile(b, intervals_, first_interval_[b], first_interval_[b + 1]);
+      return;
     }
-    first_interval_.swap(spread_first_);
+    spread_.clear();
+    for (const int b : filled_) {
+      const int first = static_cast<int>(spread_.size());
+      // Away from the wrap the window's intervals are one run of intervals_:
+      // none or one (most bins) need no sorting.
+      if (b >= reach && b + reach < num_bins) {
+        const int lo = first_interval_[b - reach], hi = first_interval_[b + reach + 1];
+        if (hi - lo <= 1) {
+          if (hi > lo) spread_.push_back(intervals_[lo]);
+          SetProfile(b, spread_, first, static_cast<int>(spread_.size()));
+          continue;
+        }
+        window_.assign(intervals_.begin() + lo, intervals_.begin() + hi);
+      } else {
+        window_.clear();
+        for (int d = -reach; d <= reach; ++d) {
+          int n = b + d;
+          if (n < 0) n += num_bins;
+          if (n >= num_bins) n -= num_bins;
+          for (int i = first_interval_[n]; i < first_interval_[n + 1]; ++i)
+            window_.push_back(intervals_[i]);
+        }
+      }
+      const std::size_t n = UniteIntervals(window_);
+      spread_.insert(spread_.end(), window_.begin(), window_.begin() + n);
+      SetProfile(b, spread_, first, static_cast<int>(spread_.size()));
+    }
     intervals_.swap(spread_);
+  }
+
+  // Bins without returns borrow the profile of the nearest bin with returns
+  // (circularly; on a tie the lower index) at most `reach` bins away, and
+  // stay unknown farther: gap by gap between consecutive bins with returns.
+  void BorrowProfiles(int reach) {
+    const int num_bins = static_cast<int>(profiles_.size());
+    for (std::size_t i = 0; i < filled_.size(); ++i) {
+      const int a = filled_[i];
+      // The next bin with returns, unwrapped (itself, a turn on, when alone).
+      const int next = i + 1 < filled_.size() ? filled_[i + 1] : filled_[0] + num_bins;
+      const int b = next >= num_bins ? next - num_bins : next;
+      const int gap = next - a - 1;
+      const bool a_wins_ties = a < b;
+      for (int k = 1; k <= gap; ++k) {
+        const int from_a = k, from_b = gap + 1 - k;
+        if (from_a > reach && from_b > reach) {
+          k = gap - reach;  // on to the first bin within reach of b
+          continue;
+        }
+        const int source = from_a < from_b || (from_a == from_b && a_wins_ties) ? a : b;
+        const int bin = a + k < num_bins ? a + k : a + k - num_bins;
+        profiles_[bin] = profiles_[source];
+      }
+    }
   }
 
   std::vector<float> ground_z_;  // per return
@@ -505,12 +504,11 @@ class SweepShadows {
   std::vector<BinnedReturn> sorted_;
   std::vector<int> count_, fill_;
   std::vector<std::uint8_t> has_obstacle_;
+  std::vector<int> filled_;  // the bins with returns, ascending
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
-  std::vector<int> spread_first_;
   std::vector<ShadowInterval> spread_, window_;
-  std::vector<int> source_, distance_;
-  std::vector<BinProfile> profiles_;
+  std::vector<Profile> profiles_;
 };
 
 // Andrew's monotone chain of a box's four corners into hull[0, k), k
@@ -654,32 +652,17 @@ struct CellList {
   std::size_t size() const { return mask_index.size(); }
 };
 
-// The keyframe's hidden ranges per azimuth bin: its returns' shadows and its
-// boxes' shadows in one union, so that a cell tests one list. Disjoint
-// intervals by start, the first inline (none: start2 = end2 = 0), the rest
-// in intervals(); known: the bin has returns near enough (SweepShadows), so
-// a cell outside every interval is seen, else undecided.
+// The keyframe's hidden ranges per azimuth bin (Profile, the rest in
+// intervals()): its returns' shadows and its boxes' shadows in one union, so
+// that a cell tests one list.
 class KeyframeProfiles {
  public:
-  struct Profile {
-    float start2 = 0;
-    float end2 = 0;
-    int more_begin = 0;
-    int more_end = 0;
-    bool known = false;
-  };
-  // The returns' shadows (already disjoint, by start); then Add the boxes',
-  // then Finish.
-  void Start(const SweepShadows& shadows, int num_bins, std::size_t num_intervals) {
-    profiles_.resize(num_bins);
+  // The returns' shadows (SweepShadows' profiles); then Add the boxes', then
+  // Finish.
+  void Start(const SweepShadows& shadows, int num_bins) {
+    profiles_.assign(shadows.profiles(), shadows.profiles() + num_bins);
+    more_.assign(shadows.intervals(), shadows.intervals() + shadows.num_intervals());
     spilled_.clear();
-    const SweepShadows::BinProfile* own = shadows.profiles();
-    more_.assign(shadows.intervals(), shadows.intervals() + num_intervals);
-    for (int b = 0; b < num_bins; ++b) {
-      const SweepShadows::BinProfile& p = own[b];
-      const bool known = p.more_begin >= 0;
-      profiles_[b] = {p.start2, p.end2, known ? p.more_begin : 0, known ? p.more_end : 0, known};
-    }
   }
   // Most boxes' shadows along a bin overlap or touch its only interval
   // (their shadows are long): then the union of the two is their hull, kept
@@ -736,7 +719,7 @@ class KeyframeProfiles {
 // The keyframe's sweep, classified: its hidden ranges and the azimuth bins
 // of its origin.
 struct KeyframeShadows {
-  const KeyframeProfiles::Profile* profiles;
+  const Profile* profiles;
   const ShadowInterval* intervals;
   float origin_x, origin_y;  // cells
   int per_quadrant;
@@ -778,12 +761,12 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
                                       per_quadrant_f);
   }
   // Branch-free but for bins with a second hidden range.
-  const KeyframeProfiles::Profile* profiles = key.profiles;
+  const Profile* profiles = key.profiles;
   const ShadowInterval* intervals = key.intervals;
   for (std::size_t k = 0; k < n; ++k) {
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
-    const KeyframeProfiles::Profile& p = profiles[bins[k]];
+    const Profile& p = profiles[bins[k]];
     bool hidden = (range2 >= p.start2) & (range2 < p.end2);
     if (p.more_begin < p.more_end) [[unlikely]]
       for (int i = p.more_begin; i < p.more_end; ++i)
@@ -838,7 +821,7 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
     first += count;
     const float fox = static_cast<float>(ox), foy = static_cast<float>(oy);
     if (s == 0) {
-      keyframe.Start(shadows, bins.count(), shadows.num_intervals());
+      keyframe.Start(shadows, bins.count());
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz,
                   [](int b, const ShadowInterval& interval) { keyframe.Add(b, interval); });
       keyframe.Finish();

@@ -426,6 +426,63 @@ TEST(ShadowRuleTest, AColumnSplitAcrossBinsKeepsTheShadowOfItsUpperReturns) {
   EXPECT_TRUE(grid.ObservedAt(20.125, 1.375));
 }
 
+// The centre direction of azimuth bin b of `per_quadrant` bins a quadrant
+// (the trace's "diamond angle": t = |dy| / (|dx| + |dy|) in quadrants 0 and
+// 2, |dx| / (|dx| + |dy|) in 1 and 3, counter-clockwise from +x).
+Eigen::Vector2d BinCentreDirection(int b, int per_quadrant) {
+  const int quadrant = b / per_quadrant;
+  const double t = (b % per_quadrant + 0.5) / per_quadrant;
+  const double sx[4] = {1, -1, -1, 1}, sy[4] = {1, 1, -1, -1};
+  const bool odd = quadrant % 2 == 1;
+  const double ax = odd ? t : 1 - t, ay = odd ? 1 - t : t;
+  return Eigen::Vector2d(sx[quadrant] * ax, sy[quadrant] * ay).normalized();
+}
+
+TEST(ShadowRuleTest, BinsWithoutReturnsBorrowTheNearestWithinReach) {
+  // 80 bins of 0.1 rad (20 a quadrant), reach 3, no spread. Returns along
+  // the centre ray of bins 2, 7, 10, 14, 40 and 78 only: ground every 0.5 m
+  // from 2 to 20 m, but for bins 10 and 78, whose ground stops at 7 m and
+  // which hold an obstacle return at 8 m, 1 m high: their shadow runs from
+  // 8 m to ~23.5 m (sensor 1.8 m up, top margin 0.0233 rad).
+  TraceOptions options;
+  options.azimuth_bin_rad = 0.1;
+  options.max_azimuth_fill_bins = 3;
+  options.shadow_spread_bins = 0;
+  constexpr int kPerQuadrant = 20, kBins = 80;
+  const std::vector<int> filled = {2, 7, 10, 14, 40, 78};
+  const std::vector<int> shadowed = {10, 78};
+  const auto is = [](const std::vector<int>& v, int b) { return std::find(v.begin(), v.end(), b) != v.end(); };
+  std::vector<Eigen::Vector3f> points;
+  for (const int b : filled) {
+    const Eigen::Vector2d d = BinCentreDirection(b, kPerQuadrant);
+    const double last_ground = is(shadowed, b) ? 7 : 20;
+    for (double r = 2; r <= last_ground; r += 0.5)
+      points.emplace_back(static_cast<float>(r * d.x()), static_cast<float>(r * d.y()), 0.0f);
+    if (is(shadowed, b))
+      points.emplace_back(static_cast<float>(8 * d.x()), static_cast<float>(8 * d.y()), 1.0f);
+  }
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+  // By hand, each bin's source (-1: none within 3 bins). Ties (bin 12
+  // between 10 and 14, bin 0 between 78 and 2 across the wrap) go to the
+  // lower index.
+  std::vector<int> source(kBins, -1);
+  for (const int b : filled) source[b] = b;
+  for (const auto& [bin, from] : std::vector<std::pair<int, int>>{
+           {3, 2}, {4, 2}, {5, 7}, {6, 7}, {8, 7}, {9, 10}, {11, 10}, {12, 10}, {13, 14},
+           {15, 14}, {16, 14}, {17, 14}, {37, 40}, {38, 40}, {39, 40}, {41, 40}, {42, 40},
+           {43, 40}, {75, 78}, {76, 78}, {77, 78}, {79, 78}, {0, 2}, {1, 2}})
+    source[bin] = from;
+  for (int b = 0; b < kBins; ++b) {
+    const Eigen::Vector2d d = BinCentreDirection(b, kPerQuadrant);
+    // At 5 m every bin with a source is seen; at 12 m only those whose
+    // source casts no shadow there.
+    EXPECT_EQ(grid.ObservedAt(5 * d.x(), 5 * d.y()), source[b] >= 0) << "bin " << b;
+    EXPECT_EQ(grid.ObservedAt(12 * d.x(), 12 * d.y()), source[b] >= 0 && !is(shadowed, source[b]))
+        << "bin " << b;
+  }
+}
+
 // Ground returns only, on rings every 0.5 degrees, from `origin`; `behind`
 // also covers the half-plane x < origin.x.
 std::vector<Eigen::Vector3f> GroundFan(const Eigen::Vector3d& origin, bool behind) {
