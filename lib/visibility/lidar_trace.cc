@@ -28,7 +28,8 @@ namespace {
 // ObservedMask without its check. Compiled once, for the baseline, also
 // when the AVX2 trace calls it: its walk is a chain of additions that AVX2
 // does not shorten, and it measured slower in the AVX2 region
-// (BM_ObservedMaskPerCamera 36 -> 40 us).
+// (BM_ObservedMaskPerCamera 36 -> 40 us, measured before the walk
+// interleaved rows).
 Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point) {
   Mask mask(spec, 0);

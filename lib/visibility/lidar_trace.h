@@ -228,41 +228,75 @@ Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
 // whose point (centre or lower corner), mapped to the world through
 // world_from_bev, lies in `grid`: (col, row) = the cell of `grid` it falls in.
 // ObservedMask's walk, shared with the trace (sampled_grids) so both pick the
-// same cells.
+// same cells. Row by row, but up to four consecutive rows lying wholly
+// inside are walked together, their cells interleaved.
 template <typename Visit>
 void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
                             const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
   const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
   const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
   const double inv_res = 1.0 / grid.resolution_m;
-  for (int row = 0; row < spec.rows; ++row) {
+  const double dgx = step_col.x() * inv_res;
+  const double dgy = step_col.y() * inv_res;
+  // A row is walked incrementally in world coordinates (grid cells) from its
+  // first cell.
+  struct RowWalk {
+    double gx, gy;
+    std::size_t row_start;
+  };
+  auto start_row = [&](int row) {
     const double z = spec.z_min_m + (row + offset) * spec.resolution_m;
     const double x0 = spec.x_min_m + offset * spec.resolution_m;
-    // Walk the row incrementally in world coordinates (grid cells).
-    Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
-    double gx = (w.x() - grid.x_min_m) * inv_res;
-    double gy = (w.y() - grid.y_min_m) * inv_res;
-    const double dgx = step_col.x() * inv_res;
-    const double dgy = step_col.y() * inv_res;
-    const std::size_t row_start = static_cast<std::size_t>(row) * spec.cols;
-    // A row whose ends lie inside, with a margin, lies inside: the running
-    // sums are monotone, and drift from gx + col * dgx by under one rounding
-    // (size * 2^-53) per addition. Then no test per cell.
-    const double size = grid.size;
-    const double margin = (spec.cols + 4.0) * size * 0x1p-52;
-    const double last = spec.cols - 1.0;
-    const double end_x = gx + last * dgx, end_y = gy + last * dgy;
-    if (std::min(gx, end_x) >= margin && std::max(gx, end_x) < size - margin &&
-        std::min(gy, end_y) >= margin && std::max(gy, end_y) < size - margin) {
-      for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy)
-        visit(row_start + col, static_cast<int>(gx), static_cast<int>(gy));
+    const Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
+    return RowWalk{(w.x() - grid.x_min_m) * inv_res, (w.y() - grid.y_min_m) * inv_res,
+                   static_cast<std::size_t>(row) * spec.cols};
+  };
+  // A row whose ends lie inside, with a margin, lies inside: the running
+  // sums are monotone, and drift from gx + col * dgx by under one rounding
+  // (size * 2^-53) per addition. Then no test per cell.
+  const double size = grid.size;
+  const double margin = (spec.cols + 4.0) * size * 0x1p-52;
+  const double last = spec.cols - 1.0;
+  auto wholly_inside = [&](const RowWalk& r) {
+    const double end_x = r.gx + last * dgx, end_y = r.gy + last * dgy;
+    return std::min(r.gx, end_x) >= margin && std::max(r.gx, end_x) < size - margin &&
+           std::min(r.gy, end_y) >= margin && std::max(r.gy, end_y) < size - margin;
+  };
+  // Each row's running sums are one chain of dependent additions, bound by
+  // their latency: four rows side by side are four chains the CPU overlaps.
+  // Each row still takes the same additions in the same order.
+  std::array<RowWalk, 4> together;
+  int num_together = 0;
+  auto walk_together = [&] {
+    if (num_together == 4) {
+      for (int col = 0; col < spec.cols; ++col)
+        for (RowWalk& r : together) {
+          visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
+          r.gx += dgx, r.gy += dgy;
+        }
+    } else {
+      for (int k = 0; k < num_together; ++k) {
+        RowWalk& r = together[k];
+        for (int col = 0; col < spec.cols; ++col, r.gx += dgx, r.gy += dgy)
+          visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
+      }
+    }
+    num_together = 0;
+  };
+  for (int row = 0; row < spec.rows; ++row) {
+    RowWalk r = start_row(row);
+    if (wholly_inside(r)) {
+      together[num_together++] = r;
+      if (num_together == 4) walk_together();
       continue;
     }
-    for (int col = 0; col < spec.cols; ++col, gx += dgx, gy += dgy) {
-      if (!(gx >= 0 && gx < grid.size && gy >= 0 && gy < grid.size)) continue;
-      visit(row_start + col, static_cast<int>(gx), static_cast<int>(gy));
+    walk_together();
+    for (int col = 0; col < spec.cols; ++col, r.gx += dgx, r.gy += dgy) {
+      if (!(r.gx >= 0 && r.gx < grid.size && r.gy >= 0 && r.gy < grid.size)) continue;
+      visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
     }
   }
+  walk_together();
 }
 
 // The same walk as visit(index, cell): cell = the index in grid.observed.

@@ -681,9 +681,10 @@ namespace bev::visibility {
 namespace {
 
 TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
-  // The walk skips its per-cell bounds test on rows whose ends lie inside;
-  // against the plainly checked walk, on grids that reach past the trace
-  // grid's edges, end exactly on them, or lie well inside, at random yaws.
+  // The walk skips its per-cell bounds test on rows whose ends lie inside,
+  // and interleaves up to four such rows; against the plainly checked walk,
+  // row by row, on grids that reach past the trace grid's edges, end exactly
+  // on them, or lie well inside, at random yaws: the same cells, each once.
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> angle(-std::numbers::pi, std::numbers::pi);
   std::uniform_real_distribution<double> offset(-30, 30);
@@ -723,6 +724,7 @@ TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
         }
       rows_partly_outside += inside > 0 && inside < spec.cols;
     }
+    std::sort(got.begin(), got.end());  // by index: the checked walk's order
     ASSERT_EQ(got, want) << "trial " << trial;
     visits += static_cast<int>(got.size());
   }
