@@ -269,8 +269,6 @@ class SweepShadows {
     range_.resize(count);
     shadow_end_.resize(count);
     ground_z_.resize(count);
-    count_.assign(num_bins + 1, 0);
-    has_obstacle_.assign(num_bins, 0);
     for (std::size_t i = 0; i < count; ++i) ground_z_[i] = ground.AtCell(ground_cells[first + i]);
     // Two loops without branches, so that the compiler vectorises them (few
     // arrays each: the run-time alias checks of more would stop it).
@@ -308,46 +306,39 @@ class SweepShadows {
       const int b = AzimuthBins::OfFinite(dx, dy, per_quadrant, per_quadrant_f);
       bin_of[i] = kept ? b : -1;
     }
-    // Counting sort by bin. A column's returns are consecutive and mostly
-    // share a bin: each run is counted in registers, not by a chain of
-    // increments through memory.
+    // Each return's sort key, and the counts for the stats.
+    keys_.resize(count);
+    BinnedReturn* keys = keys_.data();
+    for (std::size_t i = 0; i < count; ++i) keys[i] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
     int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
-    int run_bin = -1, run_count = 0;
-    bool run_obstacle = false;
     for (std::size_t i = 0; i < count; ++i) {
-      const int b = bin_of[i];
-      if (b < 0) continue;
-      const bool obstacle = shadow_ends[i] >= 0;
-      ++num_in_grid;
-      num_obstacles += obstacle;
-      if (b != run_bin) {
-        if (run_bin >= 0) count_[run_bin + 1] += run_count, has_obstacle_[run_bin] |= run_obstacle;
-        run_bin = b, run_count = 0, run_obstacle = false;
-      }
-      ++run_count;
-      run_obstacle |= obstacle;
+      num_in_grid += bin_of[i] >= 0;
+      num_obstacles += (bin_of[i] >= 0) & (shadow_ends[i] >= 0);
     }
-    if (run_bin >= 0) count_[run_bin + 1] += run_count, has_obstacle_[run_bin] |= run_obstacle;
     stats->num_traced += num_in_grid;
     stats->num_rays += num_obstacles;
-    filled_.clear();
-    for (int b = 0; b < num_bins; ++b) {
-      if (count_[b + 1] > 0) filled_.push_back(b);
-      count_[b + 1] += count_[b];
-    }
-    sorted_.resize(count_[num_bins]);
-    fill_ = count_;
-    run_bin = -1;
-    int run_fill = 0;
-    for (std::size_t i = 0; i < count; ++i) {
+    // A bin's returns are its runs: stretches of consecutive returns in it.
+    // A column's returns are consecutive and mostly share a bin, so most bins
+    // are one run, whose keys are sorted where they lie; the returns of a bin
+    // of several runs are gathered first. Each bin's runs are chained from
+    // first_run_.
+    runs_.clear();
+    first_run_.assign(num_bins, -1);
+    for (std::size_t i = 0; i < count;) {
       const int b = bin_of[i];
-      if (b < 0) continue;
-      if (b != run_bin) {
-        if (run_bin >= 0) fill_[run_bin] = run_fill;
-        run_bin = b, run_fill = fill_[b];
+      if (b < 0) {
+        ++i;
+        continue;
       }
-      sorted_[run_fill++] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
+      std::size_t end = i + 1;
+      while (end < count && bin_of[end] == b) ++end;
+      runs_.push_back({static_cast<int>(i), static_cast<int>(end), first_run_[b]});
+      first_run_[b] = static_cast<int>(runs_.size()) - 1;
+      i = end;
     }
+    filled_.clear();
+    for (int b = 0; b < num_bins; ++b)
+      if (first_run_[b] >= 0) filled_.push_back(b);
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
     const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
@@ -364,10 +355,20 @@ class SweepShadows {
                 static_cast<int>(intervals_.size()));  // the bins between: none
       done = b + 1;
       first_interval_[b + 1] = static_cast<int>(intervals_.size());
+      const Run& run = runs_[first_run_[b]];
+      BinnedReturn* begin = keys + run.begin;
+      BinnedReturn* end = keys + run.end;
+      if (run.next >= 0) {
+        gathered_.clear();
+        for (int r = first_run_[b]; r >= 0; r = runs_[r].next)
+          gathered_.insert(gathered_.end(), keys + runs_[r].begin, keys + runs_[r].end);
+        begin = gathered_.data();
+        end = begin + gathered_.size();
+      }
       // Ground returns alone cast no shadow.
-      if (!has_obstacle_[b]) continue;
-      BinnedReturn* begin = sorted_.data() + count_[b];
-      BinnedReturn* end = sorted_.data() + count_[b + 1];
+      bool any_obstacle = false;
+      for (const BinnedReturn* p = begin; p < end; ++p) any_obstacle |= !IsGround(*p);
+      if (!any_obstacle) continue;
       for (BinnedReturn* p = begin + 1; p < end; ++p) {  // insertion sort: a few dozen at most
         const BinnedReturn r = *p;
         BinnedReturn* q = p;
@@ -501,9 +502,13 @@ class SweepShadows {
   std::vector<float> ground_z_;  // per return
   std::vector<int> bin_of_;
   std::vector<float> range_, shadow_end_;  // per return
-  std::vector<BinnedReturn> sorted_;
-  std::vector<int> count_, fill_;
-  std::vector<std::uint8_t> has_obstacle_;
+  std::vector<BinnedReturn> keys_, gathered_;  // per return; a bin of several runs
+  // Returns [begin, end) of one bin; the bin's next run (-1: none).
+  struct Run {
+    int begin, end, next;
+  };
+  std::vector<Run> runs_;
+  std::vector<int> first_run_;  // per bin, -1: no returns
   std::vector<int> filled_;  // the bins with returns, ascending
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
