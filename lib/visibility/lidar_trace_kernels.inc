@@ -306,39 +306,40 @@ class SweepShadows {
       const int b = AzimuthBins::OfFinite(dx, dy, per_quadrant, per_quadrant_f);
       bin_of[i] = kept ? b : -1;
     }
-    // Each return's sort key, and the counts for the stats.
+    // Each return's sort key.
     keys_.resize(count);
     BinnedReturn* keys = keys_.data();
     for (std::size_t i = 0; i < count; ++i) keys[i] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
-    int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
-    for (std::size_t i = 0; i < count; ++i) {
-      num_in_grid += bin_of[i] >= 0;
-      num_obstacles += (bin_of[i] >= 0) & (shadow_ends[i] >= 0);
-    }
-    stats->num_traced += num_in_grid;
-    stats->num_rays += num_obstacles;
     // A bin's returns are its runs: stretches of consecutive returns in it.
     // A column's returns are consecutive and mostly share a bin, so most bins
     // are one run, whose keys are sorted where they lie; the returns of a bin
     // of several runs are gathered first. Each bin's runs are chained from
     // first_run_.
-    runs_.clear();
+    if (runs_.size() < count) runs_.resize(count);  // at most one per return
+    Run* runs = runs_.data();
     first_run_.assign(num_bins, -1);
+    int* first_run = first_run_.data();
+    int num_runs = 0, num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
     for (std::size_t i = 0; i < count;) {
       const int b = bin_of[i];
       if (b < 0) {
         ++i;
         continue;
       }
-      std::size_t end = i + 1;
-      while (end < count && bin_of[end] == b) ++end;
-      runs_.push_back({static_cast<int>(i), static_cast<int>(end), first_run_[b]});
-      first_run_[b] = static_cast<int>(runs_.size()) - 1;
+      std::size_t end = i;
+      int obstacles = 0;
+      for (; end < count && bin_of[end] == b; ++end) obstacles += shadow_ends[end] >= 0;
+      runs[num_runs] = {static_cast<int>(i), static_cast<int>(end), first_run[b], obstacles > 0};
+      first_run[b] = num_runs++;
+      num_in_grid += static_cast<int>(end - i);
+      num_obstacles += obstacles;
       i = end;
     }
+    stats->num_traced += num_in_grid;
+    stats->num_rays += num_obstacles;
     filled_.clear();
     for (int b = 0; b < num_bins; ++b)
-      if (first_run_[b] >= 0) filled_.push_back(b);
+      if (first_run[b] >= 0) filled_.push_back(b);
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
     const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
@@ -355,20 +356,20 @@ class SweepShadows {
                 static_cast<int>(intervals_.size()));  // the bins between: none
       done = b + 1;
       first_interval_[b + 1] = static_cast<int>(intervals_.size());
-      const Run& run = runs_[first_run_[b]];
+      // Ground returns alone cast no shadow.
+      bool any_obstacle = false;
+      for (int r = first_run[b]; r >= 0; r = runs[r].next) any_obstacle |= runs[r].obstacle;
+      if (!any_obstacle) continue;
+      const Run& run = runs[first_run[b]];
       BinnedReturn* begin = keys + run.begin;
       BinnedReturn* end = keys + run.end;
       if (run.next >= 0) {
         gathered_.clear();
-        for (int r = first_run_[b]; r >= 0; r = runs_[r].next)
-          gathered_.insert(gathered_.end(), keys + runs_[r].begin, keys + runs_[r].end);
+        for (int r = first_run[b]; r >= 0; r = runs[r].next)
+          gathered_.insert(gathered_.end(), keys + runs[r].begin, keys + runs[r].end);
         begin = gathered_.data();
         end = begin + gathered_.size();
       }
-      // Ground returns alone cast no shadow.
-      bool any_obstacle = false;
-      for (const BinnedReturn* p = begin; p < end; ++p) any_obstacle |= !IsGround(*p);
-      if (!any_obstacle) continue;
       for (BinnedReturn* p = begin + 1; p < end; ++p) {  // insertion sort: a few dozen at most
         const BinnedReturn r = *p;
         BinnedReturn* q = p;
@@ -503,9 +504,11 @@ class SweepShadows {
   std::vector<int> bin_of_;
   std::vector<float> range_, shadow_end_;  // per return
   std::vector<BinnedReturn> keys_, gathered_;  // per return; a bin of several runs
-  // Returns [begin, end) of one bin; the bin's next run (-1: none).
+  // Returns [begin, end) of one bin; the bin's next run (-1: none);
+  // whether one of them is an obstacle.
   struct Run {
     int begin, end, next;
+    bool obstacle;
   };
   std::vector<Run> runs_;
   std::vector<int> first_run_;  // per bin, -1: no returns
