@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <optional>
 
 #include "core/check.h"
@@ -189,8 +191,12 @@ class Canvas {
 
 // Which boxes the keyframe LiDAR hit: the annotation's own point count where
 // the dataset records one (nuScenes num_lidar_pts), otherwise (-1, Argoverse)
-// whether a keyframe return lies inside the box. Returns are bucketed on a
-// 2 m world grid so each box tests only the returns near it.
+// whether a keyframe return lies inside the box, tested in the world frame.
+// Returns are bucketed on a 2 m grid in the sweep's own frame, from their
+// floats as read (no transform per return), and a box tests only the
+// returns of the buckets that its bounding sphere, moved to the sweep's
+// frame, touches: every return inside the box lies in the sphere, and 1 cm to
+// spare covers the rounding of the bucket coordinates.
 std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
   const std::size_t n = sample.boxes.size();
   std::vector<bool> hit(n, false);
@@ -199,61 +205,73 @@ std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
     hit[b] = sample.boxes[b].num_lidar_points > 0;
     any_unknown |= sample.boxes[b].num_lidar_points < 0;
   }
-  if (!any_unknown || sample.sweep.points.empty()) return hit;
-  constexpr double kBucket = 2.0;
-  std::vector<Eigen::Vector3d> world;
-  world.reserve(sample.sweep.points.size());
-  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-  for (const Eigen::Vector3f& p : sample.sweep.points) {
-    const Eigen::Vector3d w = sample.sweep.world_from_points * p.cast<double>();
-    if (!w.allFinite()) continue;
-    world.push_back(w);
-    x0 = std::min(x0, w.x());
-    y0 = std::min(y0, w.y());
-    x1 = std::max(x1, w.x());
-    y1 = std::max(y1, w.y());
+  const std::vector<Eigen::Vector3f>& points = sample.sweep.points;
+  if (!any_unknown || points.empty()) return hit;
+  constexpr float kBucket = 2.0f;
+  constexpr float kPerBucket = 1.0f / kBucket;  // exact: x / 2 is x * 0.5
+  float x0 = std::numeric_limits<float>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+  for (const Eigen::Vector3f& p : points) {
+    if (!p.allFinite()) continue;
+    x0 = std::min(x0, p.x());
+    y0 = std::min(y0, p.y());
+    x1 = std::max(x1, p.x());
+    y1 = std::max(y1, p.y());
   }
-  if (world.empty()) return hit;
-  const int cols = static_cast<int>(std::min(4096.0, std::floor((x1 - x0) / kBucket) + 1));
-  const int rows = static_cast<int>(std::min(4096.0, std::floor((y1 - y0) / kBucket) + 1));
-  // Each return's bucket once (x / 2 is x * 0.5 exactly); then a counting
-  // sort by bucket (CSR), a run of consecutive returns in one bucket counted
-  // in a register (a sweep's returns come in scan order).
-  constexpr double kPerBucket = 1.0 / kBucket;
-  std::vector<std::uint32_t> bucket(world.size());
-  for (std::size_t i = 0; i < world.size(); ++i) {
-    const int c = std::clamp(static_cast<int>((world[i].x() - x0) * kPerBucket), 0, cols - 1);
-    const int r = std::clamp(static_cast<int>((world[i].y() - y0) * kPerBucket), 0, rows - 1);
+  if (!(x0 <= x1)) return hit;  // no finite return
+  const int cols = static_cast<int>(std::min(4096.0f, std::floor((x1 - x0) * kPerBucket) + 1));
+  const int rows = static_cast<int>(std::min(4096.0f, std::floor((y1 - y0) * kPerBucket) + 1));
+  // Each finite return's bucket once (the rest: none); then a counting sort
+  // by bucket (CSR), a run of consecutive returns in one bucket counted in a
+  // register (a sweep's returns come in scan order).
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  const std::uint32_t num_buckets = static_cast<std::uint32_t>(rows) * static_cast<std::uint32_t>(cols);
+  std::vector<std::uint32_t> bucket(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3f& p = points[i];
+    if (!p.allFinite()) {
+      bucket[i] = kNone;
+      continue;
+    }
+    const int c = std::clamp(static_cast<int>((p.x() - x0) * kPerBucket), 0, cols - 1);
+    const int r = std::clamp(static_cast<int>((p.y() - y0) * kPerBucket), 0, rows - 1);
     bucket[i] = static_cast<std::uint32_t>(r * cols + c);
   }
-  std::vector<std::uint32_t> start(static_cast<std::size_t>(rows) * cols + 1, 0);
-  std::uint32_t run_bucket = bucket[0], run = 0;
+  std::vector<std::uint32_t> start(static_cast<std::size_t>(num_buckets) + 1, 0);
+  std::uint32_t run_bucket = kNone, run = 0;
   for (const std::uint32_t k : bucket) {
     if (k != run_bucket) {
-      start[run_bucket + 1] += run;
+      if (run_bucket != kNone) start[run_bucket + 1] += run;
       run_bucket = k, run = 0;
     }
     ++run;
   }
-  start[run_bucket + 1] += run;
+  if (run_bucket != kNone) start[run_bucket + 1] += run;
   for (std::size_t i = 1; i < start.size(); ++i) start[i] += start[i - 1];
-  std::vector<std::uint32_t> order(world.size());
+  std::vector<std::uint32_t> order(start.back());
   std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-  for (std::uint32_t i = 0; i < world.size(); ++i) order[fill[bucket[i]]++] = i;
+  for (std::uint32_t i = 0; i < points.size(); ++i)
+    if (bucket[i] != kNone) order[fill[bucket[i]]++] = i;
+  const geom::Rigid3& world_from_points = sample.sweep.world_from_points;
+  const geom::Rigid3 points_from_world = world_from_points.inverse();
   for (std::size_t b = 0; b < n; ++b) {
     const scene::Box& box = sample.boxes[b];
     if (box.num_lidar_points >= 0) continue;
-    const double reach = 0.5 * std::hypot(box.length_m, box.width_m);
+    const double reach =
+        0.5 * std::sqrt(box.length_m * box.length_m + box.width_m * box.width_m +
+                        box.height_m * box.height_m) + 0.01;
+    const Eigen::Vector3d centre = points_from_world * box.center_world;
     const Eigen::Matrix3d box_from_world = box.world_from_box_rotation.transpose();
-    const int c0 = std::clamp(static_cast<int>(std::floor((box.center_world.x() - reach - x0) / kBucket)), 0, cols - 1);
-    const int c1 = std::clamp(static_cast<int>(std::floor((box.center_world.x() + reach - x0) / kBucket)), 0, cols - 1);
-    const int r0 = std::clamp(static_cast<int>(std::floor((box.center_world.y() - reach - y0) / kBucket)), 0, rows - 1);
-    const int r1 = std::clamp(static_cast<int>(std::floor((box.center_world.y() + reach - y0) / kBucket)), 0, rows - 1);
+    auto bucket_of = [](double v, float v0, int size) {
+      return static_cast<int>(std::clamp(std::floor((v - v0) / kBucket), 0.0, size - 1.0));
+    };
+    const int c0 = bucket_of(centre.x() - reach, x0, cols), c1 = bucket_of(centre.x() + reach, x0, cols);
+    const int r0 = bucket_of(centre.y() - reach, y0, rows), r1 = bucket_of(centre.y() + reach, y0, rows);
     for (int r = r0; r <= r1 && !hit[b]; ++r)
       for (int c = c0; c <= c1 && !hit[b]; ++c) {
         const std::size_t cell = static_cast<std::size_t>(r) * cols + c;
         for (std::uint32_t k = start[cell]; k < start[cell + 1]; ++k) {
-          const Eigen::Vector3d local = box_from_world * (world[order[k]] - box.center_world);
+          const Eigen::Vector3d w = world_from_points * points[order[k]].cast<double>();
+          const Eigen::Vector3d local = box_from_world * (w - box.center_world);
           if (std::abs(local.x()) <= 0.5 * box.length_m && std::abs(local.y()) <= 0.5 * box.width_m &&
               std::abs(local.z()) <= 0.5 * box.height_m) {
             hit[b] = true;

@@ -384,6 +384,46 @@ TEST(LabelCameraTest, ObjectsTheLidarHitAreObservedTheGroundBehindThemIsNot) {
   EXPECT_EQ((not_hit.at(16, 14) >> kInvalidBit) & 1, 1);
 }
 
+TEST(LabelCameraTest, AReturnInsideTheBoxIsFoundInTheSweepsOwnFrame) {
+  // The car of the test above without a point count (-1, as on Argoverse):
+  // a return 5 cm inside its near face (world x 6.05) hits it, one 5 cm
+  // outside (x 5.95) does not. The sweep is stored in a LiDAR frame yawed by
+  // 40 degrees and 3 m off the world origin (the boxes stay in the world):
+  // the test of the return against the box must go through the pose.
+  const auto label_with = [](float return_x, bool yawed) {
+    scene::Sample sample = MakeSample();
+    sample.boxes.push_back(MakeBox(7, -2.25, 0, 2, 2, kCar));
+    sample.boxes.back().num_lidar_points = -1;
+    // The ground under the car and on its edges (a lattice return on its
+    // boundary is inside it) goes.
+    std::erase_if(sample.sweep.points, [](const Eigen::Vector3f& p) {
+      return p.x() > 5.9 && p.x() < 8.1 && p.y() > -3.35 && p.y() < -1.15;
+    });
+    sample.sweep.points.emplace_back(return_x, -2.25f, 1.0f);
+    if (yawed) {
+      geom::Rigid3 world_from_lidar = geom::Rigid3::Identity();
+      world_from_lidar.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      world_from_lidar.translation() = Eigen::Vector3d(-2, 1.5, 0.3);
+      const geom::Rigid3 lidar_from_world = world_from_lidar.inverse();
+      for (Eigen::Vector3f& p : sample.sweep.points) p = (lidar_from_world * p.cast<double>()).cast<float>();
+      sample.sweep.origin_in_points = lidar_from_world * sample.sweep.origin_in_points;
+      sample.sweep.world_from_points = world_from_lidar;
+    }
+    TestContext context;
+    return LabelCamera(sample, 0, context);
+  };
+  for (const bool yawed : {false, true}) {
+    const LabelBits hit = label_with(6.05f, yawed);
+    const LabelBits missed = label_with(5.95f, yawed);
+    // Row 13 (x 7.75) is the car's far end: observed only when the car was hit.
+    EXPECT_EQ((hit.at(13, 14) >> kInvalidBit) & 1, 0) << yawed;
+    EXPECT_EQ((missed.at(13, 14) >> kInvalidBit) & 1, 1) << yawed;
+    // Row 8 (x 5.25), before the car, is seen either way.
+    EXPECT_EQ((hit.at(8, 14) >> kInvalidBit) & 1, 0) << yawed;
+    EXPECT_EQ((missed.at(8, 14) >> kInvalidBit) & 1, 0) << yawed;
+  }
+}
+
 TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
   const MapFixture map = MakeMap({{kSourceOf[kDrivable], kLShape, true}, {kSourceOf[kWalkway], kHoled, true}});
   scene::Sample sample = MakeSample();
