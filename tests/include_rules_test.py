@@ -78,11 +78,11 @@ def main():
     checked = 0
     gdal_header = re.compile(r'\s*#\s*include\s+[<"](gdal[\w.]*|cpl_\w+\.h|ogr_\w+\.h)[>"]', re.M)
     for path in sorted(list(LIB.rglob("*")) + list(TOOLS.rglob("*"))):
-        if path.suffix in (".h", ".cc") and gdal_header.search(path.read_text()) and \
+        if path.suffix in (".h", ".cc", ".inc") and gdal_header.search(path.read_text()) and \
                 path.relative_to(ROOT).parts[:3] != ("lib", "gdalio", "module"):
             violations.append(f"{path.relative_to(ROOT)}: includes a GDAL header outside lib/gdalio/module/")
     for path in sorted(LIB.rglob("*")):
-        if path.suffix not in (".h", ".cc"):
+        if path.suffix not in (".h", ".cc", ".inc"):  # .inc: textual includes (lidar_trace_kernels.inc)
             continue
         module = path.relative_to(LIB).parts[0]
         if module not in table:
