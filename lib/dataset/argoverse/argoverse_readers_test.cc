@@ -377,6 +377,53 @@ TEST(LogFilesTest, LabelRotationIsXyzw) {
       {"l2.json", "record 0", "rotation"});
 }
 
+TEST(LogFilesTest, LabelFieldsFollowTheJsonRulesOfTheOtherReaders) {
+  // The last of duplicate keys wins; integers are numbers; optional fields
+  // may be absent or (occlusion) null.
+  const std::vector<TrackedObject> objects = ParseTrackedObjects(
+      R"([{"center": {"x": 5, "y": -2, "z": 1, "x": 6},
+           "rotation": {"x": 0, "y": 0, "z": 0, "w": 1},
+           "length": 1.0, "width": 2, "height": 1.5, "length": 4.5, "label_class": "BUS",
+           "occlusion": null},
+          {"center": {"x": 0.5, "y": 0.25, "z": 0.125}, "rotation": {"x": 0, "y": 0, "z": 0, "w": 1.004},
+           "length": 3, "width": 2, "height": 1, "label_class": "VEHICLE", "label_class": "PEDESTRIAN",
+           "occlusion": 100, "timestamp": 7, "track_label_uuid": "u"}])",
+      "l.json");
+  ASSERT_EQ(objects.size(), 2u);
+  EXPECT_EQ(objects[0].center_ego, Eigen::Vector3d(6, -2, 1));
+  EXPECT_EQ(objects[0].length_m, 4.5);
+  EXPECT_EQ(objects[0].width_m, 2.0);
+  EXPECT_EQ(objects[0].label_class, "BUS");
+  EXPECT_EQ(objects[0].occlusion, -1);
+  EXPECT_EQ(objects[0].timestamp_ns, 0);
+  EXPECT_EQ(objects[0].track_label_uuid, "");
+  EXPECT_EQ(objects[1].center_ego, Eigen::Vector3d(0.5, 0.25, 0.125));
+  EXPECT_EQ(objects[1].ego_from_object.w(), 1.0);  // normalised
+  EXPECT_EQ(objects[1].label_class, "PEDESTRIAN");
+  EXPECT_EQ(objects[1].occlusion, 100);
+  EXPECT_EQ(objects[1].timestamp_ns, 7);
+  EXPECT_EQ(objects[1].track_label_uuid, "u");
+  // Each wrong field is named with its file and record.
+  const std::string good = R"("rotation": {"x": 0, "y": 0, "z": 0, "w": 1}, "length": 3,
+      "width": 2, "height": 1, "label_class": "VEHICLE")";
+  ExpectInputError([] { ParseTrackedObjects(R"({"center": 1})", "a.json"); },
+                   {"a.json", "expected a JSON list of objects"});
+  ExpectInputError([] { ParseTrackedObjects("[1]", "b.json"); },
+                   {"b.json", "record 0", "center", "not an object"});
+  ExpectInputError([&] { ParseTrackedObjects(R"([{"center": {"x": "1", "y": 0, "z": 0}, )" + good + "}]", "c.json"); },
+                   {"c.json", "record 0", "x", "expected a number"});
+  ExpectInputError([&] { ParseTrackedObjects(R"([{"center": {"x": 1, "y": 0, "z": 0}, )" + good +
+                                                 R"(, "occlusion": 2.5}])", "d.json"); },
+                   {"d.json", "record 0", "occlusion", "expected an integer"});
+  ExpectInputError([&] { ParseTrackedObjects(R"([{"center": {"x": 1, "y": 0, "z": 0}, )" + good +
+                                                 R"(, "track_label_uuid": 5}])", "e.json"); },
+                   {"e.json", "record 0", "track_label_uuid", "expected a string"});
+  ExpectInputError([&] { ParseTrackedObjects(R"([{"center": {"x": 1, "y": 0, "z": 0}, )" + good +
+                                                 R"(, "timestamp": "now"}])", "f.json"); },
+                   {"f.json", "record 0", "timestamp", "expected an integer"});
+  ExpectInputError([] { ParseTrackedObjects("[{", "g.json"); }, {"g.json", "invalid JSON"});
+}
+
 // Fuzz findings (fuzz/README.md): a number beyond double range made nlohmann
 // throw out_of_range, which escaped as a raw library error (exit 1) instead of
 // an InputError naming the file. The first two inputs are the fuzzers' own.
