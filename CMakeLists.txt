@@ -46,7 +46,8 @@ find_package(benchmark REQUIRED)
 find_package(GDAL CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
-# zlib directly: label PNGs are deflated with a per-thread zlib stream (imageio/png.cc).
+# zlib directly: libpng's compression settings (imageio/png.cc), and the tests and fuzz
+# target that hold imageio/rle_deflate.cc to zlib's own bytes.
 pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)

@@ -1,5 +1,6 @@
-# libFuzzer targets, one per parser (fuzz/README.md). Built only with
-# -DBEV_FUZZ=ON and clang; `make fuzz` / `make fuzz-short` configure and run them.
+# libFuzzer targets, one per parser, and the label deflater against zlib
+# (fuzz/README.md). Built only with -DBEV_FUZZ=ON and clang; `make fuzz` /
+# `make fuzz-short` configure and run them.
 #
 # bev_fuzzer(name LIBS...): executable fuzz_<name> from targets/<name>_fuzzer.cc.
 set(BEV_FUZZERS)
@@ -33,6 +34,8 @@ bev_fuzzer(labels_json            bev_viewer bev_records)
 # The chunk assembler deflates and checksums with zlib; libpng is its reference decoder.
 find_package(ZLIB REQUIRED)
 bev_fuzzer(label_png_chunks       bev_eval bev_imageio PkgConfig::PNG ZLIB::ZLIB)
+# Differential: the label PNG deflater against zlib.
+bev_fuzzer(rle_deflate            bev_imageio ZLIB::ZLIB)
 bev_fuzzer(fuse_inputs            bev_fusemap bev_eval bev_records)
 
 # Only what the fuzzers need: `cmake --build build-fuzz --target bev_fuzzers`.

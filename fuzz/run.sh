@@ -20,7 +20,8 @@ mkdir -p "$findings"
 
 targets=(${FUZZ_TARGETS:-nuscenes_tables nuscenes_records nuscenes_map_expansion nuscenes_pcd_bin
   argoverse_calibration argoverse_pose argoverse_labels argoverse_ply argoverse_npy
-  label_png label_png_chunks label_npy tar_shard shard_manifest shard_index labels_json fuse_inputs})
+  label_png label_png_chunks label_npy tar_shard shard_manifest shard_index labels_json fuse_inputs
+  rle_deflate})
 
 # The largest input libFuzzer makes (-max_len): room for the seeds; larger
 # inputs only slow every execution down.

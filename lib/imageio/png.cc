@@ -16,6 +16,7 @@
 
 #include "core/files.h"
 #include "core/input_error.h"
+#include "imageio/rle_deflate.h"
 
 namespace bev::imageio {
 namespace {
@@ -262,55 +263,25 @@ void AppendChunk(const char* type, const std::uint8_t* data, std::size_t length,
   PutBigEndian32(static_cast<std::uint32_t>(libdeflate_crc32(0, p + 4, length + 4)), p + 8 + length);
 }
 
-// One zlib deflate state per thread, reset between images: libpng allocates
-// and frees zlib's ~270 KB of state for every image, and on a label the page
-// faults of that cost several times the compression itself. A raw stream
-// (window bits -15): the zlib header and Adler-32 trailer are written by
-// WriteGreyPng, the checksum by libdeflate's vectorised one (zlib 1.2's
-// scalar Adler-32 was a sixth of the encoding); the deflate data in between
-// is the same either way.
-class Deflater {
- public:
-  Deflater() {
-    // The settings libpng uses for labels (see Encode).
-    if (deflateInit2(&stream_, 6, Z_DEFLATED, -15, 8, Z_RLE) != Z_OK)
-      throw std::runtime_error("deflateInit2 failed");
-  }
-  ~Deflater() { deflateEnd(&stream_); }
-  Deflater(const Deflater&) = delete;
-  Deflater& operator=(const Deflater&) = delete;
-  z_stream* Reset() {
-    if (deflateReset(&stream_) != Z_OK) throw std::runtime_error("deflateReset failed");
-    return &stream_;
-  }
-
- private:
-  z_stream stream_{};
-};
-
 // Writes the PNG libpng writes for this already filtered greyscale image
 // data with level 6, Z_RLE and no ancillary chunk, byte for byte (tests
 // compare the two): the same zlib stream, split into IDAT chunks of libpng's
 // 8 KB buffer. Only for more than 16 KB of image data: below that libpng
 // narrows the zlib window and rewrites the stream's header (small images go
-// through libpng itself).
+// through libpng itself). The deflate data are zlib's, from DeflateRleLikeZlib
+// (libpng set up ~270 KB of zlib state per image, and zlib's general loops
+// then cost more than this one algorithm); the Adler-32 is libdeflate's
+// vectorised one (zlib 1.2's scalar one was a sixth of the encoding).
 std::vector<std::uint8_t> WriteGreyPng(std::span<std::uint8_t> filtered, int width, int height,
                                        int bit_depth) {
-  thread_local Deflater deflater;
-  z_stream* stream = deflater.Reset();
   thread_local std::vector<std::uint8_t> compressed;
   // RFC 1950: CMF 0x78 (deflate, 32 KB window), FLG with FLEVEL 0 (zlib's
   // for Z_RLE) and the check bits making CMF * 256 + FLG a multiple of 31.
   constexpr unsigned kCmf = 0x78, kFlg = (31 - (kCmf << 8) % 31) % 31;
-  compressed.resize(2 + deflateBound(stream, filtered.size()) + 4);
-  compressed[0] = kCmf;
-  compressed[1] = kFlg;
-  stream->next_in = filtered.data();
-  stream->avail_in = static_cast<uInt>(filtered.size());
-  stream->next_out = compressed.data() + 2;
-  stream->avail_out = static_cast<uInt>(compressed.size() - 6);
-  if (deflate(stream, Z_FINISH) != Z_STREAM_END) throw std::runtime_error("deflate did not finish");
-  const std::size_t compressed_size = 2 + stream->total_out + 4;
+  compressed.assign({kCmf, kFlg});
+  DeflateRleLikeZlib(filtered, &compressed);
+  const std::size_t compressed_size = compressed.size() + 4;
+  compressed.resize(compressed_size);
   PutBigEndian32(libdeflate_adler32(1, filtered.data(), filtered.size()),
                  compressed.data() + compressed_size - 4);
 
