@@ -1,6 +1,10 @@
 #include "raster/raster_resample.h"
 
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <vector>
 
 #include "core/check.h"
 
@@ -111,15 +115,61 @@ Mask ResampleRaster(const RasterView& raster, const Eigen::Matrix3d& world_from_
   // Interior pixels: all taps inside, so no bounds checks per tap.
   const double last_row = raster.rows - 1, last_col = raster.cols - 1;
   const double nearest_rows = raster.rows - 0.5, nearest_cols = raster.cols - 0.5;
+  // x per column, the same for every row (the same expression as per cell).
+  thread_local std::vector<double> xs;
+  xs.resize(static_cast<std::size_t>(grid_cols));
+  for (int col = 0; col < grid_cols; ++col) xs[col] = x_min + (col + offset) * res;
+  thread_local std::vector<std::int32_t> top_index;
+  top_index.resize(static_cast<std::size_t>(grid_cols));
+  const bool fits_int32 = static_cast<double>(raster.rows) * raster.cols < 2147483647.0;
+  const double cols_f = static_cast<double>(raster.cols);
+  // Whether a raster value passes the threshold.
+  std::array<std::uint8_t, 256> passes;
+  for (int v = 0; v < 256; ++v) passes[v] = v >= threshold ? 1 : 0;
   for (int row = 0; row < grid.rows; ++row) {
     std::uint8_t* out = mask.row_data(row);
     const double z = z_min + (row + offset) * res;
     const double col_at_z = pixel_from_bev(0, 1) * z + pixel_from_bev(0, 2);
     const double row_at_z = pixel_from_bev(1, 1) * z + pixel_from_bev(1, 2);
+    auto pixel_col = [&](int col) { return col_at_z + col_per_x * xs[col]; };
+    auto pixel_row = [&](int col) { return row_at_z + row_per_x * xs[col]; };
+    // Along a row pc and pr are monotone (x is, and each is one rounded
+    // product and sum of it), so when both ends of the row are interior,
+    // every cell is: the usual case, with no bounds test per cell.
+    auto interior = [&](int col) {
+      const double pc = pixel_col(col), pr = pixel_row(col);
+      return pr >= 0 && pc >= 0 && pr < last_row && pc < last_col;
+    };
+    if (!nearest && fits_int32 && grid_cols > 0 && interior(0) && interior(grid_cols - 1)) {
+      // Two passes: the top-left pixel index of every cell (vectorised; the
+      // integer parts are exact in double), then the reads.
+      for (int col = 0; col < grid_cols; ++col) {
+        const double pc = pixel_col(col), pr = pixel_row(col);
+        const double r = static_cast<double>(static_cast<std::int32_t>(pr));
+        const double c = static_cast<double>(static_cast<std::int32_t>(pc));
+        top_index[col] = static_cast<std::int32_t>(r * cols_f + c);
+      }
+      for (int col = 0; col < grid_cols; ++col) {
+        const std::uint8_t* top = values + top_index[col];
+        const std::uint8_t* bottom = top + cols;
+        std::uint16_t top_pair, bottom_pair;
+        std::memcpy(&top_pair, top, 2);
+        std::memcpy(&bottom_pair, bottom, 2);
+        if (top_pair == bottom_pair && top[0] == top[1]) [[likely]] {
+          out[col] = passes[top[0]];  // the weights sum to 1
+        } else {
+          const double pc = pixel_col(col), pr = pixel_row(col);
+          const long r = static_cast<long>(pr), c = static_cast<long>(pc);
+          const double fr = pr - r, fc = pc - c;
+          const double value = (1 - fr) * ((1 - fc) * top[0] + fc * top[1]) +
+                               fr * ((1 - fc) * bottom[0] + fc * bottom[1]);
+          out[col] = value >= threshold ? 1 : 0;
+        }
+      }
+      continue;
+    }
     for (int col = 0; col < grid_cols; ++col) {
-      const double x = x_min + (col + offset) * res;
-      const double pc = col_at_z + col_per_x * x;
-      const double pr = row_at_z + row_per_x * x;
+      const double pc = pixel_col(col), pr = pixel_row(col);
       double value;
       if (nearest) {
         // floor(v + 0.5) by truncation: v + 0.5 >= 0 here.

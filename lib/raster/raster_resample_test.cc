@@ -196,6 +196,65 @@ TEST(ResampleRasterTest, KnownRasterAndPoseAllModes) {
   }
 }
 
+// Bilinear sampling cell by cell as the header states it (pixel =
+// pixel_from_bev * (x, z, 1), the 4 surrounding centres, 0 outside), against
+// ResampleRaster's row-at-a-time interior path: views wholly inside the
+// raster, across each of its edges and off it, on blobs of several values.
+TEST(ResampleRasterTest, BilinearEqualsTheCellByCellRuleInsideAndAcrossEdges) {
+  constexpr int kRows = 260, kCols = 240;
+  std::vector<std::uint8_t> values(kRows * kCols, 0);
+  std::mt19937 rng(11);
+  for (int blob = 0; blob < 60; ++blob) {  // rectangles of one value, some noise
+    const int r0 = rng() % kRows, c0 = rng() % kCols, h = 1 + rng() % 40, w = 1 + rng() % 40;
+    const auto v = static_cast<std::uint8_t>(blob % 3 == 0 ? 1 : rng() % 256);
+    for (int r = r0; r < std::min(kRows, r0 + h); ++r)
+      for (int c = c0; c < std::min(kCols, c0 + w); ++c) values[r * kCols + c] = v;
+  }
+  for (int i = 0; i < 500; ++i) values[rng() % values.size()] = static_cast<std::uint8_t>(rng());
+  Eigen::Matrix3d pixel_from_world;
+  pixel_from_world << 1, 0, -500, 0, 1, -700, 0, 0, 1;
+  const RasterView view{kRows, kCols, values, pixel_from_world};
+  auto tap = [&](long r, long c) -> double {
+    return r < 0 || c < 0 || r >= kRows || c >= kCols ? 0.0 : values[r * kCols + c];
+  };
+  const GridSpec grid;
+  // Camera positions (pixels) and headings: inside, near each edge, outside.
+  const double poses[][3] = {{120, 130, 0.3}, {60, 200, 2.2},  {5, 130, 1.0},    {235, 40, -2.0},
+                             {130, 3, -1.4},  {130, 255, 1.6}, {-40, -40, 0.8}, {400, 400, 0.1}};
+  int interior_cells = 0, edge_cells = 0;
+  for (const auto& pose : poses)
+    for (double threshold : {0.5, 99.5}) {
+      const double fx = std::cos(pose[2]), fy = std::sin(pose[2]);
+      Eigen::Matrix3d world_from_bev;
+      world_from_bev << fy, fx, 500 + pose[0], -fx, fy, 700 + pose[1], 0, 0, 1;
+      const Mask mask = ResampleRaster(view, world_from_bev, grid,
+                                       {RasterSampling::kBilinear, CellPoint::kCenter, threshold});
+      const Eigen::Matrix3d pixel_from_bev = pixel_from_world * world_from_bev;
+      for (int row = 0; row < grid.rows; ++row)
+        for (int col = 0; col < grid.cols; ++col) {
+          const double x = grid.x_min_m + (col + 0.5) * grid.resolution_m;
+          const double z = grid.z_min_m + (row + 0.5) * grid.resolution_m;
+          const double pc = (pixel_from_bev(0, 1) * z + pixel_from_bev(0, 2)) + pixel_from_bev(0, 0) * x;
+          const double pr = (pixel_from_bev(1, 1) * z + pixel_from_bev(1, 2)) + pixel_from_bev(1, 0) * x;
+          double value = 0;
+          if (pr > -1 && pc > -1 && pr < kRows && pc < kCols) {
+            const long r = static_cast<long>(std::floor(pr)), c = static_cast<long>(std::floor(pc));
+            const double fr = pr - r, fc = pc - c;
+            const double t0 = tap(r, c), t1 = tap(r, c + 1), b0 = tap(r + 1, c), b1 = tap(r + 1, c + 1);
+            value = t0 == t1 && t0 == b0 && t0 == b1
+                        ? t0
+                        : (1 - fr) * ((1 - fc) * t0 + fc * t1) + fr * ((1 - fc) * b0 + fc * b1);
+            (pr >= 0 && pc >= 0 && pr < kRows - 1 && pc < kCols - 1 ? interior_cells : edge_cells)++;
+          }
+          ASSERT_EQ(mask.at(row, col), value >= threshold ? 1 : 0)
+              << "pose " << pose[0] << "," << pose[1] << " threshold " << threshold << " cell "
+              << row << "," << col;
+        }
+    }
+  EXPECT_GT(interior_cells, 200000);
+  EXPECT_GT(edge_cells, 1000);
+}
+
 TEST(ResampleRasterTest, CornerAndCentreSamplingDiffer) {
   // The half-cell shift must show along the rectangle's edges.
   const Scene scene;
