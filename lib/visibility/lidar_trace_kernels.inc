@@ -370,11 +370,18 @@ class SweepShadows {
         begin = gathered_.data();
         end = begin + gathered_.size();
       }
-      for (BinnedReturn* p = begin + 1; p < end; ++p) {  // insertion sort: a few dozen at most
-        const BinnedReturn r = *p;
-        BinnedReturn* q = p;
-        for (; q > begin && r < q[-1]; --q) *q = q[-1];
-        *q = r;
+      // Keys are whole integers, so any sort orders them alike. A nuScenes
+      // bin holds a few dozen returns (insertion sort); an Argoverse column of
+      // two 32-beam lidars can hold hundreds.
+      if (end - begin > 48) {
+        std::sort(begin, end);
+      } else {
+        for (BinnedReturn* p = begin + 1; p < end; ++p) {
+          const BinnedReturn r = *p;
+          BinnedReturn* q = p;
+          for (; q > begin && r < q[-1]; --q) *q = q[-1];
+          *q = r;
+        }
       }
       bool active = false;
       float start = 0, stop = 0;
