@@ -10,27 +10,33 @@
 namespace bev::raster {
 namespace {
 
-// First row whose centre z is >= z, clamped to [0, rows]. The floating
-// estimate is corrected against CenterZ itself so that the result agrees with
-// the predicate used for crossings, bit for bit.
-int FirstRowAtOrAfter(const GridSpec& spec, double z) {
-  const double estimate = std::ceil((z - spec.z_min_m) / spec.resolution_m - 0.5);
+// The first index in [0, n] whose centre is >= value, from estimate =
+// (value - min) / resolution - 0.5, where the centres pass it: 0 when
+// ceil(estimate) <= 0 (or NaN), n when ceil(estimate) >= n, else that index
+// corrected against the centres themselves, so that the result agrees with
+// the predicate used for crossings bit for bit. The two early answers are
+// tested on the estimate itself (ceil(e) > 0 iff e > 0, ceil(e) >= n iff
+// e > n - 1): baseline x86-64 has no rounding instruction, and std::ceil
+// was most of the cost of this function.
+template <typename Centre>
+int FirstCentreAtOrAfter(double estimate, int n, double value, Centre centre) {
   if (!(estimate > 0)) return 0;  // also NaN
-  if (estimate >= spec.rows) return spec.rows;
-  int row = static_cast<int>(estimate);
-  while (row > 0 && spec.CenterZ(row - 1) >= z) --row;
-  while (row < spec.rows && spec.CenterZ(row) < z) ++row;
-  return row;
+  if (estimate > n - 1) return n;
+  int index = static_cast<int>(estimate);
+  index += index < estimate;  // rounded up, estimate > 0
+  while (index > 0 && centre(index - 1) >= value) --index;
+  while (index < n && centre(index) < value) ++index;
+  return index;
+}
+
+int FirstRowAtOrAfter(const GridSpec& spec, double z) {
+  return FirstCentreAtOrAfter((z - spec.z_min_m) / spec.resolution_m - 0.5, spec.rows, z,
+                              [&](int row) { return spec.CenterZ(row); });
 }
 
 int FirstColAtOrAfter(const GridSpec& spec, double x) {
-  const double estimate = std::ceil((x - spec.x_min_m) / spec.resolution_m - 0.5);
-  if (!(estimate > 0)) return 0;
-  if (estimate >= spec.cols) return spec.cols;
-  int col = static_cast<int>(estimate);
-  while (col > 0 && spec.CenterX(col - 1) >= x) --col;
-  while (col < spec.cols && spec.CenterX(col) < x) ++col;
-  return col;
+  return FirstCentreAtOrAfter((x - spec.x_min_m) / spec.resolution_m - 0.5, spec.cols, x,
+                              [&](int col) { return spec.CenterX(col); });
 }
 
 void AddRingCrossings(const geom::Ring& ring, const GridSpec& spec,
