@@ -189,100 +189,6 @@ class Canvas {
   std::vector<Mask> masks_;  // kRoddick
 };
 
-// Which boxes the keyframe LiDAR hit: the annotation's own point count where
-// the dataset records one (nuScenes num_lidar_pts), otherwise (-1, Argoverse)
-// whether a keyframe return lies inside the box, tested in the world frame.
-// Returns are bucketed on a 2 m grid in the sweep's own frame, from their
-// floats as read (no transform per return), and a box tests only the
-// returns of the buckets that its bounding sphere, moved to the sweep's
-// frame, touches: every return inside the box lies in the sphere, and 1 cm to
-// spare covers the rounding of the bucket coordinates.
-std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
-  const std::size_t n = sample.boxes.size();
-  std::vector<bool> hit(n, false);
-  bool any_unknown = false;
-  for (std::size_t b = 0; b < n; ++b) {
-    hit[b] = sample.boxes[b].num_lidar_points > 0;
-    any_unknown |= sample.boxes[b].num_lidar_points < 0;
-  }
-  const std::vector<Eigen::Vector3f>& points = sample.sweep.points;
-  if (!any_unknown || points.empty()) return hit;
-  constexpr float kBucket = 2.0f;
-  constexpr float kPerBucket = 1.0f / kBucket;  // exact: x / 2 is x * 0.5
-  float x0 = std::numeric_limits<float>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
-  for (const Eigen::Vector3f& p : points) {
-    if (!p.allFinite()) continue;
-    x0 = std::min(x0, p.x());
-    y0 = std::min(y0, p.y());
-    x1 = std::max(x1, p.x());
-    y1 = std::max(y1, p.y());
-  }
-  if (!(x0 <= x1)) return hit;  // no finite return
-  const int cols = static_cast<int>(std::min(4096.0f, std::floor((x1 - x0) * kPerBucket) + 1));
-  const int rows = static_cast<int>(std::min(4096.0f, std::floor((y1 - y0) * kPerBucket) + 1));
-  // Each finite return's bucket once (the rest: none); then a counting sort
-  // by bucket (CSR), a run of consecutive returns in one bucket counted in a
-  // register (a sweep's returns come in scan order).
-  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
-  const std::uint32_t num_buckets = static_cast<std::uint32_t>(rows) * static_cast<std::uint32_t>(cols);
-  std::vector<std::uint32_t> bucket(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    const Eigen::Vector3f& p = points[i];
-    if (!p.allFinite()) {
-      bucket[i] = kNone;
-      continue;
-    }
-    const int c = std::clamp(static_cast<int>((p.x() - x0) * kPerBucket), 0, cols - 1);
-    const int r = std::clamp(static_cast<int>((p.y() - y0) * kPerBucket), 0, rows - 1);
-    bucket[i] = static_cast<std::uint32_t>(r * cols + c);
-  }
-  std::vector<std::uint32_t> start(static_cast<std::size_t>(num_buckets) + 1, 0);
-  std::uint32_t run_bucket = kNone, run = 0;
-  for (const std::uint32_t k : bucket) {
-    if (k != run_bucket) {
-      if (run_bucket != kNone) start[run_bucket + 1] += run;
-      run_bucket = k, run = 0;
-    }
-    ++run;
-  }
-  if (run_bucket != kNone) start[run_bucket + 1] += run;
-  for (std::size_t i = 1; i < start.size(); ++i) start[i] += start[i - 1];
-  std::vector<std::uint32_t> order(start.back());
-  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-  for (std::uint32_t i = 0; i < points.size(); ++i)
-    if (bucket[i] != kNone) order[fill[bucket[i]]++] = i;
-  const geom::Rigid3& world_from_points = sample.sweep.world_from_points;
-  const geom::Rigid3 points_from_world = world_from_points.inverse();
-  for (std::size_t b = 0; b < n; ++b) {
-    const scene::Box& box = sample.boxes[b];
-    if (box.num_lidar_points >= 0) continue;
-    const double reach =
-        0.5 * std::sqrt(box.length_m * box.length_m + box.width_m * box.width_m +
-                        box.height_m * box.height_m) + 0.01;
-    const Eigen::Vector3d centre = points_from_world * box.center_world;
-    const Eigen::Matrix3d box_from_world = box.world_from_box_rotation.transpose();
-    auto bucket_of = [](double v, float v0, int size) {
-      return static_cast<int>(std::clamp(std::floor((v - v0) / kBucket), 0.0, size - 1.0));
-    };
-    const int c0 = bucket_of(centre.x() - reach, x0, cols), c1 = bucket_of(centre.x() + reach, x0, cols);
-    const int r0 = bucket_of(centre.y() - reach, y0, rows), r1 = bucket_of(centre.y() + reach, y0, rows);
-    for (int r = r0; r <= r1 && !hit[b]; ++r)
-      for (int c = c0; c <= c1 && !hit[b]; ++c) {
-        const std::size_t cell = static_cast<std::size_t>(r) * cols + c;
-        for (std::uint32_t k = start[cell]; k < start[cell + 1]; ++k) {
-          const Eigen::Vector3d w = world_from_points * points[order[k]].cast<double>();
-          const Eigen::Vector3d local = box_from_world * (w - box.center_world);
-          if (std::abs(local.x()) <= 0.5 * box.length_m && std::abs(local.y()) <= 0.5 * box.width_m &&
-              std::abs(local.z()) <= 0.5 * box.height_m) {
-            hit[b] = true;
-            break;
-          }
-        }
-      }
-  }
-  return hit;
-}
-
 // Max-norm distance from `origin` to the farthest corner of any view: the
 // half extent an axis-aligned trace grid centred there needs to cover them.
 double HalfExtentCovering(std::span<const geom::View> views, const Eigen::Vector2d& origin) {
@@ -421,6 +327,93 @@ const raster::PreparedSplineRaster& PreparedRasters::Spline(const scene::RasterM
   std::unique_ptr<raster::PreparedSplineRaster>& spline = splines_[&map];
   if (!spline) spline = std::make_unique<raster::PreparedSplineRaster>(RasterViewOf(map));
   return *spline;
+}
+
+// Returns are tested only against the boxes on their 2 m bucket, on a grid
+// over the boxes' bounding spheres moved to the sweep's frame (one pass over
+// the returns, from their floats as read; most fall on no box's bucket):
+// every return inside a box lies in its sphere, and 1 cm to spare covers the
+// rounding of the bucket coordinates, so the answer is that of testing every
+// return against every box.
+std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
+  const std::size_t n = sample.boxes.size();
+  std::vector<bool> hit(n, false);
+  bool any_unknown = false;
+  for (std::size_t b = 0; b < n; ++b) {
+    hit[b] = sample.boxes[b].num_lidar_points > 0;
+    any_unknown |= sample.boxes[b].num_lidar_points < 0;
+  }
+  const std::vector<Eigen::Vector3f>& points = sample.sweep.points;
+  if (!any_unknown || points.empty()) return hit;
+  const geom::Rigid3& world_from_points = sample.sweep.world_from_points;
+  const geom::Rigid3 points_from_world = world_from_points.inverse();
+  struct Candidate {
+    std::size_t box;
+    Eigen::Matrix3d box_from_world;
+    double x_lo, x_hi, y_lo, y_hi;  // the bounding sphere's square, sweep frame
+  };
+  std::vector<Candidate> candidates;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+  for (std::size_t b = 0; b < n; ++b) {
+    const scene::Box& box = sample.boxes[b];
+    if (box.num_lidar_points >= 0) continue;
+    const double reach =
+        0.5 * std::sqrt(box.length_m * box.length_m + box.width_m * box.width_m +
+                        box.height_m * box.height_m) + 0.01;
+    const Eigen::Vector3d centre = points_from_world * box.center_world;
+    const Candidate c{b, box.world_from_box_rotation.transpose(), centre.x() - reach,
+                      centre.x() + reach, centre.y() - reach, centre.y() + reach};
+    if (!(c.x_lo <= c.x_hi && c.y_lo <= c.y_hi)) continue;  // NaN: holds no return
+    x0 = std::min(x0, c.x_lo), x1 = std::max(x1, c.x_hi);
+    y0 = std::min(y0, c.y_lo), y1 = std::max(y1, c.y_hi);
+    candidates.push_back(c);
+  }
+  if (candidates.empty()) return hit;
+  // Bucket of a coordinate: monotone in it, -1 off the grid (NaN too).
+  constexpr double kPerBucket = 0.5;  // 2 m
+  const double x_span = (x1 - x0) * kPerBucket, y_span = (y1 - y0) * kPerBucket;
+  const int cols = static_cast<int>(std::min(4095.0, x_span)) + 1;
+  const int rows = static_cast<int>(std::min(4095.0, y_span)) + 1;
+  auto bucket_of = [](double v, double v0, double span, int size) {
+    const double t = (v - v0) * kPerBucket;
+    return t >= 0 && t <= span ? static_cast<int>(std::min(t, size - 1.0)) : -1;
+  };
+  // Per bucket, the candidates whose square touches it (CSR).
+  std::vector<std::uint32_t> start(static_cast<std::size_t>(rows) * cols + 1, 0);
+  auto for_each_bucket = [&](const Candidate& c, auto visit) {
+    const int c0 = bucket_of(c.x_lo, x0, x_span, cols), c1 = bucket_of(c.x_hi, x0, x_span, cols);
+    const int r0 = bucket_of(c.y_lo, y0, y_span, rows), r1 = bucket_of(c.y_hi, y0, y_span, rows);
+    for (int r = r0; r <= r1; ++r)
+      for (int col = c0; col <= c1; ++col) visit(static_cast<std::size_t>(r) * cols + col);
+  };
+  for (const Candidate& c : candidates) for_each_bucket(c, [&](std::size_t k) { ++start[k + 1]; });
+  for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  std::vector<std::uint32_t> on_bucket(start.back());
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::uint32_t i = 0; i < candidates.size(); ++i)
+      for_each_bucket(candidates[i], [&](std::size_t k) { on_bucket[fill[k]++] = i; });
+  }
+  std::size_t undecided = candidates.size();
+  for (const Eigen::Vector3f& p : points) {
+    const int c = bucket_of(p.x(), x0, x_span, cols), r = bucket_of(p.y(), y0, y_span, rows);
+    if ((c | r) < 0) continue;
+    const std::size_t k = static_cast<std::size_t>(r) * cols + c;
+    for (std::uint32_t j = start[k]; j < start[k + 1]; ++j) {
+      const Candidate& candidate = candidates[on_bucket[j]];
+      if (hit[candidate.box]) continue;
+      const scene::Box& box = sample.boxes[candidate.box];
+      const Eigen::Vector3d w = world_from_points * p.cast<double>();
+      const Eigen::Vector3d local = candidate.box_from_world * (w - box.center_world);
+      if (std::abs(local.x()) <= 0.5 * box.length_m && std::abs(local.y()) <= 0.5 * box.width_m &&
+          std::abs(local.z()) <= 0.5 * box.height_m) {
+        hit[candidate.box] = true;
+        if (--undecided == 0) return hit;
+      }
+    }
+  }
+  return hit;
 }
 
 LabelStats& LabelStats::operator+=(const LabelStats& o) {

@@ -149,6 +149,13 @@ geom::View CameraViewOf(const scene::Sample& sample, int camera_index, const Gri
 geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
                         const geom::GroundGrid& grid);
 
+// Which boxes the keyframe LiDAR hit, per sample.boxes entry: the
+// annotation's own point count where the dataset records one (nuScenes
+// num_lidar_pts > 0), otherwise (-1, Argoverse) whether a keyframe return
+// lies inside the box (|local| <= half its size on every axis), the return
+// moved to the world frame in double. O(returns + boxes).
+std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample);
+
 // Labels one sample in any number of views, sharing the work the views have in
 // common (the LiDAR trace, traced far enough to cover every view given here).
 //

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <string>
@@ -422,6 +423,77 @@ TEST(LabelCameraTest, AReturnInsideTheBoxIsFoundInTheSweepsOwnFrame) {
     EXPECT_EQ((hit.at(8, 14) >> kInvalidBit) & 1, 0) << yawed;
     EXPECT_EQ((missed.at(8, 14) >> kInvalidBit) & 1, 0) << yawed;
   }
+}
+
+// The bucketed search against every return tested against every box, on a
+// busy street: 300 boxes turned every way (cars to 16 m buses, flat and
+// tall), 80 000 returns, a third of them within 15 cm of the faces of the
+// even-numbered boxes (odd ones get only the scattered returns), non-finite
+// ones among them, the sweep in a yawed, shifted, tilted frame; boxes with a
+// point count keep it.
+TEST(BoxesHitByKeyframeTest, EqualsTestingEveryReturnAgainstEveryBox) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> unit(0, 1);
+  scene::Sample sample;
+  geom::Rigid3 world_from_lidar = geom::Rigid3::Identity();
+  world_from_lidar.linear() = (Eigen::AngleAxisd(2.1, Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix();
+  world_from_lidar.translation() = Eigen::Vector3d(1234.5, -876.25, 12.0);
+  sample.sweep.world_from_points = world_from_lidar;
+  for (int b = 0; b < 300; ++b) {
+    scene::Box box;
+    box.center_world = world_from_lidar * Eigen::Vector3d(300 * unit(rng) - 150, 300 * unit(rng) - 150,
+                                                          2 * unit(rng) - 1);
+    box.world_from_box_rotation = (Eigen::AngleAxisd(7 * unit(rng), Eigen::Vector3d::UnitZ()) *
+                                   Eigen::AngleAxisd(0.2 * unit(rng), Eigen::Vector3d::UnitY()))
+                                      .toRotationMatrix();
+    box.length_m = 0.3 + 15.7 * unit(rng) * unit(rng);
+    box.width_m = 0.3 + 3 * unit(rng);
+    box.height_m = 0.2 + 4 * unit(rng);
+    box.num_lidar_points = b % 10 == 0 ? 3 : b % 10 == 1 ? 0 : -1;
+    sample.boxes.push_back(box);
+  }
+  const geom::Rigid3 lidar_from_world = world_from_lidar.inverse();
+  for (int i = 0; i < 80000; ++i) {
+    Eigen::Vector3d p(320 * unit(rng) - 160, 320 * unit(rng) - 160, 6 * unit(rng) - 3);
+    if (i % 3 == 0) {  // near a box face: inside or just outside
+      const scene::Box& box = sample.boxes[2 * (rng() % (sample.boxes.size() / 2))];
+      const Eigen::Vector3d half(0.5 * box.length_m, 0.5 * box.width_m, 0.5 * box.height_m);
+      Eigen::Vector3d local(half.x() * (2 * unit(rng) - 1), half.y() * (2 * unit(rng) - 1),
+                            half.z() * (2 * unit(rng) - 1));
+      const int axis = static_cast<int>(rng() % 3);
+      local[axis] = (unit(rng) < 0.5 ? -1 : 1) * (half[axis] + 0.3 * unit(rng) - 0.15);
+      p = lidar_from_world * (box.center_world + box.world_from_box_rotation * local);
+    }
+    sample.sweep.points.push_back(p.cast<float>());
+  }
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  sample.sweep.points.insert(sample.sweep.points.begin() + 100,
+                             {{nan, 0, 0}, {0, nan, 0}, {0, 0, nan}, {inf, 0, 0}, {0, -inf, 0}, {0, 0, inf}});
+
+  std::vector<bool> expected(sample.boxes.size());
+  int found = 0, missed = 0;
+  for (std::size_t b = 0; b < sample.boxes.size(); ++b) {
+    const scene::Box& box = sample.boxes[b];
+    if (box.num_lidar_points >= 0) {
+      expected[b] = box.num_lidar_points > 0;
+      continue;
+    }
+    for (const Eigen::Vector3f& p : sample.sweep.points) {
+      const Eigen::Vector3d local = box.world_from_box_rotation.transpose() *
+                                    (world_from_lidar * p.cast<double>() - box.center_world);
+      if (std::abs(local.x()) <= 0.5 * box.length_m && std::abs(local.y()) <= 0.5 * box.width_m &&
+          std::abs(local.z()) <= 0.5 * box.height_m) {
+        expected[b] = true;
+        break;
+      }
+    }
+    (expected[b] ? found : missed)++;
+  }
+  EXPECT_EQ(BoxesHitByKeyframe(sample), expected);
+  EXPECT_GT(found, 100);  // both answers are common
+  EXPECT_GT(missed, 10);
 }
 
 TEST(LabelSampleTest, SharedWorkGivesTheSameLabelsAsPerCamera) {
