@@ -136,8 +136,9 @@ class Canvas {
     if (semantics_ == Semantics::kDefault) {
       const Bits value = static_cast<Bits>(layers);
       Bits* out = bits_.data();
-      for (std::size_t i = 0; i < bits_.size(); ++i)
-        if (mask.data()[i]) out[i] |= value;
+      const std::uint8_t* in = mask.data();
+      // Without a branch, so that it vectorises: raster masks are ragged.
+      for (std::size_t i = 0; i < bits_.size(); ++i) out[i] |= in[i] != 0 ? value : Bits{0};
     } else {
       ForEachBit(layers, [&](int k) {
         std::uint8_t* layer = masks_[k].data();
@@ -331,10 +332,11 @@ const raster::PreparedSplineRaster& PreparedRasters::Spline(const scene::RasterM
 
 // Returns are tested only against the boxes on their 2 m bucket, on a grid
 // over the boxes' bounding spheres moved to the sweep's frame (one pass over
-// the returns, from their floats as read; most fall on no box's bucket):
-// every return inside a box lies in its sphere, and 1 cm to spare covers the
-// rounding of the bucket coordinates, so the answer is that of testing every
-// return against every box.
+// the returns, bucketed from their floats as read; most fall on no box's
+// bucket). Every return inside a box lies in its sphere (1 cm to spare), the
+// sphere's square is widened to the floats outside it, and the bucket is
+// monotone in the coordinate, so such a return's bucket is one of the box's:
+// the answer is that of testing every return against every box.
 std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
   const std::size_t n = sample.boxes.size();
   std::vector<bool> hit(n, false);
@@ -370,20 +372,35 @@ std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
     candidates.push_back(c);
   }
   if (candidates.empty()) return hit;
-  // Bucket of a coordinate: monotone in it, -1 off the grid (NaN too).
-  constexpr double kPerBucket = 0.5;  // 2 m
-  const double x_span = (x1 - x0) * kPerBucket, y_span = (y1 - y0) * kPerBucket;
-  const int cols = static_cast<int>(std::min(4095.0, x_span)) + 1;
-  const int rows = static_cast<int>(std::min(4095.0, y_span)) + 1;
-  auto bucket_of = [](double v, double v0, double span, int size) {
-    const double t = (v - v0) * kPerBucket;
-    return t >= 0 && t <= span ? static_cast<int>(std::min(t, size - 1.0)) : -1;
+  // The grid in float, the returns' own type, widened outwards by a float
+  // step so that every box's square, and so every return in it, stays inside.
+  constexpr float kPerBucket = 0.5f;  // 2 m; exact
+  constexpr float kInfF = std::numeric_limits<float>::infinity();
+  const float fx0 = std::nextafter(static_cast<float>(x0), -kInfF);
+  const float fy0 = std::nextafter(static_cast<float>(y0), -kInfF);
+  const float x_span = (std::nextafter(static_cast<float>(x1), kInfF) - fx0) * kPerBucket;
+  const float y_span = (std::nextafter(static_cast<float>(y1), kInfF) - fy0) * kPerBucket;
+  const int cols = static_cast<int>(std::min(4095.0f, x_span)) + 1;
+  const int rows = static_cast<int>(std::min(4095.0f, y_span)) + 1;
+  const float cols_max = static_cast<float>(cols - 1), rows_max = static_cast<float>(rows - 1);
+  const std::uint32_t num_buckets = static_cast<std::uint32_t>(rows) * static_cast<std::uint32_t>(cols);
+  // Bucket of a coordinate: its offset from the grid's corner, clamped to the
+  // grid (NaN to the first bucket), monotone. A return off the grid so lands
+  // on an edge bucket, which is harmless: it lies in no box, and the exact
+  // test says so.
+  auto bucket_of = [](float v, float v0, float last) {
+    const float t = (v - v0) * kPerBucket;
+    const float above = t > 0 ? t : 0.0f;
+    return static_cast<int>(above < last ? above : last);
   };
-  // Per bucket, the candidates whose square touches it (CSR).
-  std::vector<std::uint32_t> start(static_cast<std::size_t>(rows) * cols + 1, 0);
+  // Per bucket, the candidates whose square touches it (CSR). A square's
+  // ends are widened to floats outside it first.
+  std::vector<std::uint32_t> start(static_cast<std::size_t>(num_buckets) + 1, 0);
   auto for_each_bucket = [&](const Candidate& c, auto visit) {
-    const int c0 = bucket_of(c.x_lo, x0, x_span, cols), c1 = bucket_of(c.x_hi, x0, x_span, cols);
-    const int r0 = bucket_of(c.y_lo, y0, y_span, rows), r1 = bucket_of(c.y_hi, y0, y_span, rows);
+    const int c0 = bucket_of(std::nextafter(static_cast<float>(c.x_lo), -kInfF), fx0, cols_max);
+    const int c1 = bucket_of(std::nextafter(static_cast<float>(c.x_hi), kInfF), fx0, cols_max);
+    const int r0 = bucket_of(std::nextafter(static_cast<float>(c.y_lo), -kInfF), fy0, rows_max);
+    const int r1 = bucket_of(std::nextafter(static_cast<float>(c.y_hi), kInfF), fy0, rows_max);
     for (int r = r0; r <= r1; ++r)
       for (int col = c0; col <= c1; ++col) visit(static_cast<std::size_t>(r) * cols + col);
   };
@@ -397,8 +414,7 @@ std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample) {
   }
   std::size_t undecided = candidates.size();
   for (const Eigen::Vector3f& p : points) {
-    const int c = bucket_of(p.x(), x0, x_span, cols), r = bucket_of(p.y(), y0, y_span, rows);
-    if ((c | r) < 0) continue;
+    const int c = bucket_of(p.x(), fx0, cols_max), r = bucket_of(p.y(), fy0, rows_max);
     const std::size_t k = static_cast<std::size_t>(r) * cols + c;
     for (std::uint32_t j = start[k]; j < start[k + 1]; ++j) {
       const Candidate& candidate = candidates[on_bucket[j]];
