@@ -511,6 +511,7 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
   for (const geom::View& view : views)
     sampled.push_back({view.grid, view.world_from_plane, visibility::CellPoint::kCenter});
   trace.sampled_grids = sampled;
+  trace.classify_only_sampled_rows = true;  // observed_ is read only through them
   visibility::TraceStats trace_stats;
   observed_ = visibility::TraceObservations(sweeps, trace, &trace_stats);
   stats_->points_traced += trace_stats.num_traced;

@@ -40,6 +40,62 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
   return mask;
 }
 
+// Per row of `grid` (already placed, sized), the half-open column span
+// [lo, hi) holding every cell that ForEachSampledGridCell of one of `sampled`
+// visits in that row, or lo >= hi where none does: per sampled grid, the
+// parallelogram of its cells' points (in grid cells) clipped to the row, 0.01
+// of a cell wider on every side (the walk's running sums drift from it by
+// far less), then the hull of the grids' spans.
+void SampledRowSpans(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
+                     std::vector<int>* lo, std::vector<int>* hi) {
+  const int size = grid.size;
+  lo->assign(size, size);
+  hi->assign(size, 0);
+  constexpr double kMargin = 0.01;
+  const double inv_res = 1.0 / grid.resolution_m;
+  for (const SampledGrid& g : sampled) {
+    if (g.spec.rows <= 0 || g.spec.cols <= 0) continue;
+    const double offset = g.point == CellPoint::kCenter ? 0.5 : 0.0;
+    const Eigen::Vector2d first = g.world_from_bev(
+        geom::Point2(g.spec.x_min_m + offset * g.spec.resolution_m, g.spec.z_min_m + offset * g.spec.resolution_m));
+    const Eigen::Vector2d p00((first.x() - grid.x_min_m) * inv_res, (first.y() - grid.y_min_m) * inv_res);
+    const Eigen::Vector2d along_row = g.world_from_bev.linear.col(0) * (g.spec.resolution_m * inv_res * (g.spec.cols - 1));
+    const Eigen::Vector2d along_col = g.world_from_bev.linear.col(1) * (g.spec.resolution_m * inv_res * (g.spec.rows - 1));
+    const std::array<Eigen::Vector2d, 4> corner = {p00, p00 + along_row, p00 + along_row + along_col,
+                                                   p00 + along_col};
+    double y_min = corner[0].y(), y_max = y_min;
+    for (const Eigen::Vector2d& c : corner) y_min = std::min(y_min, c.y()), y_max = std::max(y_max, c.y());
+    if (!(y_min <= y_max)) continue;  // NaN
+    const int row_begin = std::max(0, static_cast<int>(std::floor(std::max(y_min - kMargin, -1.0))));
+    const int row_end = std::min(size, static_cast<int>(std::floor(std::min(y_max + kMargin, size + 1.0))) + 1);
+    for (int row = row_begin; row < row_end; ++row) {
+      const double band_lo = row - kMargin, band_hi = row + 1 + kMargin;
+      double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
+      for (int e = 0; e < 4; ++e) {  // each edge clipped to the band
+        const Eigen::Vector2d& a = corner[e];
+        const Eigen::Vector2d& b = corner[(e + 1) % 4];
+        double t0 = 0, t1 = 1;
+        const double dy = b.y() - a.y();
+        if (dy == 0) {
+          if (a.y() < band_lo || a.y() > band_hi) continue;
+        } else {
+          double ta = (band_lo - a.y()) / dy, tb = (band_hi - a.y()) / dy;
+          if (ta > tb) std::swap(ta, tb);
+          t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+          if (t0 > t1) continue;
+        }
+        const double xa = a.x() + t0 * (b.x() - a.x()), xb = a.x() + t1 * (b.x() - a.x());
+        x_lo = std::min({x_lo, xa, xb}), x_hi = std::max({x_hi, xa, xb});
+      }
+      if (!(x_lo <= x_hi)) continue;
+      const int col_lo = static_cast<int>(std::floor(std::clamp(x_lo - kMargin, 0.0, double(size))));
+      const int col_hi = static_cast<int>(std::floor(std::clamp(x_hi + kMargin, -1.0, size - 1.0))) + 1;
+      (*lo)[row] = std::min((*lo)[row], col_lo);
+      (*hi)[row] = std::max((*hi)[row], col_hi);
+    }
+  }
+}
+
 }  // namespace
 
 namespace baseline {

@@ -142,6 +142,12 @@ struct TraceOptions {
   // straight into those masks, and ObservationGrid::observed stays empty;
   // else every cell is. The masks are the same either way. Not owned.
   std::span<const SampledGrid> sampled_grids;
+  // kShadow, when every cell is classified (see sampled_grids): only the
+  // cells of each row between the first and last that sampled_grids read
+  // (a camera rig's six grids leave about a third of the 120 m trace unread);
+  // ObservationGrid::observed is then 0 elsewhere. The masks are the same
+  // either way.
+  bool classify_only_sampled_rows = false;
 };
 
 struct TraceStats {

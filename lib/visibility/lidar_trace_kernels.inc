@@ -852,14 +852,29 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
         row_x.resize(size);
         for (int col = 0; col < size; ++col) row_x[col] = static_cast<float>(col) + 0.5f;
         const int split = FirstColumnRightOf(fox, size);
+        // Each row's cells [begin, end); the rest are never read: final
+        // (kHidden), so that earlier sweeps skip them too.
+        thread_local std::vector<int> span_begin, span_end;
+        const bool spans = options.classify_only_sampled_rows && !options.sampled_grids.empty();
+        if (spans) SampledRowSpans(*grid, options.sampled_grids, &span_begin, &span_end);
         for (int row = 0; row < size; ++row) {
           const float centre_y = static_cast<float>(row) + 0.5f;
           const bool up = centre_y - foy >= 0;
           std::uint8_t* out = state.data() + static_cast<std::size_t>(row) * size;
-          ClassifyKeyframe(key, up ? 1 : 2, row_x.data(), centre_y, split, bins_scratch.data(),
-                           out);
-          ClassifyKeyframe(key, up ? 0 : 3, row_x.data() + split, centre_y, size - split,
-                           bins_scratch.data(), out + split);
+          const int begin = spans ? span_begin[row] : 0, end = spans ? std::max(begin, span_end[row]) : size;
+          if (begin >= end) {
+            std::memset(out, kHidden, size);
+            continue;
+          }
+          std::memset(out, kHidden, begin);
+          std::memset(out + end, kHidden, size - end);
+          const int left_end = std::min(split, end), right_begin = std::max(split, begin);
+          if (begin < left_end)
+            ClassifyKeyframe(key, up ? 1 : 2, row_x.data() + begin, centre_y, left_end - begin,
+                             bins_scratch.data(), out + begin);
+          if (right_begin < end)
+            ClassifyKeyframe(key, up ? 0 : 3, row_x.data() + right_begin, centre_y, end - right_begin,
+                             bins_scratch.data(), out + right_begin);
         }
       }
       continue;

@@ -824,6 +824,69 @@ void ExpectSameTrace(std::span<const SweepView> sweeps, TraceOptions options, co
   EXPECT_EQ(baseline_stats.num_rays, fastest_stats.num_rays) << what;
 }
 
+// A camera rig's six grids (and one reaching off the trace, one sampled at
+// corners) read the same masks whether every trace cell is classified or
+// only each row's span of the cells they read; the rest then stays 0.
+TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
+  std::mt19937 rng(12);
+  const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
+  std::vector<ObstacleBox> annotated;
+  for (const StreetBox& b : street) {
+    ObstacleBox box;
+    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+    const double corners[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
+    for (int k = 0; k < 4; ++k) {
+      const double u = corners[k][0] * b.length / 2, v = corners[k][1] * b.width / 2;
+      box.footprint_world[k] = {b.cx + c * u - s * v, b.cy + s * u + c * v};
+    }
+    box.bottom_z_m = 0, box.top_z_m = b.height;
+    annotated.push_back(box);
+  }
+  std::vector<std::vector<Eigen::Vector3f>> points;
+  std::vector<SweepView> sweeps;
+  for (int i = 0; i < 3; ++i) points.push_back(StreetSweep(street, Eigen::Vector3d(-0.5 * i, 0, 1.84), 0.2, 200 + i));
+  for (int i = 0; i < 3; ++i) {
+    geom::Rigid3 world_from_sensor = geom::Rigid3::Identity();
+    world_from_sensor.linear() = Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    world_from_sensor.translation() = Eigen::Vector3d(-0.5 * i, 0, 1.84);
+    sweeps.push_back({points[i], world_from_sensor, Eigen::Vector3d::Zero()});
+  }
+  // Camera x right, z forward: world = camera + x * right + z * forward.
+  auto camera = [](double yaw, double forward_m) {
+    const Eigen::Vector2d f(std::cos(yaw), std::sin(yaw)), right(std::sin(yaw), -std::cos(yaw));
+    geom::Affine2 world_from_bev;
+    world_from_bev.linear.col(0) = right;
+    world_from_bev.linear.col(1) = f;
+    world_from_bev.translation = forward_m * f;
+    return world_from_bev;
+  };
+  std::vector<SampledGrid> grids;
+  for (double yaw_deg : {0.0, 55.0, -55.0, 110.0, -110.0, 180.0})
+    grids.push_back({GridSpec{}, camera(0.2 + yaw_deg * std::numbers::pi / 180, 1.5), CellPoint::kCenter});
+  grids.push_back({GridSpec{}, camera(1.0, 30.0), CellPoint::kCenter});  // half off the trace
+  grids.push_back({GridSpec{}, camera(-2.5, 0.5), CellPoint::kCorner});
+  TraceOptions every_cell;
+  every_cell.keyframe_boxes = annotated;
+  every_cell.sampled_grids = grids;
+  TraceOptions rows_only = every_cell;
+  rows_only.classify_only_sampled_rows = true;
+  for (const std::size_t n : {1u, 3u}) {
+    const std::span<const SweepView> used(sweeps.data(), n);
+    const ObservationGrid full = TraceObservations(used, every_cell, nullptr);
+    const ObservationGrid rows = TraceObservations(used, rows_only, nullptr);
+    ASSERT_EQ(full.sampled.size(), grids.size());
+    ASSERT_EQ(rows.sampled.size(), grids.size());
+    for (std::size_t g = 0; g < grids.size(); ++g) {
+      const Mask& a = full.sampled[g];
+      const Mask& b = rows.sampled[g];
+      EXPECT_TRUE(std::equal(a.data(), a.data() + a.size(), b.data())) << n << " sweeps, grid " << g;
+    }
+    const auto seen = [](const ObservationGrid& o) { return std::count(o.observed.begin(), o.observed.end(), 1); };
+    EXPECT_LT(seen(rows), seen(full)) << "cells no grid reads were left unclassified";
+    ExpectSameTrace(used, rows_only, "only the sampled rows");
+  }
+}
+
 TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
   if (!TraceHasAvx2Code()) GTEST_SKIP() << "this CPU has no AVX2: the trace has one code path here";
   // 150 boxes around the car, 100 of them annotated (the keyframe's boxes);
