@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <utility>
 
@@ -77,6 +78,24 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   // A NaN vertex (bad data) has no inside; skipping it also keeps the
   // crossing count of every scanline even.
   if (!AllFinite(polygon)) return;
+  // A polygon wholly a cell or more beyond the outer cell centres on one side
+  // selects no cell: its crossings lie between its vertices (to within their
+  // rounding), so every span would be empty. Map polygons beside a yawed
+  // view's grid, which its world-aligned query window returns, end here.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double x_lo = kInf, x_hi = -kInf, z_lo = kInf, z_hi = -kInf;
+  auto extend = [&](const geom::Ring& ring) {
+    for (const geom::Point2& p : ring) {
+      x_lo = std::min(x_lo, p.x()), x_hi = std::max(x_hi, p.x());
+      z_lo = std::min(z_lo, p.y()), z_hi = std::max(z_hi, p.y());
+    }
+  };
+  extend(polygon.exterior);
+  for (const geom::Ring& hole : polygon.holes) extend(hole);
+  const double res = spec.resolution_m;
+  if (x_hi < spec.CenterX(0) - res || x_lo > spec.CenterX(spec.cols - 1) + res ||
+      z_hi < spec.CenterZ(0) - res || z_lo > spec.CenterZ(spec.rows - 1) + res)
+    return;
   crossings.clear();
   AddRingCrossings(polygon.exterior, spec, &crossings);
   for (const geom::Ring& hole : polygon.holes) AddRingCrossings(hole, spec, &crossings);

@@ -150,6 +150,55 @@ TEST(FillPolygonTest, RandomStarsMatchOracle) {
   }
 }
 
+// Stars around the grid's edges, from overlapping it to a few cells clear of
+// it, some with a second ring elsewhere, possibly inside the grid while the
+// first is not (an invalid polygon: the fill's even-odd rule over all rings
+// fills it): the fill equals the even-odd oracle, also where the polygon is
+// dismissed as wholly beside the grid.
+TEST(FillPolygonTest, PolygonsBesideTheGridMatchTheEvenOddOracle) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const GridSpec spec{.x_min_m = -5, .z_min_m = -5, .resolution_m = 0.25, .rows = 40, .cols = 44};
+  auto star = [&](double cx, double cz, double r_max) {
+    Ring ring;
+    const int n = 5 + static_cast<int>(unit(rng) * 8);
+    for (int i = 0; i < n; ++i) {
+      const double a = 2 * 3.141592653589793 * i / n, r = r_max * (0.4 + 0.6 * unit(rng));
+      ring.emplace_back(cx + r * std::cos(a), cz + r * std::sin(a));
+    }
+    return ring;
+  };
+  int filled = 0, empty = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    // A point on the grid's border, pushed out by -1 .. 1.5 m (up to 6 cells).
+    const double t = unit(rng), out = 2.5 * unit(rng) - 1.0, r = 0.3 + unit(rng);
+    double cx, cz;
+    switch (trial % 4) {
+      case 0: cx = -5 - out - r, cz = -5 + 10 * t; break;
+      case 1: cx = 6 + out + r, cz = -5 + 10 * t; break;
+      case 2: cx = -5 + 11 * t, cz = -5 - out - r; break;
+      default: cx = -5 + 11 * t, cz = 5 + out + r; break;
+    }
+    Polygon2 polygon;
+    polygon.exterior = star(cx, cz, r);
+    if (trial % 3 == 0) polygon.holes.push_back(star(-5 + 11 * unit(rng), -5 + 10 * unit(rng), 0.8));
+    Mask mask(spec);
+    FillPolygon(polygon, 1, &mask);
+    Mask oracle(spec, 0);
+    for (int row = 0; row < spec.rows; ++row)
+      for (int col = 0; col < spec.cols; ++col) {
+        bool inside = InRing(polygon.exterior, spec.CenterX(col), spec.CenterZ(row));
+        for (const Ring& h : polygon.holes) inside ^= InRing(h, spec.CenterX(col), spec.CenterZ(row));
+        oracle.at(row, col) = inside;
+      }
+    ASSERT_EQ(Draw(mask), Draw(oracle));
+    (Count(mask) > 0 ? filled : empty)++;
+  }
+  EXPECT_GT(filled, 100);
+  EXPECT_GT(empty, 50);
+}
+
 // Reference-mode tests. Edges chosen axis-aligned or at 45 degrees in grid
 // units, where every scan-conversion rule agrees: the cells filled are the
 // lattice points (corners) inside or on the closed polygon.
