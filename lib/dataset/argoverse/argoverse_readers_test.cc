@@ -128,6 +128,35 @@ TEST(PlyTest, HeaderDrivesPropertyOrderAndTypes) {
   EXPECT_EQ(sweep.intensity, (std::vector<std::uint8_t>{200, 0}));
 }
 
+// x, y, z as consecutive float32s after another property (read as one run
+// per vertex); kPointsOnly leaves the other columns unread, so an intensity
+// that does not fit its type fails only kAll.
+TEST(PlyTest, ConsecutiveFloatCoordinatesAndPointsOnly) {
+  std::vector<std::uint8_t> bytes = Bytes(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty uint intensity\n"
+      "property float x\nproperty float y\nproperty float z\nproperty ushort laser_number\nend_header\n");
+  Append<std::uint32_t>(&bytes, 300);
+  Append<float>(&bytes, 1.5f);
+  Append<float>(&bytes, -2.25f);
+  Append<float>(&bytes, 0.125f);
+  Append<std::uint16_t>(&bytes, 9);
+  Append<std::uint32_t>(&bytes, 4);
+  Append<float>(&bytes, -7.0f);
+  Append<float>(&bytes, 8.5f);
+  Append<float>(&bytes, 1e-3f);
+  Append<std::uint16_t>(&bytes, 31);
+  const LidarSweep points = ParsePly(bytes, "packed.ply", PlyColumns::kPointsOnly);
+  ASSERT_EQ(points.points.size(), 2u);
+  EXPECT_EQ(points.points[0], Eigen::Vector3f(1.5f, -2.25f, 0.125f));
+  EXPECT_EQ(points.points[1], Eigen::Vector3f(-7.0f, 8.5f, 1e-3f));
+  EXPECT_TRUE(points.intensity.empty());
+  EXPECT_TRUE(points.laser_number.empty());
+  ExpectInputError([&] { ParsePly(bytes, "packed.ply"); }, {"packed.ply", "intensity"});
+  // The shuffled file's points are the same either way.
+  EXPECT_EQ(ParsePly(ShuffledPly(), "s.ply", PlyColumns::kPointsOnly).points,
+            ParsePly(ShuffledPly(), "s.ply").points);
+}
+
 TEST(PlyTest, TruncatedBodyIsInputError) {
   std::vector<std::uint8_t> bytes = ShuffledPly();
   bytes.pop_back();

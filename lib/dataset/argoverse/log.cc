@@ -214,7 +214,7 @@ scene::Sample BuildSample(const Log& log, std::int64_t lidar_timestamp_ns,
   }
 
   const fs::path ply_path = dir / "lidar" / ("PC_" + ts + ".ply");
-  LidarSweep lidar = ReadPly(ply_path);
+  LidarSweep lidar = ReadPly(ply_path, PlyColumns::kPointsOnly);
   scene::RequireSweepPoints(lidar.points.size(), ply_path);
   sample.sweep.points = std::move(lidar.points);
   sample.sweep.world_from_points = city_from_ego;

@@ -218,7 +218,8 @@ PlyHeader ParsePlyHeader(std::span<const std::uint8_t> bytes, const std::filesys
   return header;
 }
 
-LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::path& source) {
+LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::path& source,
+                    PlyColumns columns) {
   const PlyHeader header = ParsePlyHeader(bytes, source);
   const std::uint8_t* base = bytes.data() + header.vertex_data_offset;
   const std::size_t stride = header.vertex_stride_bytes;
@@ -228,9 +229,21 @@ LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::
   float* xyz = sweep.points.empty() ? nullptr : sweep.points[0].data();
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float));
   const char* axes[3] = {"x", "y", "z"};
+  const PlyProperty* found[3];
   for (int axis = 0; axis < 3; ++axis) {
-    const PlyProperty* property = header.Find(axes[axis]);
-    if (property == nullptr) throw InputError(source, "vertex", axes[axis], "missing property");
+    found[axis] = header.Find(axes[axis]);
+    if (found[axis] == nullptr) throw InputError(source, "vertex", axes[axis], "missing property");
+  }
+  const bool packed = found[0]->type == PlyType::kFloat32 && found[1]->type == PlyType::kFloat32 &&
+                      found[2]->type == PlyType::kFloat32 &&
+                      found[1]->offset_bytes == found[0]->offset_bytes + 4 &&
+                      found[2]->offset_bytes == found[0]->offset_bytes + 8;
+  if (packed) {  // x, y, z as one 12-byte run per vertex
+    const std::uint8_t* column = base + found[0]->offset_bytes;
+    for (std::size_t i = 0; i < count; ++i) std::memcpy(xyz + 3 * i, column + i * stride, 3 * sizeof(float));
+  }
+  for (int axis = 0; axis < 3 && !packed; ++axis) {
+    const PlyProperty* property = found[axis];
     // Write every third float: the columns interleave into Vector3f storage.
     const std::uint8_t* column = base + property->offset_bytes;
     switch (property->type) {
@@ -246,6 +259,7 @@ LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::
       }
     }
   }
+  if (columns == PlyColumns::kPointsOnly) return sweep;
   if (const PlyProperty* property = header.Find("intensity"))
     ExtractInteger(*property, base, stride, count, &sweep.intensity, source);
   if (const PlyProperty* property = header.Find("laser_number"))
@@ -253,10 +267,10 @@ LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::
   return sweep;
 }
 
-LidarSweep ReadPly(const std::filesystem::path& path) {
+LidarSweep ReadPly(const std::filesystem::path& path, PlyColumns columns) {
   thread_local std::vector<std::uint8_t> bytes;  // one sweep file per call on each worker
   ReadFileInto(path, &bytes);
-  return ParsePly(bytes, path);
+  return ParsePly(bytes, path, columns);
 }
 
 }  // namespace bev::dataset::argoverse

@@ -46,10 +46,18 @@ struct LidarSweep {
 // a missing end_header, or a body shorter than the header promises.
 PlyHeader ParsePlyHeader(std::span<const std::uint8_t> bytes, const std::filesystem::path& source);
 
+// Which columns ParsePly reads.
+enum class PlyColumns {
+  kAll,         // x, y, z, and intensity and laser_number where present
+  kPointsOnly,  // x, y, z: what labels use (the other columns are not checked)
+};
+
 // Header + body. x, y, z are required (any numeric type, converted to float);
-// intensity and laser_number are read when present and must fit their types.
-// Cost: one strided pass per property, O(vertices).
-LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::path& source);
-LidarSweep ReadPly(const std::filesystem::path& path);
+// intensity and laser_number are read when present (kAll) and must fit their
+// types. Cost: one strided pass per property, O(vertices); one pass for
+// x, y, z when they are consecutive float32s, as Argoverse writes them.
+LidarSweep ParsePly(std::span<const std::uint8_t> bytes, const std::filesystem::path& source,
+                    PlyColumns columns = PlyColumns::kAll);
+LidarSweep ReadPly(const std::filesystem::path& path, PlyColumns columns = PlyColumns::kAll);
 
 }  // namespace bev::dataset::argoverse
