@@ -40,8 +40,14 @@ int FirstColAtOrAfter(const GridSpec& spec, double x) {
                               [&](int col) { return spec.CenterX(col); });
 }
 
-void AddRingCrossings(const geom::Ring& ring, const GridSpec& spec,
-                      std::vector<std::pair<int, double>>* crossings) {
+// A ring edge that crosses scanlines: rows [row_begin, row_end), each at
+// x = ax + (centre z - az) * dx_dz.
+struct CrossingEdge {
+  int row_begin, row_end;
+  double ax, az, dx_dz;
+};
+
+void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<CrossingEdge>* edges) {
   const std::size_t n = ring.size();
   for (std::size_t i = 0; i < n; ++i) {
     const geom::Point2& a = ring[i];
@@ -50,12 +56,10 @@ void AddRingCrossings(const geom::Ring& ring, const GridSpec& spec,
     const double z_lo = std::min(a.y(), b.y());
     const double z_hi = std::max(a.y(), b.y());
     // Scanlines z with z_lo <= z < z_hi, i.e. (a.z <= z) != (b.z <= z).
+    const int row_begin = FirstRowAtOrAfter(spec, z_lo);
     const int row_end = FirstRowAtOrAfter(spec, z_hi);
-    const double dx_dz = (b.x() - a.x()) / (b.y() - a.y());
-    for (int row = FirstRowAtOrAfter(spec, z_lo); row < row_end; ++row) {
-      const double z = spec.CenterZ(row);
-      crossings->emplace_back(row, a.x() + (z - a.y()) * dx_dz);
-    }
+    if (row_begin < row_end)
+      edges->push_back({row_begin, row_end, a.x(), a.y(), (b.x() - a.x()) / (b.y() - a.y())});
   }
 }
 
@@ -72,7 +76,7 @@ bool AllFinite(const geom::Polygon2& polygon) {
 }  // namespace
 
 void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vector<Span>* spans) {
-  thread_local std::vector<std::pair<int, double>> crossings;
+  thread_local std::vector<CrossingEdge> edges;
   thread_local std::vector<int> row_start;
   thread_local std::vector<double> xs;
   // A NaN vertex (bad data) has no inside; skipping it also keeps the
@@ -96,24 +100,33 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   if (x_hi < spec.CenterX(0) - res || x_lo > spec.CenterX(spec.cols - 1) + res ||
       z_hi < spec.CenterZ(0) - res || z_lo > spec.CenterZ(spec.rows - 1) + res)
     return;
-  crossings.clear();
-  AddRingCrossings(polygon.exterior, spec, &crossings);
-  for (const geom::Ring& hole : polygon.holes) AddRingCrossings(hole, spec, &crossings);
-  if (crossings.empty()) return;
-  // Bucket by row (counting sort), then sort each row's few crossings: a
+  edges.clear();
+  AddRingEdges(polygon.exterior, spec, &edges);
+  for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, spec, &edges);
+  if (edges.empty()) return;
+  // Each row's crossings in a bucket (counts from the edges' row ranges, then
+  // each edge writes its crossings in place), then each row's few sorted: a
   // global sort of (row, x) pairs dominated the cost on large map polygons.
   // Only the rows the polygon crosses: most map polygons span a few rows.
-  int first_row = crossings.front().first, last_row = first_row;
-  for (const auto& [row, x] : crossings) {
-    first_row = std::min(first_row, row);
-    last_row = std::max(last_row, row);
+  int first_row = edges.front().row_begin, last_row = edges.front().row_end - 1;
+  for (const CrossingEdge& e : edges) {
+    first_row = std::min(first_row, e.row_begin);
+    last_row = std::max(last_row, e.row_end - 1);
   }
   const int num_rows = last_row - first_row + 1;
-  row_start.assign(static_cast<std::size_t>(num_rows) + 1, 0);
-  for (const auto& [row, x] : crossings) ++row_start[row - first_row + 1];
-  for (int r = 0; r < num_rows; ++r) row_start[r + 1] += row_start[r];
-  xs.resize(crossings.size());
-  for (const auto& [row, x] : crossings) xs[row_start[row - first_row]++] = x;
+  // row_start[r + 1] += 1 for every row r an edge crosses, by differences.
+  row_start.assign(static_cast<std::size_t>(num_rows) + 2, 0);
+  for (const CrossingEdge& e : edges) {
+    ++row_start[e.row_begin - first_row + 1];
+    --row_start[e.row_end - first_row + 1];
+  }
+  for (int r = 1; r <= num_rows; ++r) row_start[r] += row_start[r - 1];  // crossings of row r - 1
+  for (int r = 0; r < num_rows; ++r) row_start[r + 1] += row_start[r];  // their ends
+  xs.resize(static_cast<std::size_t>(row_start[num_rows]));
+  // Edge order within a row, as the crossings were listed before the sort.
+  for (const CrossingEdge& e : edges)
+    for (int row = e.row_begin; row < e.row_end; ++row)
+      xs[row_start[row - first_row]++] = e.ax + (spec.CenterZ(row) - e.az) * e.dx_dz;
   // row_start[r] now holds the end of row first_row + r; it begins where the
   // row before ends.
   int begin = 0;
