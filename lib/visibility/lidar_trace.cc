@@ -45,7 +45,8 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
 // visits in that row, or lo >= hi where none does: per sampled grid, the
 // parallelogram of its cells' points (in grid cells) clipped to the row, 0.01
 // of a cell wider on every side (the walk's running sums drift from it by
-// far less), then the hull of the grids' spans.
+// far less, and the clip's own rounding is of the same order), then the hull
+// of the grids' spans.
 void SampledRowSpans(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
                      std::vector<int>* lo, std::vector<int>* hi) {
   const int size = grid.size;
@@ -68,23 +69,28 @@ void SampledRowSpans(const ObservationGrid& grid, std::span<const SampledGrid> s
     if (!(y_min <= y_max)) continue;  // NaN
     const int row_begin = std::max(0, static_cast<int>(std::floor(std::max(y_min - kMargin, -1.0))));
     const int row_end = std::min(size, static_cast<int>(std::floor(std::min(y_max + kMargin, size + 1.0))) + 1);
+    // Per edge: start, run and the inverse of its rise (0 for a level edge).
+    std::array<double, 4> inv_dy, dx;
+    for (int e = 0; e < 4; ++e) {
+      const double dy = corner[(e + 1) % 4].y() - corner[e].y();
+      inv_dy[e] = dy == 0 ? 0 : 1 / dy;
+      dx[e] = corner[(e + 1) % 4].x() - corner[e].x();
+    }
     for (int row = row_begin; row < row_end; ++row) {
       const double band_lo = row - kMargin, band_hi = row + 1 + kMargin;
       double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
       for (int e = 0; e < 4; ++e) {  // each edge clipped to the band
         const Eigen::Vector2d& a = corner[e];
-        const Eigen::Vector2d& b = corner[(e + 1) % 4];
         double t0 = 0, t1 = 1;
-        const double dy = b.y() - a.y();
-        if (dy == 0) {
+        if (inv_dy[e] == 0) {
           if (a.y() < band_lo || a.y() > band_hi) continue;
         } else {
-          double ta = (band_lo - a.y()) / dy, tb = (band_hi - a.y()) / dy;
+          double ta = (band_lo - a.y()) * inv_dy[e], tb = (band_hi - a.y()) * inv_dy[e];
           if (ta > tb) std::swap(ta, tb);
           t0 = std::max(t0, ta), t1 = std::min(t1, tb);
           if (t0 > t1) continue;
         }
-        const double xa = a.x() + t0 * (b.x() - a.x()), xb = a.x() + t1 * (b.x() - a.x());
+        const double xa = a.x() + t0 * dx[e], xb = a.x() + t1 * dx[e];
         x_lo = std::min({x_lo, xa, xb}), x_hi = std::max({x_hi, xa, xb});
       }
       if (!(x_lo <= x_hi)) continue;
