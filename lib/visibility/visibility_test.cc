@@ -806,6 +806,24 @@ std::vector<Eigen::Vector3f> StreetSweep(const std::vector<StreetBox>& boxes,
   return points;
 }
 
+// The first `count` boxes of the street as the keyframe's annotations.
+std::vector<ObstacleBox> Annotated(const std::vector<StreetBox>& street, std::size_t count) {
+  std::vector<ObstacleBox> annotated;
+  for (std::size_t i = 0; i < count; ++i) {
+    const StreetBox& b = street[i];
+    ObstacleBox box;
+    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+    const double corners[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
+    for (int k = 0; k < 4; ++k) {
+      const double u = corners[k][0] * b.length / 2, v = corners[k][1] * b.width / 2;
+      box.footprint_world[k] = {b.cx + c * u - s * v, b.cy + s * u + c * v};
+    }
+    box.bottom_z_m = 0, box.top_z_m = b.height;
+    annotated.push_back(box);
+  }
+  return annotated;
+}
+
 void ExpectSameTrace(std::span<const SweepView> sweeps, TraceOptions options, const char* what) {
   options.code = TraceCode::kBaseline;
   TraceStats baseline_stats, fastest_stats;
@@ -830,18 +848,7 @@ void ExpectSameTrace(std::span<const SweepView> sweeps, TraceOptions options, co
 TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
   std::mt19937 rng(12);
   const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
-  std::vector<ObstacleBox> annotated;
-  for (const StreetBox& b : street) {
-    ObstacleBox box;
-    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
-    const double corners[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
-    for (int k = 0; k < 4; ++k) {
-      const double u = corners[k][0] * b.length / 2, v = corners[k][1] * b.width / 2;
-      box.footprint_world[k] = {b.cx + c * u - s * v, b.cy + s * u + c * v};
-    }
-    box.bottom_z_m = 0, box.top_z_m = b.height;
-    annotated.push_back(box);
-  }
+  const std::vector<ObstacleBox> annotated = Annotated(street, street.size());
   std::vector<std::vector<Eigen::Vector3f>> points;
   std::vector<SweepView> sweeps;
   for (int i = 0; i < 3; ++i) points.push_back(StreetSweep(street, Eigen::Vector3d(-0.5 * i, 0, 1.84), 0.2, 200 + i));
@@ -893,19 +900,7 @@ TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
   // the keyframe and two earlier sweeps 0.4 and 0.8 m back, yawed.
   std::mt19937 rng(11);
   const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
-  std::vector<ObstacleBox> annotated;
-  for (std::size_t i = 0; i < 100; ++i) {
-    const StreetBox& b = street[i];
-    ObstacleBox box;
-    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
-    const double corners[4][2] = {{1, 1}, {-1, 1}, {-1, -1}, {1, -1}};
-    for (int k = 0; k < 4; ++k) {
-      const double u = corners[k][0] * b.length / 2, v = corners[k][1] * b.width / 2;
-      box.footprint_world[k] = {b.cx + c * u - s * v, b.cy + s * u + c * v};
-    }
-    box.bottom_z_m = 0, box.top_z_m = b.height;
-    annotated.push_back(box);
-  }
+  const std::vector<ObstacleBox> annotated = Annotated(street, 100);
   std::vector<std::vector<Eigen::Vector3f>> points;
   std::vector<SweepView> sweeps;
   for (int i = 0; i < 3; ++i) {
