@@ -379,29 +379,32 @@ class RleDeflater {
     InitBlock();
   }
 
-  // trees.c's scan_tree: code-length frequencies of one tree's run-length
-  // coding; its guard length 0xffff after max_code stays for SendTree.
-  template <int kNodes>
-  void ScanTree(Tree<kNodes>* t) {
-    std::uint16_t* len = t->dad_or_len;
-    std::uint16_t* blfreq = bltree_.freq_or_code;
+  // trees.c's scan_tree and send_tree are one walk: the code-length codes
+  // (0-15 a length, 16 a repeat of the last, 17 and 18 runs of zeros) that
+  // run-length code a tree's lengths up to max_code, each passed to
+  // emit(code, extra_bits, extra_value). It relies on the guard length 0xffff
+  // after max_code that ScanTree sets.
+  template <typename Emit>
+  static void ForEachLengthCode(const std::uint16_t* len, int max_code, Emit emit) {
     int prevlen = -1, nextlen = len[0], count = 0;
     int max_count = 7, min_count = 4;
     if (nextlen == 0) max_count = 138, min_count = 3;
-    len[t->max_code + 1] = 0xffff;
-    for (int n = 0; n <= t->max_code; ++n) {
+    for (int n = 0; n <= max_code; ++n) {
       const int curlen = nextlen;
       nextlen = len[n + 1];
       if (++count < max_count && curlen == nextlen) continue;
       if (count < min_count) {
-        blfreq[curlen] = static_cast<std::uint16_t>(blfreq[curlen] + count);
+        for (int k = 0; k < count; ++k) emit(curlen, 0, 0);
       } else if (curlen != 0) {
-        if (curlen != prevlen) ++blfreq[curlen];
-        ++blfreq[kRep3To6];
+        if (curlen != prevlen) {
+          emit(curlen, 0, 0);
+          --count;
+        }
+        emit(kRep3To6, 2, count - 3);
       } else if (count <= 10) {
-        ++blfreq[kRepZero3To10];
+        emit(kRepZero3To10, 3, count - 3);
       } else {
-        ++blfreq[kRepZero11To138];
+        emit(kRepZero11To138, 7, count - 11);
       }
       count = 0;
       prevlen = curlen;
@@ -411,43 +414,24 @@ class RleDeflater {
     }
   }
 
+  // The code-length code frequencies of one tree (scan_tree); sets the guard.
+  template <int kNodes>
+  void ScanTree(Tree<kNodes>* t) {
+    t->dad_or_len[t->max_code + 1] = 0xffff;
+    std::uint16_t* blfreq = bltree_.freq_or_code;
+    ForEachLengthCode(t->dad_or_len, t->max_code, [blfreq](int code, int, int) { ++blfreq[code]; });
+  }
+
+  // One tree's lengths in the code-length codes (send_tree).
   template <int kNodes>
   void SendTree(const Tree<kNodes>& t, int max_code) {
-    const std::uint16_t* len = t.dad_or_len;
     const std::uint16_t* blcode = bltree_.freq_or_code;
     const std::uint16_t* bllen = bltree_.dad_or_len;
-    auto send = [&](int c) { bits_.Put(blcode[c], bllen[c]); };
-    int prevlen = -1, nextlen = len[0], count = 0;
-    int max_count = 7, min_count = 4;
-    if (nextlen == 0) max_count = 138, min_count = 3;
-    for (int n = 0; n <= max_code; ++n) {
-      const int curlen = nextlen;
-      nextlen = len[n + 1];
-      if (++count < max_count && curlen == nextlen) continue;
-      if (count < min_count) {
-        do send(curlen);
-        while (--count != 0);
-      } else if (curlen != 0) {
-        if (curlen != prevlen) {
-          send(curlen);
-          --count;
-        }
-        send(kRep3To6);
-        bits_.Put(static_cast<unsigned>(count - 3), 2);
-      } else if (count <= 10) {
-        send(kRepZero3To10);
-        bits_.Put(static_cast<unsigned>(count - 3), 3);
-      } else {
-        send(kRepZero11To138);
-        bits_.Put(static_cast<unsigned>(count - 11), 7);
-      }
+    ForEachLengthCode(t.dad_or_len, max_code, [&](int code, int extra_bits, int extra) {
+      bits_.Put(blcode[code], bllen[code]);
+      bits_.Put(static_cast<unsigned>(extra), extra_bits);
       bits_.Flush();
-      count = 0;
-      prevlen = curlen;
-      if (nextlen == 0) max_count = 138, min_count = 3;
-      else if (curlen == nextlen) max_count = 6, min_count = 3;
-      else max_count = 7, min_count = 4;
-    }
+    });
   }
 
   int BuildBitLengthTree() {
