@@ -6,6 +6,11 @@
 #include <bit>
 #include <cstring>
 #include <limits>
+#include <type_traits>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #include "core/check.h"
 
@@ -102,9 +107,62 @@ void SampledRowSpans(const ObservationGrid& grid, std::span<const SampledGrid> s
   }
 }
 
+// Cell states of the shadow rule.
+constexpr std::uint8_t kUndecided = 0;
+constexpr std::uint8_t kSeen = 1;
+constexpr std::uint8_t kHidden = 2;  // by the keyframe: no earlier sweep may undo it
+// Added to a state by the keyframe's cell loop: the bin has more hidden
+// ranges than its first, still to be tested.
+constexpr std::uint8_t kMoreRanges = 4;
+
+// A cell centre's y: per cell, or one for a row.
+inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k]; }
+inline float CentreY(float centre_y, std::size_t) { return centre_y; }
+
+// Per azimuth bin: its first hidden range [start2, end2) (squared cells) and
+// the state of a cell outside it (kSeen or kUndecided, plus kMoreRanges).
+struct FirstRanges {
+  const float* start2;
+  const float* end2;
+  const std::int32_t* outside;
+};
+
+// The trace's one per-cell loop that the compiler does not vectorise by
+// itself (its loads are indexed by bin): n cells with centres (centre_x[k],
+// CentreY(centre_y, k)) in grid cells and bins[k], against their bin's first
+// hidden range, from the sensor at (fox, foy): kHidden inside it, else the
+// bin's `outside` state, into out[k]. Returns the OR of the states. Written
+// out for each instruction set; every version does the same IEEE operations
+// and compares (no FMA), so all give the same bits.
+template <typename CentreYs>
+std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float foy,
+                                    const float* centre_x, CentreYs centre_y, std::size_t n,
+                                    const int* bins, std::uint8_t* out) {
+  std::int32_t any = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
+    const float range2 = dx * dx + dy * dy;
+    const int b = bins[k];
+    // Selected with masks: as a branch, it mispredicts at every shadow's edge.
+    const std::int32_t hidden =
+        -static_cast<std::int32_t>((range2 >= first.start2[b]) & (range2 < first.end2[b]));
+    const std::int32_t state = (first.outside[b] & ~hidden) | (kHidden & hidden);
+    any |= state;
+    out[k] = static_cast<std::uint8_t>(state);
+  }
+  return any;
+}
+
 }  // namespace
 
 namespace baseline {
+namespace {
+template <typename CentreYs>
+std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
+                              CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
+  return FirstRangeStatesScalar(first, fox, foy, centre_x, centre_y, n, bins, out);
+}
+}  // namespace
 #include "visibility/lidar_trace_kernels.inc"
 }  // namespace baseline
 
@@ -117,6 +175,43 @@ namespace baseline {
 #pragma GCC target("avx2")
 #endif
 namespace avx2 {
+namespace {
+// Eight cells a step: the bins' ranges and states gathered, the states
+// narrowed to bytes.
+template <typename CentreYs>
+std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
+                              CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
+  const __m256 origin_x = _mm256_set1_ps(fox);
+  const __m256i hidden_state = _mm256_set1_epi32(kHidden);
+  __m256i any = _mm256_setzero_si256();
+  std::size_t k = 0;
+  for (; k + 8 <= n; k += 8) {
+    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + k), origin_x);
+    __m256 dy;
+    if constexpr (std::is_same_v<CentreYs, float>)
+      dy = _mm256_set1_ps(centre_y - foy);
+    else
+      dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
+    const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bins + k));
+    const __m256 hidden = _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_i32gather_ps(first.start2, b, 4), _CMP_GE_OQ),
+                                        _mm256_cmp_ps(range2, _mm256_i32gather_ps(first.end2, b, 4), _CMP_LT_OQ));
+    const __m256i outside = _mm256_i32gather_epi32(reinterpret_cast<const int*>(first.outside), b, 4);
+    const __m256i state = _mm256_blendv_epi8(outside, hidden_state, _mm256_castps_si256(hidden));
+    any = _mm256_or_si256(any, state);
+    // States are 0..7: two unsigned-saturating packs keep them.
+    const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(state), _mm256_extracti128_si256(state, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(out + k), _mm_packus_epi16(words, words));
+  }
+  const __m128i any4 = _mm_or_si128(_mm256_castsi256_si128(any), _mm256_extracti128_si256(any, 1));
+  const __m128i any2 = _mm_or_si128(any4, _mm_unpackhi_epi64(any4, any4));
+  const std::int32_t lanes = _mm_cvtsi128_si32(_mm_or_si128(any2, _mm_srli_epi64(any2, 32)));
+  if constexpr (std::is_same_v<CentreYs, float>)
+    return lanes | FirstRangeStatesScalar(first, fox, foy, centre_x + k, centre_y, n - k, bins + k, out + k);
+  else
+    return lanes | FirstRangeStatesScalar(first, fox, foy, centre_x + k, centre_y + k, n - k, bins + k, out + k);
+}
+}  // namespace
 #include "visibility/lidar_trace_kernels.inc"
 }  // namespace avx2
 #if defined(__clang__)

@@ -231,10 +231,8 @@ std::size_t UniteIntervals(std::span<ShadowInterval> w) {
   return merged + 1;
 }
 
-// Cell states of the shadow rule.
-constexpr std::uint8_t kUndecided = 0;
-constexpr std::uint8_t kSeen = 1;
-constexpr std::uint8_t kHidden = 2;  // by the keyframe: no earlier sweep may undo it
+// Added to a state by the keyframe's cell loop: the bin has more hidden
+// ranges than its first, still to be tested.
 
 // A bin's hidden ranges: disjoint, by start, the first inline (most bins
 // have at most one; none: start2 = end2 = 0), the rest at [more_begin,
@@ -715,13 +713,34 @@ class KeyframeProfiles {
       more_.insert(more_.end(), window_.begin() + 1, window_.begin() + n);
       p.more_end = static_cast<int>(more_.size());
     }
+    SplitFields();
   }
   // Raw arrays for the cell loop: its uint8 stores may alias anything, so
   // members would be reloaded per cell.
   const Profile* profiles() const { return profiles_.data(); }
   const ShadowInterval* intervals() const { return more_.data(); }
+  // The profiles as the cell loop reads them, one array per field (set by
+  // Finish), so that it loads without branches and vectorises: each bin's
+  // first hidden range, and its state outside it (kSeen or kUndecided), with
+  // kMoreRanges added when the bin has more.
+  const float* first_start2() const { return start2_.data(); }
+  const float* first_end2() const { return end2_.data(); }
+  const std::int32_t* outside() const { return outside_.data(); }
 
  private:
+  void SplitFields() {
+    const std::size_t n = profiles_.size();
+    start2_.resize(n);
+    end2_.resize(n);
+    outside_.resize(n);
+    for (std::size_t b = 0; b < n; ++b) {
+      const Profile& p = profiles_[b];
+      start2_[b] = p.start2;
+      end2_[b] = p.end2;
+      outside_[b] = (p.known ? kSeen : kUndecided) | (p.more_begin < p.more_end ? kMoreRanges : 0);
+    }
+  }
+
   struct Spilled {
     int bin;
     ShadowInterval interval;
@@ -729,6 +748,8 @@ class KeyframeProfiles {
   std::vector<Profile> profiles_;
   std::vector<Spilled> spilled_;
   std::vector<ShadowInterval> more_, window_;
+  std::vector<float> start2_, end2_;
+  std::vector<std::int32_t> outside_;
 };
 
 // The keyframe's sweep, classified: its hidden ranges and the azimuth bins
@@ -736,13 +757,12 @@ class KeyframeProfiles {
 struct KeyframeShadows {
   const Profile* profiles;
   const ShadowInterval* intervals;
+  const float* first_start2;  // KeyframeProfiles' arrays
+  const float* first_end2;
+  const std::int32_t* outside;
   float origin_x, origin_y;  // cells
   int per_quadrant;
 };
-
-// A cell centre's y: per cell, or one for a row.
-inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k]; }
-inline float CentreY(float centre_y, std::size_t) { return centre_y; }
 
 // The keyframe's state of n cells with centres (centre_x[k], CentreY(centre_y, k))
 // in grid cells into out[k]; bins: scratch of n. All in bin quadrant
@@ -775,19 +795,21 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
       bins[k] = AzimuthBins::OfFinite(centre_x[k] - fox, CentreY(centre_y, k) - foy, per_quadrant,
                                       per_quadrant_f);
   }
-  // Branch-free but for bins with a second hidden range.
+  // Against each bin's first hidden range (FirstRangeStates, lidar_trace.cc);
+  // then the few cells outside it whose bin has more.
+  const FirstRanges first{key.first_start2, key.first_end2, key.outside};
+  if ((FirstRangeStates(first, fox, foy, centre_x, centre_y, n, bins, out) & kMoreRanges) == 0) return;
   const Profile* profiles = key.profiles;
   const ShadowInterval* intervals = key.intervals;
   for (std::size_t k = 0; k < n; ++k) {
+    if ((out[k] & kMoreRanges) == 0) continue;
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
     const Profile& p = profiles[bins[k]];
-    bool hidden = (range2 >= p.start2) & (range2 < p.end2);
-    if (p.more_begin < p.more_end) [[unlikely]]
-      for (int i = p.more_begin; i < p.more_end; ++i)
-        hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
-    const std::uint8_t seen_or_not = p.known ? kSeen : kUndecided;
-    out[k] = hidden ? kHidden : seen_or_not;
+    bool hidden = false;
+    for (int i = p.more_begin; i < p.more_end; ++i)
+      hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
+    out[k] = hidden ? kHidden : static_cast<std::uint8_t>(out[k] & ~kMoreRanges);
   }
 }
 
@@ -840,8 +862,8 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz,
                   [](int b, const ShadowInterval& interval) { keyframe.Add(b, interval); });
       keyframe.Finish();
-      const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), fox, foy,
-                                bins.per_quadrant()};
+      const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), keyframe.first_start2(),
+                                keyframe.first_end2(), keyframe.outside(), fox, foy, bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
         for (std::size_t k = 0; k < num_states; k += kChunk)  // each cell in its own quadrant
