@@ -30,11 +30,9 @@
 namespace bev::visibility {
 namespace {
 
-// ObservedMask without its check. Compiled once, for the baseline, also
-// when the AVX2 trace calls it: its walk is a chain of additions that AVX2
-// does not shorten, and it measured slower in the AVX2 region
-// (BM_ObservedMaskPerCamera 36 -> 40 us, measured before the walk
-// interleaved rows).
+// ObservedMask without its check, for the baseline. (The same code compiled
+// for AVX2 measured slower, BM_ObservedMaskPerCamera 36 -> 40 us before the
+// walk interleaved rows; the AVX2 trace has its own, avx2::ReadObserved.)
 Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point) {
   Mask mask(spec, 0);
@@ -176,6 +174,56 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
 #endif
 namespace avx2 {
 namespace {
+// ReadObserved's four-row step (ForEachSampledGridCell): the four rows'
+// sums side by side in two registers, the same additions and truncations
+// lane by lane, and the cells' indices computed four at a time; only the
+// loads and stores stay scalar (AVX2's gathers measured slower).
+struct IndexFourRows {
+  const std::uint8_t* observed;
+  int size;
+  std::uint8_t* out;
+
+  template <typename Visit>
+  void operator()(std::array<SampledRowWalk, 4>& rows, int cols, double dgx, double dgy,
+                  Visit&) const {
+    __m256d gx = _mm256_setr_pd(rows[0].gx, rows[1].gx, rows[2].gx, rows[3].gx);
+    __m256d gy = _mm256_setr_pd(rows[0].gy, rows[1].gy, rows[2].gy, rows[3].gy);
+    const __m256d step_x = _mm256_set1_pd(dgx), step_y = _mm256_set1_pd(dgy);
+    const __m128i stride = _mm_set1_epi32(size);
+    std::uint8_t* const out0 = out + rows[0].row_start;
+    std::uint8_t* const out1 = out + rows[1].row_start;
+    std::uint8_t* const out2 = out + rows[2].row_start;
+    std::uint8_t* const out3 = out + rows[3].row_start;
+    alignas(16) std::int32_t index[4];
+    for (int col = 0; col < cols; ++col) {
+      _mm_store_si128(reinterpret_cast<__m128i*>(index),
+                      _mm_add_epi32(_mm_mullo_epi32(_mm256_cvttpd_epi32(gy), stride), _mm256_cvttpd_epi32(gx)));
+      gx = _mm256_add_pd(gx, step_x);
+      gy = _mm256_add_pd(gy, step_y);
+      out0[col] = observed[index[0]];
+      out1[col] = observed[index[1]];
+      out2[col] = observed[index[2]];
+      out3[col] = observed[index[3]];
+    }
+  }
+};
+
+// The baseline's ReadObserved, its four-row steps as IndexFourRows.
+Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
+                  const geom::Affine2& world_from_bev, CellPoint point) {
+  Mask mask(spec, 0);
+  const std::uint8_t* observed = grid.observed.data();
+  std::uint8_t* out = mask.data();
+  const std::size_t size = static_cast<std::size_t>(grid.size);
+  ForEachSampledGridCell(
+      grid, spec, world_from_bev, point,
+      [out, observed, size](std::size_t index, int col, int row) {
+        out[index] = observed[static_cast<std::size_t>(row) * size + static_cast<std::size_t>(col)];
+      },
+      IndexFourRows{observed, grid.size, out});
+  return mask;
+}
+
 // Eight cells a step: the bins' ranges and states gathered, the states
 // narrowed to bytes.
 template <typename CentreYs>
@@ -247,6 +295,9 @@ ObservationGrid TraceObservations(std::span<const SweepView> sweeps, const Trace
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point) {
   BEV_CHECK(grid.observed.size() == static_cast<std::size_t>(grid.size) * grid.size);
+#if defined(BEV_TRACE_HAS_AVX2)
+  if (TraceHasAvx2Code()) return avx2::ReadObserved(grid, spec, world_from_bev, point);
+#endif
   return ReadObserved(grid, spec, world_from_bev, point);
 }
 

@@ -230,15 +230,39 @@ void TraceRay(double from_x, double from_y, double to_x, double to_y, int size, 
 Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point);
 
+// One row of ForEachSampledGridCell's walk: its first cell's point in
+// `grid` cells, and where the row starts in the sampled grid (row-major).
+struct SampledRowWalk {
+  double gx, gy;
+  std::size_t row_start;
+};
+
+// The default of ForEachSampledGridCell's four-row step: the four rows' cells
+// interleaved, column by column.
+struct InterleaveFourRows {
+  template <typename Visit>
+  void operator()(std::array<SampledRowWalk, 4>& rows, int cols, double dgx, double dgy,
+                  Visit& visit) const {
+    for (int col = 0; col < cols; ++col)
+      for (SampledRowWalk& r : rows) {
+        visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
+        r.gx += dgx, r.gy += dgy;
+      }
+  }
+};
+
 // Calls visit(index, col, row) for every cell of `spec` (row-major index)
 // whose point (centre or lower corner), mapped to the world through
 // world_from_bev, lies in `grid`: (col, row) = the cell of `grid` it falls in.
 // ObservedMask's walk, shared with the trace (sampled_grids) so both pick the
 // same cells. Row by row, but up to four consecutive rows lying wholly
-// inside are walked together, their cells interleaved.
-template <typename Visit>
+// inside are walked together by four_rows(rows, cols, dgx, dgy, visit),
+// which must visit what walking each row alone would: from r.gx, r.gy, add
+// dgx, dgy per column, visit (int) of each sum, in that order.
+template <typename Visit, typename FourRows = InterleaveFourRows>
 void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
-                            const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
+                            const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit,
+                            FourRows&& four_rows = {}) {
   const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
   const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
   const double inv_res = 1.0 / grid.resolution_m;
@@ -246,16 +270,12 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
   const double dgy = step_col.y() * inv_res;
   // A row is walked incrementally in world coordinates (grid cells) from its
   // first cell.
-  struct RowWalk {
-    double gx, gy;
-    std::size_t row_start;
-  };
   auto start_row = [&](int row) {
     const double z = spec.z_min_m + (row + offset) * spec.resolution_m;
     const double x0 = spec.x_min_m + offset * spec.resolution_m;
     const Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
-    return RowWalk{(w.x() - grid.x_min_m) * inv_res, (w.y() - grid.y_min_m) * inv_res,
-                   static_cast<std::size_t>(row) * spec.cols};
+    return SampledRowWalk{(w.x() - grid.x_min_m) * inv_res, (w.y() - grid.y_min_m) * inv_res,
+                          static_cast<std::size_t>(row) * spec.cols};
   };
   // A row whose ends lie inside, with a margin, lies inside: the running
   // sums are monotone, and drift from gx + col * dgx by under one rounding
@@ -263,7 +283,7 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
   const double size = grid.size;
   const double margin = (spec.cols + 4.0) * size * 0x1p-52;
   const double last = spec.cols - 1.0;
-  auto wholly_inside = [&](const RowWalk& r) {
+  auto wholly_inside = [&](const SampledRowWalk& r) {
     const double end_x = r.gx + last * dgx, end_y = r.gy + last * dgy;
     return std::min(r.gx, end_x) >= margin && std::max(r.gx, end_x) < size - margin &&
            std::min(r.gy, end_y) >= margin && std::max(r.gy, end_y) < size - margin;
@@ -271,18 +291,14 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
   // Each row's running sums are one chain of dependent additions, bound by
   // their latency: four rows side by side are four chains the CPU overlaps.
   // Each row still takes the same additions in the same order.
-  std::array<RowWalk, 4> together;
+  std::array<SampledRowWalk, 4> together;
   int num_together = 0;
   auto walk_together = [&] {
     if (num_together == 4) {
-      for (int col = 0; col < spec.cols; ++col)
-        for (RowWalk& r : together) {
-          visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
-          r.gx += dgx, r.gy += dgy;
-        }
+      four_rows(together, spec.cols, dgx, dgy, visit);
     } else {
       for (int k = 0; k < num_together; ++k) {
-        RowWalk& r = together[k];
+        SampledRowWalk& r = together[k];
         for (int col = 0; col < spec.cols; ++col, r.gx += dgx, r.gy += dgy)
           visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
       }
@@ -290,7 +306,7 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
     num_together = 0;
   };
   for (int row = 0; row < spec.rows; ++row) {
-    RowWalk r = start_row(row);
+    SampledRowWalk r = start_row(row);
     if (wholly_inside(r)) {
       together[num_together++] = r;
       if (num_together == 4) walk_together();
