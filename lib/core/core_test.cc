@@ -76,7 +76,7 @@ TEST(InputErrorTest, MessageNamesFileRecordAndField) {
 
 TEST(FilesTest, AtomicWriteReplacesAndLeavesNoTemp) {
   const std::filesystem::path dir = testing::MakeTempDir("files");
-  const std::filesystem::path file = dir / "sub" / "a.txt";
+  const std::filesystem::path file = dir / "sub" / "deeper" / "a.txt";  // both created
   WriteFileAtomic(file, std::string_view("first"));
   WriteFileAtomic(file, std::string_view("second"));
   EXPECT_EQ(ReadFileText(file), "second");
@@ -86,6 +86,18 @@ TEST(FilesTest, AtomicWriteReplacesAndLeavesNoTemp) {
     EXPECT_FALSE(IsAtomicTempName(entry.path()));
   }
   EXPECT_EQ(entries, 1);
+}
+
+TEST(FilesTest, AtomicWriteUnderAFileFailsNamingThePath) {
+  const std::filesystem::path dir = testing::MakeTempDir("files-under-file");
+  WriteFileAtomic(dir / "plain", std::string_view("x"));
+  try {
+    WriteFileAtomic(dir / "plain" / "a.txt", std::string_view("y"));
+    FAIL();
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find((dir / "plain").string()), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(ReadFileText(dir / "plain"), "x");
 }
 
 TEST(FilesTest, MissingFileIsAnInputErrorNamingIt) {

@@ -136,7 +136,10 @@ std::string ReadFileText(const std::filesystem::path& path) {
   return std::string(bytes.begin(), bytes.end());
 }
 
-int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* temp) {
+namespace {
+
+// CreateTempFileFor's open: the descriptor, or -1 with errno set.
+int OpenTempFile(const std::filesystem::path& path, std::filesystem::path* temp) {
   static std::atomic<std::uint64_t> counter{0};
   // Unpredictable per process, so nobody can plant a file at the next name;
   // O_EXCL | O_NOFOLLOW refuses one that is there anyway (we then try another).
@@ -149,17 +152,36 @@ int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* 
             std::to_string(salt ^ (counter.fetch_add(1) * 0x9E3779B97F4A7C15ull));
     const int fd =
         ::open(temp->c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
-    if (fd >= 0) return fd;
-    if (errno != EEXIST && errno != ELOOP) throw IoError(*temp, "cannot create");
+    if (fd >= 0 || (errno != EEXIST && errno != ELOOP)) return fd;
   }
-  throw IoError(*temp, "cannot create (every temp name taken)");
+  errno = EEXIST;
+  return -1;
+}
+
+[[noreturn]] void ThrowTempFileError(const std::filesystem::path& temp) {
+  if (errno == EEXIST) throw IoError(temp, "cannot create (every temp name taken)");
+  throw IoError(temp, "cannot create");
+}
+
+}  // namespace
+
+int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* temp) {
+  const int fd = OpenTempFile(path, temp);
+  if (fd < 0) ThrowTempFileError(*temp);
+  return fd;
 }
 
 void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                      Durability durability) {
-  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
   std::filesystem::path temp;
-  const int fd = CreateTempFileFor(path, &temp);
+  // Most writes go to a directory that exists: it is created only when the
+  // temp file cannot be (a stat per file cost more than the file's write).
+  int fd = OpenTempFile(path, &temp);
+  if (fd < 0 && errno == ENOENT && path.has_parent_path()) {
+    std::filesystem::create_directories(path.parent_path());
+    fd = OpenTempFile(path, &temp);
+  }
+  if (fd < 0) ThrowTempFileError(temp);
   std::size_t written = 0;
   while (written < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
