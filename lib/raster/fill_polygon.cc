@@ -49,17 +49,20 @@ struct CrossingEdge {
 
 void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<CrossingEdge>* edges) {
   const std::size_t n = ring.size();
+  if (n == 0) return;
+  // Each vertex's first scanline at or after it, once: both its edges use it.
+  const int first_row = FirstRowAtOrAfter(spec, ring[0].y());
+  int row_a = first_row;
   for (std::size_t i = 0; i < n; ++i) {
     const geom::Point2& a = ring[i];
     const geom::Point2& b = ring[(i + 1) % n];
-    if (a.y() == b.y()) continue;  // horizontal: never crosses a half-open scanline
-    const double z_lo = std::min(a.y(), b.y());
-    const double z_hi = std::max(a.y(), b.y());
-    // Scanlines z with z_lo <= z < z_hi, i.e. (a.z <= z) != (b.z <= z).
-    const int row_begin = FirstRowAtOrAfter(spec, z_lo);
-    const int row_end = FirstRowAtOrAfter(spec, z_hi);
-    if (row_begin < row_end)
+    const int row_b = i + 1 < n ? FirstRowAtOrAfter(spec, b.y()) : first_row;
+    // Scanlines z with min <= z < max of the ends, i.e. (a.z <= z) != (b.z <= z);
+    // none for a horizontal edge.
+    const int row_begin = std::min(row_a, row_b), row_end = std::max(row_a, row_b);
+    if (a.y() != b.y() && row_begin < row_end)
       edges->push_back({row_begin, row_end, a.x(), a.y(), (b.x() - a.x()) / (b.y() - a.y())});
+    row_a = row_b;
   }
 }
 
@@ -132,7 +135,11 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   int begin = 0;
   for (int r = 0; r < num_rows; ++r) {
     const int end = row_start[r];
-    std::sort(xs.begin() + begin, xs.begin() + end);
+    if (end - begin == 2) {  // most rows: std::sort's call costs more than the one swap
+      if (xs[begin + 1] < xs[begin]) std::swap(xs[begin], xs[begin + 1]);
+    } else {
+      std::sort(xs.begin() + begin, xs.begin() + end);
+    }
     // Every closed ring crosses a scanline an even number of times, so pairs
     // within one row are (enter, exit) by the even-odd rule.
     BEV_CHECK((end - begin) % 2 == 0);
