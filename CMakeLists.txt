@@ -52,6 +52,20 @@ pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)
 pkg_check_modules(ARCHIVE REQUIRED IMPORTED_TARGET libarchive)
+# libarchive is loaded with dlopen when shards are written or read
+# (records/libarchive_api.h), not linked: its soname, from the library the
+# development symlink names (libarchive.so -> libarchive.so.13.6.2).
+find_library(ARCHIVE_LIB archive HINTS ${ARCHIVE_LIBRARY_DIRS} REQUIRED)
+file(REAL_PATH ${ARCHIVE_LIB} ARCHIVE_LIB_FILE)
+get_filename_component(ARCHIVE_LIB_NAME ${ARCHIVE_LIB_FILE} NAME)
+if(NOT ARCHIVE_LIB_NAME MATCHES "^(libarchive\\.so\\.[0-9]+)")
+  message(FATAL_ERROR "cannot tell libarchive's soname from ${ARCHIVE_LIB_FILE}")
+endif()
+set(BEV_LIBARCHIVE_SONAME ${CMAKE_MATCH_1})
+add_library(bev_libarchive_headers INTERFACE)
+target_include_directories(bev_libarchive_headers SYSTEM INTERFACE ${ARCHIVE_INCLUDE_DIRS})
+target_compile_definitions(bev_libarchive_headers INTERFACE BEV_LIBARCHIVE_SONAME="${BEV_LIBARCHIVE_SONAME}")
+target_link_libraries(bev_libarchive_headers INTERFACE ${CMAKE_DL_LIBS})
 # Debian splits OpenCV into per-module -dev packages; only libopencv-dev ships the
 # CMake config, and it drags in every module. We need core + imgproc only.
 find_library(OPENCV_CORE_LIB opencv_core REQUIRED)

@@ -85,7 +85,7 @@ set_source_files_properties(visibility/lidar_trace.cc PROPERTIES COMPILE_OPTIONS
 bev_module(dataset    DEPS bev_scene bev_imageio PRIVATE_DEPS simdjson::simdjson nlohmann_json::nlohmann_json GEOS::geos_c Threads::Threads)
 bev_module(synth      DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS nlohmann_json::nlohmann_json GEOS::geos_c)
 bev_module(labels     DEPS bev_scene bev_raster bev_visibility)
-bev_module(records    DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS PkgConfig::ARCHIVE nlohmann_json::nlohmann_json)
+bev_module(records    DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS bev_libarchive_headers nlohmann_json::nlohmann_json)
 bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json)
 bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json Threads::Threads)
 bev_module(fuse       DEPS bev_core bev_geom)

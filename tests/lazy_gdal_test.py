@@ -7,7 +7,9 @@ ld.so prints every shared object it loads, at start-up or by dlopen. Checked:
 - `fuse` loads the module and libgdal, and its map is written;
 - a missing or unloadable module (BEV_GDAL_MODULE) fails `fuse` and `view MAP.tif`
   with a message naming the file and saying it is an installation problem, exit 1,
-  and no map; a labelling run does not notice it."""
+  and no map; a labelling run does not notice it.
+libarchive likewise (records/libarchive_api.h): not linked, not loaded by `--version`
+or `synth`, loaded by a run that writes tar shards."""
 import os
 import pathlib
 import subprocess
@@ -49,7 +51,8 @@ def gdal_objects(files):
 def main():
     ldd = subprocess.run(["ldd", BINARY], capture_output=True, text=True, check=True).stdout
     assert "libgdal" not in ldd, ldd
-    print(f"ldd: {len(ldd.splitlines())} shared objects, no libgdal")
+    assert "libarchive" not in ldd, ldd
+    print(f"ldd: {len(ldd.splitlines())} shared objects, no libgdal, no libarchive")
 
     version = loaded_objects(["--version"])
     assert not gdal_objects(version), gdal_objects(version)
@@ -62,6 +65,9 @@ def main():
                       "--format", "shards", "--quiet"]
         generate = loaded_objects([*label_args, "--out", tmp / "ego"])
         assert not gdal_objects(synth) and not gdal_objects(generate), (gdal_objects(synth), gdal_objects(generate))
+        archive = lambda files: sorted(f for f in files if f.startswith("libarchive"))  # noqa: E731
+        assert not archive(version) and not archive(synth), (archive(version), archive(synth))
+        assert len(archive(generate)) == 1, archive(generate)  # it wrote shards: libarchive.so.<soname>
         print(f"--version, synth, generate: {len(version)}, {len(synth)}, {len(generate)} objects, no GDAL")
 
         fuse = loaded_objects(["fuse", "--labels", tmp / "ego", "--out", tmp / "maps", "--quiet"])

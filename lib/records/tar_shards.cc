@@ -1,7 +1,5 @@
 #include "records/tar_shards.h"
 
-#include <archive.h>
-#include <archive_entry.h>
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -17,6 +15,7 @@
 #include "core/files.h"
 #include "core/input_error.h"
 #include "records/json_integer.h"
+#include "records/libarchive_api.h"
 #include "records/md5.h"
 
 namespace bev::records {
@@ -64,18 +63,18 @@ la_ssize_t SinkWrite(struct archive*, void* client, const void* buffer, size_t l
 }
 
 struct ArchiveWriteDeleter {
-  void operator()(struct archive* a) const { archive_write_free(a); }
+  void operator()(struct archive* a) const { Libarchive().write_free(a); }
 };
 struct ArchiveReadDeleter {
-  void operator()(struct archive* a) const { archive_read_free(a); }
+  void operator()(struct archive* a) const { Libarchive().read_free(a); }
 };
 struct EntryDeleter {
-  void operator()(struct archive_entry* e) const { archive_entry_free(e); }
+  void operator()(struct archive_entry* e) const { Libarchive().entry_free(e); }
 };
 
 void Check(struct archive* a, int status, const std::filesystem::path& path) {
   if (status < ARCHIVE_OK)
-    throw std::runtime_error(path.string() + ": libarchive: " + archive_error_string(a));
+    throw std::runtime_error(path.string() + ": libarchive: " + Libarchive().error_string(a));
 }
 
 }  // namespace
@@ -115,17 +114,17 @@ TarShardWriter::TarShardWriter(std::filesystem::path path)
   // killed run left behind.
   sink.fd = CreateTempFileFor(path_, &temp_);
   try {
-    state_->archive.reset(archive_write_new());
+    state_->archive.reset(Libarchive().write_new());
     struct archive* a = state_->archive.get();
-    Check(a, archive_write_set_format_ustar(a), path_);
-    Check(a, archive_write_add_filter_none(a), path_);
+    Check(a, Libarchive().write_set_format_ustar(a), path_);
+    Check(a, Libarchive().write_add_filter_none(a), path_);
     // One 512-byte block per write and no padding of the last one: the file
     // size is then exactly TarSampleBytes + kTarEndBytes, so it can be
     // predicted from member sizes alone (ShardCutter's byte limit).
-    Check(a, archive_write_set_bytes_per_block(a, kBlock), path_);
-    Check(a, archive_write_set_bytes_in_last_block(a, 1), path_);
-    Check(a, archive_write_open(a, &sink, nullptr, SinkWrite, nullptr), path_);
-    state_->entry.reset(archive_entry_new());
+    Check(a, Libarchive().write_set_bytes_per_block(a, kBlock), path_);
+    Check(a, Libarchive().write_set_bytes_in_last_block(a, 1), path_);
+    Check(a, Libarchive().write_open(a, &sink, nullptr, SinkWrite, nullptr), path_);
+    state_->entry.reset(Libarchive().entry_new());
   } catch (...) {
     Abandon();
     throw;
@@ -157,19 +156,19 @@ void TarShardWriter::Add(const ShardSample& sample) {
     const std::string name = sample.key + "." + member.suffix;
     if (name.size() > kUstarNameMax)
       throw std::invalid_argument("tar member name over 100 bytes: " + name);
-    archive_entry_clear(entry);
-    archive_entry_set_pathname(entry, name.c_str());
-    archive_entry_set_filetype(entry, AE_IFREG);
-    archive_entry_set_perm(entry, 0644);
-    archive_entry_set_size(entry, static_cast<la_int64_t>(member.bytes.size()));
-    archive_entry_set_mtime(entry, 0, 0);
-    archive_entry_set_uid(entry, 0);
-    archive_entry_set_gid(entry, 0);
-    Check(a, archive_write_header(a, entry), path_);
+    Libarchive().entry_clear(entry);
+    Libarchive().entry_set_pathname(entry, name.c_str());
+    Libarchive().entry_set_filetype(entry, AE_IFREG);
+    Libarchive().entry_set_perm(entry, 0644);
+    Libarchive().entry_set_size(entry, static_cast<la_int64_t>(member.bytes.size()));
+    Libarchive().entry_set_mtime(entry, 0, 0);
+    Libarchive().entry_set_uid(entry, 0);
+    Libarchive().entry_set_gid(entry, 0);
+    Check(a, Libarchive().write_header(a, entry), path_);
     if (!member.bytes.empty() &&
-        archive_write_data(a, member.bytes.data(), member.bytes.size()) !=
+        Libarchive().write_data(a, member.bytes.data(), member.bytes.size()) !=
             static_cast<la_ssize_t>(member.bytes.size()))
-      throw std::runtime_error(path_.string() + ": libarchive: " + archive_error_string(a));
+      throw std::runtime_error(path_.string() + ": libarchive: " + Libarchive().error_string(a));
   }
   ++samples_;
 }
@@ -177,7 +176,7 @@ void TarShardWriter::Add(const ShardSample& sample) {
 ShardEntry TarShardWriter::Close() {
   BEV_CHECK(state_ != nullptr);
   Sink& sink = state_->sink;
-  Check(state_->archive.get(), archive_write_close(state_->archive.get()), path_);
+  Check(state_->archive.get(), Libarchive().write_close(state_->archive.get()), path_);
   if (!sink.error.empty() || !sink.Flush())
     throw std::runtime_error(temp_.string() + ": " + sink.error);
   if (::fsync(sink.fd) != 0) throw std::runtime_error(temp_.string() + ": fsync failed");
@@ -201,20 +200,20 @@ std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
   // A member cannot hold more bytes than the archive: a forged size in a
   // header must not become an allocation.
   const std::uintmax_t archive_bytes = std::filesystem::file_size(path);
-  std::unique_ptr<struct archive, ArchiveReadDeleter> a(archive_read_new());
-  archive_read_support_format_tar(a.get());
-  archive_read_support_filter_none(a.get());
-  if (archive_read_open_filename(a.get(), path.c_str(), 1 << 16) != ARCHIVE_OK)
-    throw InputError(path, std::string("not a readable tar: ") + archive_error_string(a.get()));
+  std::unique_ptr<struct archive, ArchiveReadDeleter> a(Libarchive().read_new());
+  Libarchive().read_support_format_tar(a.get());
+  Libarchive().read_support_filter_none(a.get());
+  if (Libarchive().read_open_filename(a.get(), path.c_str(), 1 << 16) != ARCHIVE_OK)
+    throw InputError(path, std::string("not a readable tar: ") + Libarchive().error_string(a.get()));
   std::vector<TarMember> members;
   struct archive_entry* entry = nullptr;
   int status;
-  while ((status = archive_read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
-    if (archive_entry_filetype(entry) != AE_IFREG) continue;
+  while ((status = Libarchive().read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
+    if (Libarchive().entry_filetype(entry) != AE_IFREG) continue;
     TarMember member;
-    const char* name = archive_entry_pathname(entry);
+    const char* name = Libarchive().entry_pathname(entry);
     member.name = name != nullptr ? name : "";
-    const la_int64_t declared = archive_entry_size(entry);
+    const la_int64_t declared = Libarchive().entry_size(entry);
     if (declared < 0 || static_cast<std::uintmax_t>(declared) > archive_bytes)
       throw InputError(path, member.name, "size",
                        "member declares " + std::to_string(declared) +
@@ -225,14 +224,14 @@ std::vector<TarMember> ReadTar(const std::filesystem::path& path) {
     std::size_t filled = 0;
     while (filled < member.bytes.size()) {
       const la_ssize_t n =
-          archive_read_data(a.get(), member.bytes.data() + filled, member.bytes.size() - filled);
+          Libarchive().read_data(a.get(), member.bytes.data() + filled, member.bytes.size() - filled);
       if (n <= 0) throw InputError(path, member.name, "data", "truncated tar member");
       filled += static_cast<std::size_t>(n);
     }
     members.push_back(std::move(member));
   }
   if (status != ARCHIVE_EOF)
-    throw InputError(path, std::string("corrupt tar: ") + archive_error_string(a.get()));
+    throw InputError(path, std::string("corrupt tar: ") + Libarchive().error_string(a.get()));
   return members;
 }
 
