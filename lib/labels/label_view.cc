@@ -80,6 +80,28 @@ void AndInto(const Mask& mask, Mask* into) {
   for (std::size_t i = 0; i < n; ++i) out[i] &= in[i];
 }
 
+// FieldOfViewMask of a camera, which is the same for every sample it takes
+// (its intrinsics and the grid stay): the last few are kept per thread, a
+// rig's cameras being a handful.
+const Mask& CameraFieldOfView(const GridSpec& spec, double fu_px, double cu_px, int width_px,
+                              visibility::CellPoint point) {
+  struct Entry {
+    GridSpec spec;
+    double fu_px, cu_px;
+    int width_px;
+    visibility::CellPoint point;
+    Mask mask;
+  };
+  thread_local std::vector<Entry> kept;
+  for (const Entry& e : kept)
+    if (e.spec == spec && e.fu_px == fu_px && e.cu_px == cu_px && e.width_px == width_px && e.point == point)
+      return e.mask;
+  if (kept.size() == 8) kept.erase(kept.begin());
+  kept.push_back({spec, fu_px, cu_px, width_px, point,
+                  visibility::FieldOfViewMask(spec, fu_px, cu_px, width_px, point)});
+  return kept.back().mask;
+}
+
 // Where the label of one view is drawn, by the rule of the semantics.
 // kDefault: exact fills at cell centres straight into the bits. kRoddick: one
 // uint8 mask per layer plus INVALID, as the reference renders them (a hole
@@ -651,8 +673,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   const visibility::CellPoint point =
       exact ? visibility::CellPoint::kCenter : visibility::CellPoint::kCorner;
   if (camera != nullptr) {
-    and_into(visibility::FieldOfViewMask(spec, camera->intrinsics(0, 0), camera->intrinsics(0, 2),
-                                         camera->width_px, point));
+    and_into(CameraFieldOfView(spec, camera->intrinsics(0, 0), camera->intrinsics(0, 2), camera->width_px, point));
   } else if (context_.fov_of_cameras) {
     Mask in_some_view(spec, 0);
     for (const scene::Camera& c : sample_.cameras) {
