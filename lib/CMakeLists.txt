@@ -68,7 +68,7 @@ add_library(bev_testing STATIC testing/testing.cc)
 target_include_directories(bev_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(bev_testing PUBLIC GTest::gtest)
 
-bev_module(core)
+bev_module(core       PRIVATE_DEPS ${CMAKE_DL_LIBS})
 bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
 # The devkit's patch arithmetic is reproduced product by product: no fused
 # multiply-adds (numpy and CPython round each operation).
@@ -92,7 +92,7 @@ bev_module(fuse       DEPS bev_core bev_geom)
 bev_module(splits     DEPS bev_core bev_geom PRIVATE_DEPS GEOS::geos_c nlohmann_json::nlohmann_json)
 # GDAL behind dlopen (gdalio/gdal_io.h): only the module libbevforge_gdal.so
 # links it, so a run that makes or reads no fused map never loads it.
-bev_module(gdalio     PRIVATE_DEPS ${CMAKE_DL_LIBS} LOADABLE bevforge_gdal LOADABLE_DEPS GDAL::GDAL)
+bev_module(gdalio     PRIVATE_DEPS bev_core LOADABLE bevforge_gdal LOADABLE_DEPS GDAL::GDAL)
 target_compile_definitions(bev_gdalio PRIVATE BEV_GDAL_MODULE_BUILD_PATH="$<TARGET_FILE:bevforge_gdal>")
 bev_module(fusemap    DEPS bev_fuse bev_records bev_eval bev_viewer PRIVATE_DEPS bev_gdalio nlohmann_json::nlohmann_json)
 bev_module(pipeline   DEPS bev_dataset bev_labels bev_records Threads::Threads PRIVATE_DEPS nlohmann_json::nlohmann_json)

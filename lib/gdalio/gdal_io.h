@@ -113,9 +113,9 @@ inline constexpr const char* kModuleFileName = "libbevforge_gdal.so";
 inline constexpr const char* kModuleEnvVar = "BEV_GDAL_MODULE";
 
 // Bumped whenever this header changes in a way the module must match.
-inline constexpr int kInterfaceVersion = 1;
-// The one symbol the module exports: extern "C" GdalApi* bevforge_gdal_api(int
-// interface_version), nullptr when the versions differ.
+inline constexpr int kInterfaceVersion = 2;
+// The one symbol the module exports: extern "C" void* bevforge_gdal_api(int
+// interface_version), its GdalApi, nullptr when the versions differ.
 inline constexpr const char* kEntrySymbol = "bevforge_gdal_api";
 
 // Loads the module on the first call (thread-safe) and returns its GDAL, set

@@ -217,8 +217,9 @@ class Gdal final : public GdalApi {
 
 // The module's one entry point (gdalio/gdal_io.h, kEntrySymbol). GDAL is set
 // up once, on the first call, which LoadGdal() makes under its own lock.
-extern "C" __attribute__((visibility("default"))) bev::gdalio::GdalApi* bevforge_gdal_api(int interface_version) {
+// Returns the GdalApi (core/loadable_module.h: every module's entry returns void*).
+extern "C" __attribute__((visibility("default"))) void* bevforge_gdal_api(int interface_version) {
   if (interface_version != bev::gdalio::kInterfaceVersion) return nullptr;
   static bev::gdalio::Gdal gdal;
-  return &gdal;
+  return static_cast<bev::gdalio::GdalApi*>(&gdal);
 }
