@@ -75,7 +75,12 @@ bev_module(geom       DEPS bev_core Eigen3::Eigen PRIVATE_DEPS GEOS::geos_c)
 set_source_files_properties(geom/devkit_patch.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 bev_module(imageio    DEPS bev_core PRIVATE_DEPS PkgConfig::PNG PkgConfig::ZLIB PkgConfig::JPEG PkgConfig::DEFLATE)
 bev_module(scene      DEPS bev_core bev_geom)
-bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_opencv)
+# OpenCV behind dlopen (drawing/drawing.h): only the module libbevforge_opencv.so
+# links it, so a run that draws no figure and no reference fill never loads it.
+bev_module(drawing    PRIVATE_DEPS bev_core LOADABLE bevforge_opencv LOADABLE_DEPS bev_opencv)
+target_compile_definitions(bev_drawing PRIVATE BEV_OPENCV_MODULE_BUILD_PATH="$<TARGET_FILE:bevforge_opencv>")
+bev_module(raster     DEPS bev_core bev_geom PRIVATE_DEPS bev_drawing)
+target_link_libraries(bev_raster_test PRIVATE bev_opencv)  # devkit_draw_test's oracle calls OpenCV itself
 bev_module(visibility DEPS bev_core bev_geom)
 # The trace's per-return loops vectorise only with sqrt free of its errno
 # test (never read) and without trap semantics (no FP trap is ever enabled):
@@ -86,8 +91,8 @@ bev_module(dataset    DEPS bev_scene bev_imageio PRIVATE_DEPS simdjson::simdjson
 bev_module(synth      DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS nlohmann_json::nlohmann_json GEOS::geos_c)
 bev_module(labels     DEPS bev_scene bev_raster bev_visibility)
 bev_module(records    DEPS bev_core bev_geom bev_imageio PRIVATE_DEPS bev_libarchive_headers nlohmann_json::nlohmann_json)
-bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json)
-bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_opencv nlohmann_json::nlohmann_json Threads::Threads)
+bev_module(viewer     DEPS bev_core bev_geom bev_imageio bev_records PRIVATE_DEPS bev_drawing nlohmann_json::nlohmann_json)
+bev_module(eval       DEPS bev_core bev_imageio bev_records PRIVATE_DEPS bev_drawing nlohmann_json::nlohmann_json Threads::Threads)
 bev_module(fuse       DEPS bev_core bev_geom)
 bev_module(splits     DEPS bev_core bev_geom PRIVATE_DEPS GEOS::geos_c nlohmann_json::nlohmann_json)
 # GDAL behind dlopen (gdalio/gdal_io.h): only the module libbevforge_gdal.so

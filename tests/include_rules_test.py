@@ -74,13 +74,22 @@ def main():
     cmake_text = "".join((ROOT / d / "CMakeLists.txt").read_text() for d in ("lib", "tools", "tests"))
     assert cmake_text.count("GDAL::GDAL") == 1 and "LOADABLE_DEPS GDAL::GDAL" in cmake_text, \
         "GDAL::GDAL must be linked only by gdalio's module (LOADABLE_DEPS)"
+    # OpenCV likewise (drawing/drawing.h): its module links it, and one test's oracle.
+    assert "LOADABLE_DEPS bev_opencv" in cmake_text and cmake_text.count("bev_opencv") == 2, \
+        "bev_opencv must be linked only by drawing's module (LOADABLE_DEPS) and raster's test"
     violations = []
     checked = 0
     gdal_header = re.compile(r'\s*#\s*include\s+[<"](gdal[\w.]*|cpl_\w+\.h|ogr_\w+\.h)[>"]', re.M)
+    opencv_header = re.compile(r'\s*#\s*include\s+[<"]opencv2/', re.M)
     for path in sorted(list(LIB.rglob("*")) + list(TOOLS.rglob("*"))):
-        if path.suffix in (".h", ".cc", ".inc") and gdal_header.search(path.read_text()) and \
-                path.relative_to(ROOT).parts[:3] != ("lib", "gdalio", "module"):
+        if path.suffix not in (".h", ".cc", ".inc"):
+            continue
+        text = path.read_text()
+        where = path.relative_to(ROOT).parts[:3]
+        if gdal_header.search(text) and where != ("lib", "gdalio", "module"):
             violations.append(f"{path.relative_to(ROOT)}: includes a GDAL header outside lib/gdalio/module/")
+        if opencv_header.search(text) and where != ("lib", "drawing", "module") and not path.name.endswith("_test.cc"):
+            violations.append(f"{path.relative_to(ROOT)}: includes an OpenCV header outside lib/drawing/module/")
     for path in sorted(LIB.rglob("*")):
         if path.suffix not in (".h", ".cc", ".inc"):  # .inc: textual includes (lidar_trace_kernels.inc)
             continue

@@ -9,7 +9,9 @@ ld.so prints every shared object it loads, at start-up or by dlopen. Checked:
   with a message naming the file and saying it is an installation problem, exit 1,
   and no map; a labelling run does not notice it.
 libarchive likewise (records/libarchive_api.h): not linked, not loaded by `--version`
-or `synth`, loaded by a run that writes tar shards."""
+or `synth`, loaded by a run that writes tar shards. And OpenCV (drawing/drawing.h): only
+its module libbevforge_opencv.so links it; `--version`, `synth` and a default labelling run
+load neither, `view` does, and a missing module fails `view` as an installation problem."""
 import os
 import pathlib
 import subprocess
@@ -52,7 +54,8 @@ def main():
     ldd = subprocess.run(["ldd", BINARY], capture_output=True, text=True, check=True).stdout
     assert "libgdal" not in ldd, ldd
     assert "libarchive" not in ldd, ldd
-    print(f"ldd: {len(ldd.splitlines())} shared objects, no libgdal, no libarchive")
+    assert "opencv" not in ldd, ldd
+    print(f"ldd: {len(ldd.splitlines())} shared objects, no libgdal, no libarchive, no OpenCV")
 
     version = loaded_objects(["--version"])
     assert not gdal_objects(version), gdal_objects(version)
@@ -68,6 +71,9 @@ def main():
         archive = lambda files: sorted(f for f in files if f.startswith("libarchive"))  # noqa: E731
         assert not archive(version) and not archive(synth), (archive(version), archive(synth))
         assert len(archive(generate)) == 1, archive(generate)  # it wrote shards: libarchive.so.<soname>
+        opencv = lambda files: sorted(f for f in files if "opencv" in f)  # noqa: E731
+        assert not opencv(version) and not opencv(synth) and not opencv(generate), \
+            (opencv(version), opencv(synth), opencv(generate))
         print(f"--version, synth, generate: {len(version)}, {len(synth)}, {len(generate)} objects, no GDAL")
 
         fuse = loaded_objects(["fuse", "--labels", tmp / "ego", "--out", tmp / "maps", "--quiet"])
@@ -101,8 +107,20 @@ def main():
 
         # Labelling never needs it.
         run([*label_args, "--out", tmp / "ego2"], {"BEV_GDAL_MODULE": str(missing)})
-        run(["view", tif, "--out", tmp / "fig.png"])
+        drawn = loaded_objects(["view", tif, "--out", tmp / "fig.png"])
         assert (tmp / "fig.png").stat().st_size > 0
+        assert "libbevforge_opencv.so" in drawn and any(f.startswith("libopencv_imgproc") for f in drawn), \
+            opencv(drawn)
+        print(f"view: loads {opencv(drawn)}")
+
+        # OpenCV's module missing: the figure fails, named, as an installation problem.
+        (tmp / "fig.png").unlink()
+        no_cv = tmp / "nowhere" / "libbevforge_opencv.so"
+        bad = run(["view", tif, "--out", tmp / "fig.png"], {"BEV_OPENCV_MODULE": str(no_cv)}, check=False)
+        assert bad.returncode == 1 and f"BEV_OPENCV_MODULE={no_cv}: no such file" in bad.stderr, \
+            (bad.returncode, bad.stderr)
+        assert "installation problem" in bad.stderr and not (tmp / "fig.png").exists(), bad.stderr
+        print(f"missing OpenCV module: exit 1, {bad.stderr.strip()}")
     return 0
 
 

@@ -7,3 +7,5 @@ target_link_libraries(bevforge PRIVATE bev_pipeline bev_synth bev_dataset bev_re
                       bev_viewer bev_splits bev_eval bev_fusemap CLI11::CLI11 nlohmann_json::nlohmann_json)
 # GDAL's module beside the binary, the first place gdalio/gdal_io.h looks.
 set_target_properties(bevforge_gdal PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# OpenCV's module beside the binary too (drawing/drawing.h).
+set_target_properties(bevforge_opencv PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

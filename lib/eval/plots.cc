@@ -3,9 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <opencv2/imgproc.hpp>
+#include <cstring>
 
 #include "core/files.h"
+#include "drawing/drawing.h"
 #include "eval/report.h"
 #include "imageio/png.h"
 
@@ -16,9 +17,20 @@ constexpr int kMarginLeftPx = 80;
 constexpr int kMarginTopPx = 50;
 constexpr int kMarginBottomPx = 60;
 constexpr int kLegendWidthPx = 260;
-constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
-const cv::Scalar kInk(20, 20, 20);
-const cv::Scalar kGridInk(225, 225, 225);
+constexpr int kFont = drawing::kFontHersheySimplex;
+constexpr drawing::Colour kInk{20, 20, 20};
+constexpr drawing::Colour kGridInk{225, 225, 225};
+
+// A white RGB image and the canvas OpenCV draws it through.
+struct RgbPixels {
+  std::vector<std::uint8_t> bytes;
+  drawing::Canvas canvas;
+  RgbPixels(int rows, int cols)
+      : bytes(static_cast<std::size_t>(rows) * cols * 3, 255),
+        canvas{bytes.data(), rows, cols, 3, static_cast<std::size_t>(cols) * 3} {}
+  RgbPixels(const RgbPixels&) = delete;  // the canvas points into bytes
+  RgbPixels& operator=(const RgbPixels&) = delete;
+};
 
 // Distinct colours (tab20-like), by class index.
 constexpr std::uint8_t kColours[][3] = {
@@ -42,18 +54,19 @@ std::string TickText(double v, double tick) {
   return buffer;
 }
 
-void CentredText(cv::Mat& m, const std::string& text, cv::Point centre, double scale) {
+void CentredText(const drawing::Canvas& m, const std::string& text, drawing::Point centre, double scale) {
   int baseline = 0;
-  const cv::Size size = cv::getTextSize(text, kFont, scale, 1, &baseline);
-  cv::putText(m, text, {centre.x - size.width / 2, centre.y + size.height / 2}, kFont, scale, kInk, 1,
-              cv::LINE_AA);
+  const drawing::Size size = drawing::TextSize(text, kFont, scale, 1, &baseline);
+  drawing::PutText(m, text, {centre.x - size.width / 2, centre.y + size.height / 2}, kFont, scale, kInk, 1,
+                   drawing::kLineAntialiased);
 }
 
 }  // namespace
 
 std::vector<std::uint8_t> RenderLineChartPng(const PlotAxes& axes, const std::vector<PlotSeries>& series) {
-  // RGB order throughout (the PNG writer takes RGB), so Scalars are (r, g, b).
-  cv::Mat m(kPlotHeightPx, kPlotWidthPx, CV_8UC3, cv::Scalar(255, 255, 255));
+  // RGB order throughout (the PNG writer takes RGB), so colours are (r, g, b).
+  RgbPixels plot(kPlotHeightPx, kPlotWidthPx);
+  const drawing::Canvas& m = plot.canvas;
   const int left = kMarginLeftPx;
   const int top = kMarginTopPx;
   const int right = kPlotWidthPx - kLegendWidthPx;
@@ -68,48 +81,54 @@ std::vector<std::uint8_t> RenderLineChartPng(const PlotAxes& axes, const std::ve
   // Grid and ticks.
   for (double x = axes.x_min; x <= axes.x_max + 1e-9; x += axes.x_tick) {
     const int X = px(x);
-    cv::line(m, {X, top}, {X, bottom}, kGridInk, 1);
-    cv::line(m, {X, bottom}, {X, bottom + 6}, kInk, 1);
+    drawing::Line(m, {X, top}, {X, bottom}, kGridInk, 1);
+    drawing::Line(m, {X, bottom}, {X, bottom + 6}, kInk, 1);
     CentredText(m, TickText(x, axes.x_tick), {X, bottom + 18}, 0.42);
   }
   for (double y = axes.y_min; y <= axes.y_max + 1e-9; y += axes.y_tick) {
     const int Y = py(y);
-    cv::line(m, {left, Y}, {right, Y}, kGridInk, 1);
-    cv::line(m, {left - 6, Y}, {left, Y}, kInk, 1);
+    drawing::Line(m, {left, Y}, {right, Y}, kGridInk, 1);
+    drawing::Line(m, {left - 6, Y}, {left, Y}, kInk, 1);
     int baseline = 0;
     const std::string t = TickText(y, axes.y_tick);
-    const cv::Size size = cv::getTextSize(t, kFont, 0.42, 1, &baseline);
-    cv::putText(m, t, {left - 10 - size.width, Y + size.height / 2}, kFont, 0.42, kInk, 1, cv::LINE_AA);
+    const drawing::Size size = drawing::TextSize(t, kFont, 0.42, 1, &baseline);
+    drawing::PutText(m, t, {left - 10 - size.width, Y + size.height / 2}, kFont, 0.42, kInk, 1,
+                     drawing::kLineAntialiased);
   }
-  cv::rectangle(m, cv::Point(left, top), cv::Point(right, bottom), kInk, 1);
+  drawing::Rectangle(m, drawing::Point{left, top}, drawing::Point{right, bottom}, kInk, 1);
   CentredText(m, axes.x_label, {(left + right) / 2, bottom + 42}, 0.5);
   {
     // The y label, written horizontally and rotated a quarter turn.
     int baseline = 0;
-    const cv::Size size = cv::getTextSize(axes.y_label, kFont, 0.5, 1, &baseline);
-    cv::Mat label(size.height + baseline + 4, size.width + 4, CV_8UC3, cv::Scalar(255, 255, 255));
-    cv::putText(label, axes.y_label, {2, size.height + 1}, kFont, 0.5, kInk, 1, cv::LINE_AA);
-    cv::Mat rotated;
-    cv::rotate(label, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const drawing::Size size = drawing::TextSize(axes.y_label, kFont, 0.5, 1, &baseline);
+    RgbPixels label(size.height + baseline + 4, size.width + 4);
+    drawing::PutText(label.canvas, axes.y_label, {2, size.height + 1}, kFont, 0.5, kInk, 1,
+                     drawing::kLineAntialiased);
+    RgbPixels rotated(label.canvas.cols, label.canvas.rows);
+    drawing::OpenCv().rotate_90_counterclockwise(label.canvas, rotated.canvas);
     const int x0 = 6;
-    const int y0 = std::max(0, (top + bottom) / 2 - rotated.rows / 2);
-    if (y0 + rotated.rows <= m.rows && x0 + rotated.cols <= m.cols)
-      rotated.copyTo(m(cv::Rect(x0, y0, rotated.cols, rotated.rows)));
+    const int y0 = std::max(0, (top + bottom) / 2 - rotated.canvas.rows / 2);
+    if (y0 + rotated.canvas.rows <= m.rows && x0 + rotated.canvas.cols <= m.cols) {
+      const drawing::Canvas into = m.Region(x0, y0, rotated.canvas.cols, rotated.canvas.rows);
+      for (int row = 0; row < rotated.canvas.rows; ++row)
+        std::memcpy(into.data + row * into.step, rotated.canvas.data + row * rotated.canvas.step,
+                    static_cast<std::size_t>(rotated.canvas.cols) * 3);
+    }
   }
   // Lines, clipped to the plot area.
-  cv::Mat area = m(cv::Rect(left, top, right - left + 1, bottom - top + 1));
+  const drawing::Canvas area = m.Region(left, top, right - left + 1, bottom - top + 1);
   for (const PlotSeries& s : series) {
-    const cv::Scalar colour(s.r, s.g, s.b);
+    const drawing::Colour colour{static_cast<double>(s.r), static_cast<double>(s.g), static_cast<double>(s.b)};
     bool have_previous = false;
-    cv::Point previous;
+    drawing::Point previous;
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.y[i])) {
         have_previous = false;
         continue;
       }
-      const cv::Point p(px(s.x[i]) - left, py(s.y[i]) - top);
-      if (have_previous) cv::line(area, previous, p, colour, s.thickness, cv::LINE_AA);
-      else cv::circle(area, p, s.thickness, colour, cv::FILLED, cv::LINE_AA);
+      const drawing::Point p{px(s.x[i]) - left, py(s.y[i]) - top};
+      if (have_previous) drawing::Line(area, previous, p, colour, s.thickness, drawing::kLineAntialiased);
+      else drawing::Circle(area, p, s.thickness, colour, drawing::kFilled, drawing::kLineAntialiased);
       previous = p;
       have_previous = true;
     }
@@ -119,12 +138,13 @@ std::vector<std::uint8_t> RenderLineChartPng(const PlotAxes& axes, const std::ve
   const int row_px = std::min(22, std::max(12, (bottom - top) / std::max<int>(1, series.size())));
   for (std::size_t i = 0; i < series.size(); ++i) {
     const int y = top + 8 + static_cast<int>(i) * row_px;
-    cv::line(m, {legend_x, y}, {legend_x + 24, y}, cv::Scalar(series[i].r, series[i].g, series[i].b),
-             std::max(2, series[i].thickness), cv::LINE_AA);
-    cv::putText(m, series[i].name, {legend_x + 32, y + 5}, kFont, 0.42, kInk, 1, cv::LINE_AA);
+    drawing::Line(m, {legend_x, y}, {legend_x + 24, y},
+                  {static_cast<double>(series[i].r), static_cast<double>(series[i].g),
+                   static_cast<double>(series[i].b)},
+                  std::max(2, series[i].thickness), drawing::kLineAntialiased);
+    drawing::PutText(m, series[i].name, {legend_x + 32, y + 5}, kFont, 0.42, kInk, 1, drawing::kLineAntialiased);
   }
-  // cv::Mat rows are contiguous for a freshly allocated matrix.
-  return imageio::EncodePngRgb8({m.data, m.total() * 3}, m.cols, m.rows);
+  return imageio::EncodePngRgb8(plot.bytes, m.cols, m.rows);
 }
 
 std::vector<std::filesystem::path> WriteEvalPlots(const EvalResult& r, const std::filesystem::path& dir) {

@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/imgproc.hpp>
 #include <utility>
 
 #include "core/rounding.h"
+#include "drawing/drawing.h"
 
 namespace bev::raster {
 namespace {
@@ -174,7 +174,7 @@ void FillConvexPolyRoddick(const geom::Ring& ring, std::uint8_t value, Mask* mas
   if (ring.empty()) return;      // the reference returns early on an empty polygon
   if (!AllFinite(ring)) return;  // NaN has no grid cell (and no int32 value)
   const GridSpec& spec = mask->spec();
-  std::vector<cv::Point> points;
+  std::vector<drawing::Point> points;
   points.reserve(ring.size());
   for (const geom::Point2& p : ring) {
     const double gx = RoundHalfEven((p.x() - spec.x_min_m) / spec.resolution_m);
@@ -182,22 +182,22 @@ void FillConvexPolyRoddick(const geom::Ring& ring, std::uint8_t value, Mask* mas
     // np.astype(np.int32) of an out-of-range value is undefined; keep far
     // vertices far but representable (OpenCV clips to the image anyway).
     constexpr double kLimit = 1 << 24;
-    points.emplace_back(static_cast<int>(std::clamp(gx, -kLimit, kLimit)),
-                        static_cast<int>(std::clamp(gy, -kLimit, kLimit)));
+    points.push_back({static_cast<int>(std::clamp(gx, -kLimit, kLimit)),
+                      static_cast<int>(std::clamp(gy, -kLimit, kLimit))});
   }
   // A polygon whose vertex box misses the grid sets no cell (the fill stays
   // inside its vertices' box); skipping it saves OpenCV walking edges of
   // 2^24 cells for a far or huge box.
   int min_x = points[0].x, max_x = points[0].x, min_y = points[0].y, max_y = points[0].y;
-  for (const cv::Point& p : points) {
+  for (const drawing::Point& p : points) {
     min_x = std::min(min_x, p.x);
     max_x = std::max(max_x, p.x);
     min_y = std::min(min_y, p.y);
     max_y = std::max(max_y, p.y);
   }
   if (max_x < 0 || max_y < 0 || min_x >= spec.cols || min_y >= spec.rows) return;
-  cv::Mat image(spec.rows, spec.cols, CV_8UC1, mask->data());
-  cv::fillConvexPoly(image, points, cv::Scalar(value));
+  drawing::FillConvexPoly({mask->data(), spec.rows, spec.cols, 1, static_cast<std::size_t>(spec.cols)},
+                          points.data(), static_cast<int>(points.size()), {static_cast<double>(value)});
 }
 
 void FillPolygonRoddick(const geom::Polygon2& polygon, Mask* mask) {

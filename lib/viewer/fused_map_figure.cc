@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <utility>
-#include <opencv2/imgproc.hpp>
 
+#include "drawing/drawing.h"
 #include "viewer/palette.h"
 
 namespace bev::viewer {
@@ -19,11 +19,15 @@ constexpr int kRow = 16;
 constexpr int kSwatch = 12;
 constexpr int kBelow = 34;  // scale bar
 
-cv::Scalar ToScalar(Rgb c) { return cv::Scalar(c.r, c.g, c.b); }
+drawing::Colour ToScalar(Rgb c) { return {static_cast<double>(c.r), static_cast<double>(c.g), static_cast<double>(c.b)}; }
 
-void Text(cv::Mat& mat, const std::string& text, int x, int y, double scale) {
-  cv::putText(mat, text, cv::Point(x, y), cv::FONT_HERSHEY_SIMPLEX, scale, ToScalar(kTextColor), 1,
-              cv::LINE_AA);
+drawing::Canvas CanvasOf(RgbImage& figure) {
+  return {figure.rgb.data(), figure.height, figure.width, 3, static_cast<std::size_t>(figure.width) * 3};
+}
+
+void Text(const drawing::Canvas& mat, const std::string& text, int x, int y, double scale) {
+  drawing::PutText(mat, text, {x, y}, drawing::kFontHersheySimplex, scale, ToScalar(kTextColor), 1,
+                   drawing::kLineAntialiased);
 }
 
 // A round scale-bar length near a fifth of the panel.
@@ -56,21 +60,21 @@ void PaintCells(RgbImage& figure, int x0, int y0, int width, int height, int sca
 }
 
 // A scale bar under a panel of `width` cells of `resolution_m` at `scale` px.
-void DrawScaleBar(cv::Mat& mat, int x0, int panel_bottom, int width, double resolution_m, int scale) {
+void DrawScaleBar(const drawing::Canvas& mat, int x0, int panel_bottom, int width, double resolution_m, int scale) {
   const double bar_m = ScaleBarMetres(width * resolution_m);
   const int bar_px = static_cast<int>(std::lround(bar_m / resolution_m * scale));
   const int bar_y = panel_bottom + 18;
-  cv::line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
+  drawing::Line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
   char label[32];
   std::snprintf(label, sizeof label, "%g m", bar_m);
   Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
 }
 
 // One legend row j: a framed swatch and its name.
-void DrawLegendRow(cv::Mat& mat, int lx, int y0, int j, Rgb colour, const std::string& name) {
+void DrawLegendRow(const drawing::Canvas& mat, int lx, int y0, int j, Rgb colour, const std::string& name) {
   const int y = y0 + j * kRow;
-  cv::rectangle(mat, cv::Rect(lx - 1, y - 1, kSwatch + 2, kSwatch + 2), ToScalar({110, 110, 110}), 1);
-  cv::rectangle(mat, cv::Rect(lx, y, kSwatch, kSwatch), ToScalar(colour), cv::FILLED);
+  drawing::Rectangle(mat, lx - 1, y - 1, kSwatch + 2, kSwatch + 2, ToScalar({110, 110, 110}), 1);
+  drawing::Rectangle(mat, lx, y, kSwatch, kSwatch, ToScalar(colour), drawing::kFilled);
   Text(mat, name, lx + kSwatch + 6, y + 10, 0.38);
 }
 
@@ -94,17 +98,15 @@ RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
     }
     return colour;
   });
-  cv::Mat mat(figure.height, figure.width, CV_8UC3, figure.rgb.data());
+  const drawing::Canvas mat = CanvasOf(figure);
   if (!p.trajectory_px.empty()) {
-    std::vector<cv::Point> points;
+    std::vector<drawing::Point> points;
     for (const auto& [x, y] : p.trajectory_px)
-      points.emplace_back(x0 + static_cast<int>(std::lround(x * scale)),
-                          y0 + static_cast<int>(std::lround(y * scale)));
-    cv::Rect clip(x0, y0, panel_w, panel_h);
-    cv::Mat panel = mat(clip);
-    for (cv::Point& pt : points) pt -= cv::Point(x0, y0);
-    cv::polylines(panel, points, false, ToScalar(kCameraMarkerColor), 2, cv::LINE_AA);
-    cv::circle(panel, points.front(), 5, ToScalar(kCameraMarkerColor), 2, cv::LINE_AA);
+      points.push_back({x0 + static_cast<int>(std::lround(x * scale)), y0 + static_cast<int>(std::lround(y * scale))});
+    const drawing::Canvas panel = mat.Region(x0, y0, panel_w, panel_h);
+    for (drawing::Point& pt : points) pt = {pt.x - x0, pt.y - y0};
+    drawing::Polylines(panel, {points}, false, ToScalar(kCameraMarkerColor), 2, drawing::kLineAntialiased);
+    drawing::Circle(panel, points.front(), 5, ToScalar(kCameraMarkerColor), 2, drawing::kLineAntialiased);
   }
   Text(mat, p.title, kMargin, 19, 0.5);
   DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
@@ -135,7 +137,7 @@ RgbImage RenderOverlapFigure(const OverlapPicture& p) {
     const std::uint8_t s = p.cells[at];
     return s == 3 ? kBoth : s == 2 ? kVal : s == 1 ? kTrain : kEmptyColor;
   });
-  cv::Mat mat(figure.height, figure.width, CV_8UC3, figure.rgb.data());
+  const drawing::Canvas mat = CanvasOf(figure);
   Text(mat, p.title, kMargin, 19, 0.45);
   DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
   const int lx = x0 + panel_w + kMargin;

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <optional>
-#include <opencv2/imgproc.hpp>
 
 #include "core/input_error.h"
+#include "drawing/drawing.h"
 #include "imageio/jpeg.h"
 #include "imageio/png.h"
 #include "viewer/palette.h"
@@ -14,24 +14,22 @@
 namespace bev::viewer {
 namespace {
 
-// OpenCV only draws here; the bytes stay RGB (a Scalar is read as r, g, b).
-cv::Mat Wrap(RgbImage* image) {
-  return cv::Mat(image->height, image->width, CV_8UC3, image->rgb.data());
+// OpenCV only draws here; the bytes stay RGB (a colour is read as r, g, b).
+drawing::Canvas Wrap(RgbImage* image) {
+  return {image->rgb.data(), image->height, image->width, 3, static_cast<std::size_t>(image->width) * 3};
 }
-// A read-only view: OpenCV's header type has no const form, the data is not written.
-const cv::Mat WrapConst(const RgbImage& image) {
-  return cv::Mat(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.rgb.data()));
-}
-cv::Scalar ToScalar(Rgb c) { return cv::Scalar(c.r, c.g, c.b); }
+// A read-only view: the canvas type has no const form, the data is not written.
+drawing::Canvas WrapConst(const RgbImage& image) { return Wrap(const_cast<RgbImage*>(&image)); }
+drawing::Colour ToScalar(Rgb c) { return {static_cast<double>(c.r), static_cast<double>(c.g), static_cast<double>(c.b)}; }
 
-constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+constexpr int kFont = drawing::kFontHersheySimplex;
 
 // `text` shortened in the middle ("abc...xyz") until it fits `max_width_px`
 // at `scale` (long Argoverse keys would run off the figure).
 std::string FitText(const std::string& text, int max_width_px, double scale) {
   auto width = [&](const std::string& t) {
     int baseline = 0;
-    return cv::getTextSize(t, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &baseline).width;
+    return drawing::TextSize(t, kFont, scale, 1, &baseline).width;
   };
   if (width(text) <= max_width_px) return text;
   for (std::size_t keep = text.size(); keep > 2; --keep) {
@@ -43,9 +41,8 @@ std::string FitText(const std::string& text, int max_width_px, double scale) {
 }
 
 void PutText(RgbImage* image, const std::string& text, int x, int baseline_y, double scale) {
-  cv::Mat mat = Wrap(image);
-  cv::putText(mat, text, cv::Point(x, baseline_y), kFont, scale, ToScalar(kTextColor), 1,
-              cv::LINE_AA);
+  drawing::PutText(Wrap(image), text, {x, baseline_y}, kFont, scale, ToScalar(kTextColor), 1,
+                   drawing::kLineAntialiased);
 }
 
 void Paste(const RgbImage& tile, int x0, int y0, RgbImage* canvas) {
@@ -218,8 +215,7 @@ RgbImage ResizeToHeight(const RgbImage& image, int height_px) {
   const int width_px = std::max(
       1, static_cast<int>(std::lround(static_cast<double>(image.width) * height_px / image.height)));
   RgbImage out(width_px, height_px, kBackgroundColor);
-  cv::Mat dst = Wrap(&out);
-  cv::resize(WrapConst(image), dst, dst.size(), 0, 0, cv::INTER_AREA);
+  drawing::OpenCv().resize_area(WrapConst(image), Wrap(&out));
   return out;
 }
 
@@ -229,8 +225,7 @@ RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px) {
                                         static_cast<double>(image.height) * max_width_px /
                                         image.width)));
   RgbImage out(max_width_px, height_px, kBackgroundColor);
-  cv::Mat dst = Wrap(&out);
-  cv::resize(WrapConst(image), dst, dst.size(), 0, 0, cv::INTER_AREA);
+  drawing::OpenCv().resize_area(WrapConst(image), Wrap(&out));
   return out;
 }
 
@@ -284,12 +279,12 @@ struct Planar {
 // their exact colour), then the ego car over them, clipped to the
 // panel (drawn into `panel_px`, a view of the figure).
 void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
-                       PanelOrientation orientation, int cell_px, cv::Mat panel_px) {
+                       PanelOrientation orientation, int cell_px, const drawing::Canvas& panel_px) {
   const Planar planar(markers.view_from_ego);
   // View (x, y) -> panel pixel; the plane's x axis is the view's y.
   auto to_px = [&](const Eigen::Vector2d& view_xy) {
     const Eigen::Vector2d p = PanelPointPx(grid, orientation, cell_px, view_xy.y(), view_xy.x());
-    return cv::Point(static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y())));
+    return drawing::Point{static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y()))};
   };
   // A third of the panel's longer side: long enough to read the direction,
   // short enough not to hatch the whole label.
@@ -305,8 +300,8 @@ void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
       Eigen::Vector2d direction = planar.Direction(ray_ego.x(), ray_ego.y());
       if (direction.norm() < 1e-9) continue;  // looking straight down
       direction.normalize();
-      cv::line(panel_px, to_px(origin), to_px(origin + ray_m * direction),
-               ToScalar(kFrustumColor), 1, cv::LINE_8);
+      drawing::Line(panel_px, to_px(origin), to_px(origin + ray_m * direction), ToScalar(kFrustumColor), 1,
+                    drawing::kLine8);
     }
   }
   // The car: rear axle at the ego origin, 1 m overhang behind, pointed nose.
@@ -314,13 +309,13 @@ void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
   const double length_m = 4.6;
   const double scale = std::max(1.0, 14.0 * grid.resolution_m / cell_px / length_m);
   const double outline[5][2] = {{-1.0, -0.95}, {3.0, -0.95}, {3.6, 0.0}, {3.0, 0.95}, {-1.0, 0.95}};
-  cv::Point car[5];
+  drawing::Point car[5];
   for (int k = 0; k < 5; ++k)
     car[k] = to_px(planar.Point(scale * outline[k][0], scale * outline[k][1]));
-  cv::fillConvexPoly(panel_px, car, 5, ToScalar(kCameraMarkerColor), cv::LINE_AA);
-  const cv::Point* polygon[1] = {car};
+  drawing::FillConvexPoly(panel_px, car, 5, ToScalar(kCameraMarkerColor), drawing::kLineAntialiased);
+  const drawing::Point* polygon[1] = {car};
   const int count[1] = {5};
-  cv::polylines(panel_px, polygon, count, 1, true, ToScalar(kTextColor), 1, cv::LINE_AA);
+  drawing::OpenCv().polylines(panel_px, polygon, count, 1, true, ToScalar(kTextColor), 1, drawing::kLineAntialiased);
 }
 
 std::string PanelCaption(LabelFrame frame, PanelOrientation orientation, const GridSpec& grid) {
@@ -406,7 +401,7 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     if (k < options.ground->image_names.size()) {
       const std::string name = FitText(options.ground->image_names[k], thumbs[k].width - 4, 0.35);
       int baseline = 0;
-      const cv::Size size = cv::getTextSize(name, kFont, 0.35, 1, &baseline);
+      const drawing::Size size = drawing::TextSize(name, kFont, 0.35, 1, &baseline);
       FillRect({x, y, std::min(thumbs[k].width, size.width + 6), size.height + baseline + 4},
                kBackgroundColor, &figure);
       PutText(&figure, name, x + 3, y + size.height + 2, 0.35);
@@ -431,9 +426,8 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     PutText(&figure, FitText(caption, caption_width, 0.4), panel.x, kPanelTopPx - 5, 0.4);
     if (ground_view) {
       if (options.ground != nullptr) {
-        cv::Mat mat = Wrap(&figure);
         DrawGroundMarkers(*options.ground, grid, orientation, options.cell_px,
-                          mat(cv::Rect(panel.x, panel.y, panel.width, panel.height)));
+                          Wrap(&figure).Region(panel.x, panel.y, panel.width, panel.height));
       }
       continue;
     }
@@ -441,10 +435,9 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     const int marker_x = CameraColumnPx(grid, options.cell_px, panel);
     if (marker_x >= 0) {
       const int bottom = panel.y + panel.height;
-      const cv::Point triangle[3] = {{marker_x, bottom}, {marker_x - 6, bottom + 10},
-                                     {marker_x + 6, bottom + 10}};
-      cv::Mat mat = Wrap(&figure);
-      cv::fillConvexPoly(mat, triangle, 3, ToScalar(kCameraMarkerColor));
+      const drawing::Point triangle[3] = {{marker_x, bottom}, {marker_x - 6, bottom + 10},
+                                          {marker_x + 6, bottom + 10}};
+      drawing::FillConvexPoly(Wrap(&figure), triangle, 3, ToScalar(kCameraMarkerColor));
     }
   }
 
@@ -455,10 +448,10 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     const int length_px =
         static_cast<int>(std::lround(kScaleBarLengthM / grid.resolution_m * options.cell_px));
     const int y = panel.y + panel.height + kScaleBarOffsetPx;
-    cv::Mat mat = Wrap(&figure);
-    cv::line(mat, {x0, y}, {x0 + length_px, y}, ToScalar(kTextColor), 2);
-    cv::line(mat, {x0, y - 5}, {x0, y}, ToScalar(kTextColor), 1);
-    cv::line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ToScalar(kTextColor), 1);
+    const drawing::Canvas mat = Wrap(&figure);
+    drawing::Line(mat, {x0, y}, {x0 + length_px, y}, ToScalar(kTextColor), 2);
+    drawing::Line(mat, {x0, y - 5}, {x0, y}, ToScalar(kTextColor), 1);
+    drawing::Line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ToScalar(kTextColor), 1);
     PutText(&figure, FormatMetres(kScaleBarLengthM) + " m", x0 + length_px + 6, y + 4, 0.4);
   }
   // Legend: every class in bit order, then INVALID, then "no class".
@@ -468,10 +461,9 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     const std::string name = j < num_classes ? std::to_string(j) + " " + class_names[j]
                              : j == num_classes ? std::to_string(j) + " INVALID"
                                                 : "no class";
-    cv::Mat mat = Wrap(&figure);
     // The frame lies outside the swatch so the swatch keeps the exact colour.
-    cv::rectangle(mat, cv::Rect(layout.legend.x - 1, y - 1, kLegendSwatchPx + 2, kLegendSwatchPx + 2),
-                  ToScalar({110, 110, 110}), 1);
+    drawing::Rectangle(Wrap(&figure), layout.legend.x - 1, y - 1, kLegendSwatchPx + 2, kLegendSwatchPx + 2,
+                       ToScalar({110, 110, 110}), 1);
     FillRect({layout.legend.x, y, kLegendSwatchPx, kLegendSwatchPx}, color, &figure);
     PutText(&figure, name, layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
   }
@@ -483,10 +475,8 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
             layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
     if (!options.ground->cameras.empty()) {
       y += kLegendRowPx;
-      cv::Mat mat = Wrap(&figure);
-      cv::line(mat, {layout.legend.x, y + kLegendSwatchPx / 2},
-               {layout.legend.x + kLegendSwatchPx - 1, y + kLegendSwatchPx / 2},
-               ToScalar(kFrustumColor), 2);
+      drawing::Line(Wrap(&figure), {layout.legend.x, y + kLegendSwatchPx / 2},
+                    {layout.legend.x + kLegendSwatchPx - 1, y + kLegendSwatchPx / 2}, ToScalar(kFrustumColor), 2);
       PutText(&figure, "camera fields of view", layout.legend.x + kLegendSwatchPx + 6, y + 10,
               0.38);
     }
