@@ -80,26 +80,36 @@ void AndInto(const Mask& mask, Mask* into) {
   for (std::size_t i = 0; i < n; ++i) out[i] &= in[i];
 }
 
-// FieldOfViewMask of a camera, which is the same for every sample it takes
+// A camera's field of view on a grid: FieldOfViewMask and FieldOfViewSpans.
+struct FieldOfView {
+  Mask mask;
+  std::vector<visibility::ColumnSpan> spans;
+};
+
+// The field of view of a camera, which is the same for every sample it takes
 // (its intrinsics and the grid stay): the last few are kept per thread, a
-// rig's cameras being a handful.
-const Mask& CameraFieldOfView(const GridSpec& spec, double fu_px, double cu_px, int width_px,
-                              visibility::CellPoint point) {
+// rig's cameras being a handful. The reference stays valid until the
+// thread's next call.
+const FieldOfView& CameraFieldOfView(const GridSpec& spec, const scene::Camera& camera,
+                                     visibility::CellPoint point) {
+  const double fu_px = camera.intrinsics(0, 0), cu_px = camera.intrinsics(0, 2);
+  const int width_px = camera.width_px;
   struct Entry {
     GridSpec spec;
     double fu_px, cu_px;
     int width_px;
     visibility::CellPoint point;
-    Mask mask;
+    FieldOfView view;
   };
   thread_local std::vector<Entry> kept;
   for (const Entry& e : kept)
     if (e.spec == spec && e.fu_px == fu_px && e.cu_px == cu_px && e.width_px == width_px && e.point == point)
-      return e.mask;
+      return e.view;
   if (kept.size() == 8) kept.erase(kept.begin());
   kept.push_back({spec, fu_px, cu_px, width_px, point,
-                  visibility::FieldOfViewMask(spec, fu_px, cu_px, width_px, point)});
-  return kept.back().mask;
+                  {visibility::FieldOfViewMask(spec, fu_px, cu_px, width_px, point),
+                   visibility::FieldOfViewSpans(spec, fu_px, cu_px, width_px, point)}});
+  return kept.back().view;
 }
 
 // Where the label of one view is drawn, by the rule of the semantics.
@@ -478,8 +488,12 @@ geom::View GroundViewOf(const scene::Sample& sample, geom::ViewFrame frame,
 }
 
 SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& context,
-                             std::span<const geom::View> views, LabelStats* stats)
-    : sample_(sample), context_(context), views_(views), stats_(stats) {
+                             std::span<const geom::View> views, LabelStats* stats,
+                             std::span<const int> view_cameras)
+    : sample_(sample), context_(context), views_(views), stats_(stats),
+      view_cameras_(view_cameras.begin(), view_cameras.end()) {
+  BEV_CHECK(view_cameras_.empty() || view_cameras_.size() == views.size());
+  for (const int c : view_cameras_) BEV_CHECK(c >= -1 && c < static_cast<int>(sample.cameras.size()));
   BEV_CHECK(context.layers != nullptr);
   // The layers of each box, once for every view: categories are matched
   // against the layer set's patterns here, not per label.
@@ -528,10 +542,20 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
     trace.keyframe_boxes = obstacles;
   }
   // Only the trace cells the views read are classified (Label() samples cell
-  // centres through each view's world_from_plane).
+  // centres through each view's world_from_plane), of a camera's view only
+  // those in its field of view (Label() ANDs the rest away).
   std::vector<visibility::SampledGrid> sampled;
-  for (const geom::View& view : views)
+  std::vector<std::vector<visibility::ColumnSpan>> fov_spans;  // copies: the cache may evict
+  fov_spans.reserve(views.size());  // no reallocation: cells_read points into them
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    const geom::View& view = views[v];
     sampled.push_back({view.grid, view.world_from_plane, visibility::CellPoint::kCenter});
+    const int camera = view_cameras_.empty() ? -1 : view_cameras_[v];
+    if (camera >= 0) {
+      fov_spans.push_back(CameraFieldOfView(view.grid, sample.cameras[camera], visibility::CellPoint::kCenter).spans);
+      sampled.back().cells_read = fov_spans.back();
+    }
+  }
   trace.sampled_grids = sampled;
   trace.classify_only_sampled_rows = true;  // observed_ is read only through them
   visibility::TraceStats trace_stats;
@@ -545,6 +569,8 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   BEV_CHECK(camera_index >= -1 && camera_index < static_cast<int>(sample_.cameras.size()));
   const LayerSet& layers = *context_.layers;
   BEV_CHECK(layers.invalid_bit() < static_cast<int>(8 * sizeof(Bits)));
+  // The trace read a camera view's field of view only: that camera's.
+  BEV_CHECK(view_cameras_.empty() || view_cameras_[view_index] == camera_index);
   const geom::View& view = views_[view_index];
   const scene::Camera* camera = camera_index >= 0 ? &sample_.cameras[camera_index] : nullptr;
   // The paper's reference protocol is defined for camera views only,
@@ -673,7 +699,7 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   const visibility::CellPoint point =
       exact ? visibility::CellPoint::kCenter : visibility::CellPoint::kCorner;
   if (camera != nullptr) {
-    and_into(CameraFieldOfView(spec, camera->intrinsics(0, 0), camera->intrinsics(0, 2), camera->width_px, point));
+    and_into(CameraFieldOfView(spec, *camera, point).mask);
   } else if (context_.fov_of_cameras) {
     Mask in_some_view(spec, 0);
     for (const scene::Camera& c : sample_.cameras) {
@@ -708,7 +734,8 @@ LabelBits LabelCamera(const scene::Sample& sample, int camera_index, const GridS
                       const LabelContext& context, LabelStats* stats) {
   LabelStats local;
   const geom::View views[] = {CameraViewOf(sample, camera_index, grid)};
-  const SampleLabeler labeler(sample, context, views, &local);
+  const int cameras[] = {camera_index};
+  const SampleLabeler labeler(sample, context, views, &local, cameras);
   LabelBits label = labeler.Label<std::uint16_t>(0, camera_index);
   if (stats != nullptr) *stats += local;
   return label;
@@ -718,9 +745,12 @@ std::vector<LabelBits> LabelSample(const scene::Sample& sample, const GridSpec& 
                                    const LabelContext& context, LabelStats* stats) {
   LabelStats local;
   std::vector<geom::View> views;
-  for (int i = 0; i < static_cast<int>(sample.cameras.size()); ++i)
+  std::vector<int> cameras;
+  for (int i = 0; i < static_cast<int>(sample.cameras.size()); ++i) {
     views.push_back(CameraViewOf(sample, i, grid));
-  const SampleLabeler labeler(sample, context, views, &local);
+    cameras.push_back(i);
+  }
+  const SampleLabeler labeler(sample, context, views, &local, cameras);
   std::vector<LabelBits> labels;
   labels.reserve(sample.cameras.size());
   for (int i = 0; i < static_cast<int>(sample.cameras.size()); ++i)

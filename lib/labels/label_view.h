@@ -172,9 +172,13 @@ std::vector<bool> BoxesHitByKeyframe(const scene::Sample& sample);
 class SampleLabeler {
  public:
   // `sample` and `views` must outlive the labeler (the context is copied);
-  // counts are ADDED to *stats.
+  // counts are ADDED to *stats. view_cameras[v], when given: the camera
+  // views[v] belongs to (-1: a ground view), whose field of view then limits
+  // the cells of that view the trace classifies and reads (the same labels,
+  // less work); Label(v, camera) must then name that camera.
   SampleLabeler(const scene::Sample& sample, const LabelContext& context,
-                std::span<const geom::View> views, LabelStats* stats);
+                std::span<const geom::View> views, LabelStats* stats,
+                std::span<const int> view_cameras = {});
   // The label in views[v]; `camera_index` is the camera a camera view belongs
   // to (its field of view, and kRoddick's occlusion), -1 for ground views.
   // Bits must hold layers + INVALID (BEV_CHECK).
@@ -193,6 +197,7 @@ class SampleLabeler {
   const LabelContext context_;  // a copy: callers pass temporaries
   std::span<const geom::View> views_;
   LabelStats* stats_;
+  std::vector<int> view_cameras_;  // per view, or empty
   std::vector<BoxLayers> box_bits_;  // per sample.boxes
   std::optional<visibility::ObservationGrid> observed_;  // kDefault only
 };

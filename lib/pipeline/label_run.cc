@@ -312,12 +312,17 @@ std::vector<LabelOutput> LabelSampleOutputs(
   const LabelSpec& spec = options.spec;
   const int num_cameras = static_cast<int>(sample.cameras.size());
   std::vector<geom::View> views;
+  std::vector<int> view_cameras;
   if (spec.is_camera()) {
-    for (int c = 0; c < num_cameras; ++c) views.push_back(labels::CameraViewOf(sample, c, spec.camera_grid));
+    for (int c = 0; c < num_cameras; ++c) {
+      views.push_back(labels::CameraViewOf(sample, c, spec.camera_grid));
+      view_cameras.push_back(c);
+    }
   } else {
     views.push_back(labels::GroundViewOf(sample, spec.frame, spec.ground));
+    view_cameras.push_back(-1);
   }
-  const labels::SampleLabeler labeler(sample, context, views, stats);
+  const labels::SampleLabeler labeler(sample, context, views, stats, view_cameras);
   const records::LabelEncoding encoding = spec.encoding();
   const auto encode = [&](int view, int camera) {
     if (encoding == records::LabelEncoding::kPng16)

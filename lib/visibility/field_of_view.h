@@ -1,5 +1,7 @@
 #pragma once
 
+#include <vector>
+
 #include "core/grid.h"
 #include "core/grid_spec.h"
 #include "geom/bev_frame.h"
@@ -10,12 +12,22 @@ namespace bev::visibility {
 // lower corner (x_min + c*res, z_min + r*res), as the reference samples.
 enum class CellPoint { kCenter, kCorner };
 
+// Columns [begin, end) of one row of a grid; empty when begin >= end.
+struct ColumnSpan {
+  int begin = 0, end = 0;
+};
+
 // 1 where the cell's point projects into the image horizontally:
 // u = (x / z) * fu + cu lies in [0, width_px). Only the horizontal field of
 // view is tested (a BEV cell has no height). Cells with z <= 0 are outside.
 // fu, cu in pixels (intrinsics K(0,0), K(0,2)).
 Mask FieldOfViewMask(const GridSpec& spec, double fu_px, double cu_px, int width_px,
                      CellPoint point);
+
+// Per row of `spec`, the columns holding FieldOfViewMask's 1s: exactly them
+// (one run per row when fu > 0), else from the row's first to its last.
+std::vector<ColumnSpan> FieldOfViewSpans(const GridSpec& spec, double fu_px, double cu_px, int width_px,
+                                         CellPoint point);
 
 // The same test for the cell centres of any grid whose plane maps into the
 // camera's BEV plane (x, z) by `camera_from_grid`: sets the cells in view to 1

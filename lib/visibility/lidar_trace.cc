@@ -33,12 +33,12 @@ namespace {
 // ObservedMask without its check, for the baseline. (The same code compiled
 // for AVX2 measured slower, BM_ObservedMaskPerCamera 36 -> 40 us before the
 // walk interleaved rows; the AVX2 trace has its own, avx2::ReadObserved.)
-Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
-                  const geom::Affine2& world_from_bev, CellPoint point) {
+Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom::Affine2& world_from_bev,
+                  CellPoint point, std::span<const ColumnSpan> cells_read = {}) {
   Mask mask(spec, 0);
   const std::uint8_t* observed = grid.observed.data();
   std::uint8_t* out = mask.data();
-  ForEachSampledCell(grid, spec, world_from_bev, point,
+  ForEachSampledCell(grid, spec, world_from_bev, point, cells_read,
                      [out, observed](std::size_t index, std::size_t cell) { out[index] = observed[cell]; });
   return mask;
 }
@@ -49,7 +49,10 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
 // parallelogram of its cells' points (in grid cells) clipped to the row, 0.01
 // of a cell wider on every side (the walk's running sums drift from it by
 // far less, and the clip's own rounding is of the same order), then the hull
-// of the grids' spans.
+// of the grids' spans. The whole parallelogram also where cells_read reads
+// less: a rig's six fields of view reach its grids' far corners, so a row's
+// hull stays the same (a polygon through the read spans measured no fewer
+// cells classified, and cost more to clip).
 void SampledRowSpans(const ObservationGrid& grid, std::span<const SampledGrid> sampled,
                      std::vector<int>* lo, std::vector<int>* hi) {
   const int size = grid.size;
@@ -184,8 +187,7 @@ struct IndexFourRows {
   std::uint8_t* out;
 
   template <typename Visit>
-  void operator()(std::array<SampledRowWalk, 4>& rows, int cols, double dgx, double dgy,
-                  Visit&) const {
+  void operator()(std::array<SampledRowWalk, 4>& rows, double dgx, double dgy, Visit&) const {
     __m256d gx = _mm256_setr_pd(rows[0].gx, rows[1].gx, rows[2].gx, rows[3].gx);
     __m256d gy = _mm256_setr_pd(rows[0].gy, rows[1].gy, rows[2].gy, rows[3].gy);
     const __m256d step_x = _mm256_set1_pd(dgx), step_y = _mm256_set1_pd(dgy);
@@ -194,8 +196,17 @@ struct IndexFourRows {
     std::uint8_t* const out1 = out + rows[1].row_start;
     std::uint8_t* const out2 = out + rows[2].row_start;
     std::uint8_t* const out3 = out + rows[3].row_start;
+    // The four rows' columns as one run [lo, hi): the columns before it only
+    // add; afterwards each row's cells outside its own span are set back to 0
+    // (the rows lie wholly inside the trace, so every index is valid).
+    int lo = rows[0].begin, hi = rows[0].end;
+    for (const SampledRowWalk& r : rows) lo = std::min(lo, r.begin), hi = std::max(hi, r.end);
+    for (int col = 0; col < lo; ++col) {
+      gx = _mm256_add_pd(gx, step_x);
+      gy = _mm256_add_pd(gy, step_y);
+    }
     alignas(16) std::int32_t index[4];
-    for (int col = 0; col < cols; ++col) {
+    for (int col = lo; col < hi; ++col) {
       _mm_store_si128(reinterpret_cast<__m128i*>(index),
                       _mm_add_epi32(_mm_mullo_epi32(_mm256_cvttpd_epi32(gy), stride), _mm256_cvttpd_epi32(gx)));
       gx = _mm256_add_pd(gx, step_x);
@@ -205,18 +216,22 @@ struct IndexFourRows {
       out2[col] = observed[index[2]];
       out3[col] = observed[index[3]];
     }
+    for (const SampledRowWalk& r : rows) {
+      std::fill(out + r.row_start + lo, out + r.row_start + r.begin, std::uint8_t{0});
+      std::fill(out + r.row_start + r.end, out + r.row_start + hi, std::uint8_t{0});
+    }
   }
 };
 
 // The baseline's ReadObserved, its four-row steps as IndexFourRows.
-Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec,
-                  const geom::Affine2& world_from_bev, CellPoint point) {
+Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom::Affine2& world_from_bev,
+                  CellPoint point, std::span<const ColumnSpan> cells_read = {}) {
   Mask mask(spec, 0);
   const std::uint8_t* observed = grid.observed.data();
   std::uint8_t* out = mask.data();
   const std::size_t size = static_cast<std::size_t>(grid.size);
   ForEachSampledGridCell(
-      grid, spec, world_from_bev, point,
+      grid, spec, world_from_bev, point, cells_read,
       [out, observed, size](std::size_t index, int col, int row) {
         out[index] = observed[static_cast<std::size_t>(row) * size + static_cast<std::size_t>(col)];
       },

@@ -70,6 +70,10 @@ struct SampledGrid {
   GridSpec spec;
   geom::Affine2 world_from_bev;
   CellPoint point = CellPoint::kCenter;
+  // The cells that will be read, one span per row of spec (not owned): only
+  // they are sampled, the mask's other cells stay 0; empty: every cell. A
+  // camera's field of view (FieldOfViewSpans) holds about 60 % of its grid.
+  std::span<const ColumnSpan> cells_read;
 };
 
 // Which compilation of the trace's code runs (lidar_trace.cc). Both give the
@@ -231,21 +235,26 @@ Mask ObservedMask(const ObservationGrid& grid, const GridSpec& spec,
                   const geom::Affine2& world_from_bev, CellPoint point);
 
 // One row of ForEachSampledGridCell's walk: its first cell's point in
-// `grid` cells, and where the row starts in the sampled grid (row-major).
+// `grid` cells, where the row starts in the sampled grid (row-major), and the
+// columns [begin, end) it visits.
 struct SampledRowWalk {
   double gx, gy;
   std::size_t row_start;
+  int begin, end;
 };
 
 // The default of ForEachSampledGridCell's four-row step: the four rows' cells
 // interleaved, column by column.
 struct InterleaveFourRows {
   template <typename Visit>
-  void operator()(std::array<SampledRowWalk, 4>& rows, int cols, double dgx, double dgy,
-                  Visit& visit) const {
-    for (int col = 0; col < cols; ++col)
+  void operator()(std::array<SampledRowWalk, 4>& rows, double dgx, double dgy, Visit& visit) const {
+    int lo = rows[0].begin, hi = rows[0].end;
+    for (const SampledRowWalk& r : rows) lo = std::min(lo, r.begin), hi = std::max(hi, r.end);
+    for (int col = 0; col < lo; ++col)
+      for (SampledRowWalk& r : rows) r.gx += dgx, r.gy += dgy;
+    for (int col = lo; col < hi; ++col)
       for (SampledRowWalk& r : rows) {
-        visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
+        if (col >= r.begin && col < r.end) visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
         r.gx += dgx, r.gy += dgy;
       }
   }
@@ -255,14 +264,17 @@ struct InterleaveFourRows {
 // whose point (centre or lower corner), mapped to the world through
 // world_from_bev, lies in `grid`: (col, row) = the cell of `grid` it falls in.
 // ObservedMask's walk, shared with the trace (sampled_grids) so both pick the
-// same cells. Row by row, but up to four consecutive rows lying wholly
-// inside are walked together by four_rows(rows, cols, dgx, dgy, visit),
-// which must visit what walking each row alone would: from r.gx, r.gy, add
-// dgx, dgy per column, visit (int) of each sum, in that order.
+// same cells. Only the columns of cells_read[row] (every column when empty)
+// are visited; the running sums still take every column's addition. Row by
+// row, but up to four consecutive rows lying wholly inside are walked
+// together by four_rows(rows, dgx, dgy, visit), which must visit what
+// walking each row alone would: from r.gx, r.gy, add dgx, dgy per column,
+// visit (int) of each sum for the columns in [r.begin, r.end), in order.
 template <typename Visit, typename FourRows = InterleaveFourRows>
 void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
-                            const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit,
-                            FourRows&& four_rows = {}) {
+                            const geom::Affine2& world_from_bev, CellPoint point,
+                            std::span<const ColumnSpan> cells_read, Visit&& visit, FourRows&& four_rows = {}) {
+  BEV_CHECK(cells_read.empty() || cells_read.size() == static_cast<std::size_t>(spec.rows));
   const double offset = point == CellPoint::kCenter ? 0.5 : 0.0;
   const Eigen::Vector2d step_col = world_from_bev.linear.col(0) * spec.resolution_m;
   const double inv_res = 1.0 / grid.resolution_m;
@@ -274,8 +286,10 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
     const double z = spec.z_min_m + (row + offset) * spec.resolution_m;
     const double x0 = spec.x_min_m + offset * spec.resolution_m;
     const Eigen::Vector2d w = world_from_bev(geom::Point2(x0, z));
+    const ColumnSpan span = cells_read.empty() ? ColumnSpan{0, spec.cols} : cells_read[row];
     return SampledRowWalk{(w.x() - grid.x_min_m) * inv_res, (w.y() - grid.y_min_m) * inv_res,
-                          static_cast<std::size_t>(row) * spec.cols};
+                          static_cast<std::size_t>(row) * spec.cols, std::max(span.begin, 0),
+                          std::min(span.end, spec.cols)};
   };
   // A row whose ends lie inside, with a margin, lies inside: the running
   // sums are monotone, and drift from gx + col * dgx by under one rounding
@@ -295,11 +309,13 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
   int num_together = 0;
   auto walk_together = [&] {
     if (num_together == 4) {
-      four_rows(together, spec.cols, dgx, dgy, visit);
+      four_rows(together, dgx, dgy, visit);
     } else {
       for (int k = 0; k < num_together; ++k) {
         SampledRowWalk& r = together[k];
-        for (int col = 0; col < spec.cols; ++col, r.gx += dgx, r.gy += dgy)
+        int col = 0;
+        for (; col < r.begin; ++col) r.gx += dgx, r.gy += dgy;
+        for (; col < r.end; ++col, r.gx += dgx, r.gy += dgy)
           visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
       }
     }
@@ -307,13 +323,16 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
   };
   for (int row = 0; row < spec.rows; ++row) {
     SampledRowWalk r = start_row(row);
+    if (r.begin >= r.end) continue;  // nothing read in this row
     if (wholly_inside(r)) {
       together[num_together++] = r;
       if (num_together == 4) walk_together();
       continue;
     }
     walk_together();
-    for (int col = 0; col < spec.cols; ++col, r.gx += dgx, r.gy += dgy) {
+    int col = 0;
+    for (; col < r.begin; ++col) r.gx += dgx, r.gy += dgy;
+    for (; col < r.end; ++col, r.gx += dgx, r.gy += dgy) {
       if (!(r.gx >= 0 && r.gx < grid.size && r.gy >= 0 && r.gy < grid.size)) continue;
       visit(r.row_start + col, static_cast<int>(r.gx), static_cast<int>(r.gy));
     }
@@ -324,9 +343,10 @@ void ForEachSampledGridCell(const ObservationGrid& grid, const GridSpec& spec,
 // The same walk as visit(index, cell): cell = the index in grid.observed.
 template <typename Visit>
 void ForEachSampledCell(const ObservationGrid& grid, const GridSpec& spec,
-                        const geom::Affine2& world_from_bev, CellPoint point, Visit&& visit) {
+                        const geom::Affine2& world_from_bev, CellPoint point,
+                        std::span<const ColumnSpan> cells_read, Visit&& visit) {
   const std::size_t size = static_cast<std::size_t>(grid.size);
-  ForEachSampledGridCell(grid, spec, world_from_bev, point,
+  ForEachSampledGridCell(grid, spec, world_from_bev, point, cells_read,
                          [&visit, size](std::size_t index, int col, int row) {
                            visit(index, static_cast<std::size_t>(row) * size +
                                             static_cast<std::size_t>(col));

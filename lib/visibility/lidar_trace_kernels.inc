@@ -973,7 +973,7 @@ bool SparseIsCheaper(std::span<const SampledGrid> sampled, std::size_t num_cells
   float* centre_y = cells.centre_y.data();
   std::size_t n = 0;
   for (const SampledGrid& g : sampled) {
-    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point,
+    ForEachSampledGridCell(grid, g.spec, g.world_from_bev, g.point, g.cells_read,
                            [&](std::size_t index, int col, int row) {
                              mask_index[n] = static_cast<std::uint32_t>(index);
                              centre_x[n] = static_cast<float>(col) + 0.5f;
@@ -1043,7 +1043,7 @@ ObservationGrid Trace(std::span<const SweepView> sweeps, const TraceOptions& opt
   }
   if (!sparse)
     for (const SampledGrid& g : options.sampled_grids)
-      grid.sampled.push_back(ReadObserved(grid, g.spec, g.world_from_bev, g.point));
+      grid.sampled.push_back(ReadObserved(grid, g.spec, g.world_from_bev, g.point, g.cells_read));
   if (stats != nullptr) {
     *stats = local;
     stats->num_points = static_cast<int>(total);

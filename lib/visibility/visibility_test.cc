@@ -69,6 +69,36 @@ TEST(FieldOfViewTest, EqualsPerCellTestForManyCameras) {
       }
 }
 
+// The spans hold exactly the mask's 1s where a row's are one run (fu > 0),
+// and from a row's first 1 to its last otherwise; a grid reaching behind the
+// camera (z <= 0) has empty rows there.
+TEST(FieldOfViewTest, SpansHoldTheMasksCells) {
+  GridSpec spec;
+  spec.z_min_m = -3;  // 12 rows behind the camera
+  for (double fu : {-500.0, 300.0, 1266.0})
+    for (double cu : {-100.0, 816.0, 1600.0})
+      for (CellPoint point : {CellPoint::kCenter, CellPoint::kCorner}) {
+        const Mask mask = FieldOfViewMask(spec, fu, cu, 1600, point);
+        const std::vector<ColumnSpan> spans = FieldOfViewSpans(spec, fu, cu, 1600, point);
+        ASSERT_EQ(spans.size(), static_cast<std::size_t>(spec.rows));
+        int ones = 0;
+        for (int r = 0; r < spec.rows; ++r) {
+          int first = spec.cols, last = -1;
+          for (int c = 0; c < spec.cols; ++c)
+            if (mask.at(r, c)) first = std::min(first, c), last = c, ++ones;
+          const ColumnSpan want = last < 0 ? ColumnSpan{0, 0} : ColumnSpan{first, last + 1};
+          const bool empty = spans[r].begin >= spans[r].end;
+          if (last < 0) {
+            EXPECT_TRUE(empty) << fu << " " << cu << " row " << r;
+          } else {
+            EXPECT_EQ(spans[r].begin, want.begin) << fu << " " << cu << " row " << r;
+            EXPECT_EQ(spans[r].end, want.end) << fu << " " << cu << " row " << r;
+          }
+        }
+        if (cu == 816.0) EXPECT_GT(ones, 0) << fu;
+      }
+}
+
 TEST(FieldOfViewTest, EdgesAtKnownFocalLength) {
   // fu = 500, cu = 400, width 800: visible iff -0.8 <= x / z < 0.8.
   const GridSpec spec;
@@ -704,7 +734,7 @@ TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
     world_from_bev.linear << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
     const CellPoint point = trial % 4 == 0 ? CellPoint::kCorner : CellPoint::kCenter;
     std::vector<std::array<long, 3>> got, want;
-    ForEachSampledGridCell(grid, spec, world_from_bev, point, [&](std::size_t i, int col, int row) {
+    ForEachSampledGridCell(grid, spec, world_from_bev, point, {}, [&](std::size_t i, int col, int row) {
       got.push_back({static_cast<long>(i), col, row});
     });
     // The checked walk: the same running sums, every cell tested.
@@ -842,21 +872,27 @@ void ExpectSameTrace(std::span<const SweepView> sweeps, TraceOptions options, co
   EXPECT_EQ(baseline_stats.num_rays, fastest_stats.num_rays) << what;
 }
 
-// A camera rig's six grids (and one reaching off the trace, one sampled at
-// corners) read the same masks whether every trace cell is classified or
-// only each row's span of the cells they read; the rest then stays 0.
-TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
-  std::mt19937 rng(12);
-  const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
-  const std::vector<ObstacleBox> annotated = Annotated(street, street.size());
+// A busy street, three sweeps 0.5 m apart yawed 0.2 rad, and a camera rig's
+// six grids around the sensor (and one reaching off the trace, one sampled at
+// corners).
+struct CameraRigScene {
+  std::vector<ObstacleBox> annotated;
   std::vector<std::vector<Eigen::Vector3f>> points;
   std::vector<SweepView> sweeps;
-  for (int i = 0; i < 3; ++i) points.push_back(StreetSweep(street, Eigen::Vector3d(-0.5 * i, 0, 1.84), 0.2, 200 + i));
+  std::vector<SampledGrid> grids;
+};
+CameraRigScene MakeCameraRigScene() {
+  CameraRigScene scene;
+  std::mt19937 rng(12);
+  const std::vector<StreetBox> street = StreetBoxes(&rng, 150);
+  scene.annotated = Annotated(street, street.size());
+  for (int i = 0; i < 3; ++i)
+    scene.points.push_back(StreetSweep(street, Eigen::Vector3d(-0.5 * i, 0, 1.84), 0.2, 200 + i));
   for (int i = 0; i < 3; ++i) {
     geom::Rigid3 world_from_sensor = geom::Rigid3::Identity();
     world_from_sensor.linear() = Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     world_from_sensor.translation() = Eigen::Vector3d(-0.5 * i, 0, 1.84);
-    sweeps.push_back({points[i], world_from_sensor, Eigen::Vector3d::Zero()});
+    scene.sweeps.push_back({scene.points[i], world_from_sensor, Eigen::Vector3d::Zero()});
   }
   // Camera x right, z forward: world = camera + x * right + z * forward.
   auto camera = [](double yaw, double forward_m) {
@@ -867,18 +903,25 @@ TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
     world_from_bev.translation = forward_m * f;
     return world_from_bev;
   };
-  std::vector<SampledGrid> grids;
   for (double yaw_deg : {0.0, 55.0, -55.0, 110.0, -110.0, 180.0})
-    grids.push_back({GridSpec{}, camera(0.2 + yaw_deg * std::numbers::pi / 180, 1.5), CellPoint::kCenter});
-  grids.push_back({GridSpec{}, camera(1.0, 30.0), CellPoint::kCenter});  // half off the trace
-  grids.push_back({GridSpec{}, camera(-2.5, 0.5), CellPoint::kCorner});
+    scene.grids.push_back({GridSpec{}, camera(0.2 + yaw_deg * std::numbers::pi / 180, 1.5), CellPoint::kCenter});
+  scene.grids.push_back({GridSpec{}, camera(1.0, 30.0), CellPoint::kCenter});  // half off the trace
+  scene.grids.push_back({GridSpec{}, camera(-2.5, 0.5), CellPoint::kCorner});
+  return scene;
+}
+
+// The rig's grids read the same masks whether every trace cell is classified
+// or only each row's span of the cells they read; the rest then stays 0.
+TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
+  const CameraRigScene scene = MakeCameraRigScene();
+  const std::vector<SampledGrid>& grids = scene.grids;
   TraceOptions every_cell;
-  every_cell.keyframe_boxes = annotated;
+  every_cell.keyframe_boxes = scene.annotated;
   every_cell.sampled_grids = grids;
   TraceOptions rows_only = every_cell;
   rows_only.classify_only_sampled_rows = true;
   for (const std::size_t n : {1u, 3u}) {
-    const std::span<const SweepView> used(sweeps.data(), n);
+    const std::span<const SweepView> used(scene.sweeps.data(), n);
     const ObservationGrid full = TraceObservations(used, every_cell, nullptr);
     const ObservationGrid rows = TraceObservations(used, rows_only, nullptr);
     ASSERT_EQ(full.sampled.size(), grids.size());
@@ -891,6 +934,72 @@ TEST(ShadowRuleTest, ClassifyingOnlyTheSampledRowsGivesTheSameMasks) {
     const auto seen = [](const ObservationGrid& o) { return std::count(o.observed.begin(), o.observed.end(), 1); };
     EXPECT_LT(seen(rows), seen(full)) << "cells no grid reads were left unclassified";
     ExpectSameTrace(used, rows_only, "only the sampled rows");
+  }
+}
+
+// Grids that read only some cells of each row (SampledGrid::cells_read: the
+// cameras' fields of view, rows left out, spans past the grid's edges) get
+// exactly the full masks' cells there and 0 elsewhere, on every code path:
+// the camera grids through the full trace, an ego grid at 0.5 m through the
+// sparse one.
+TEST(ShadowRuleTest, ReadingSomeCellsGivesTheirValuesAndZeroElsewhere) {
+  const CameraRigScene scene = MakeCameraRigScene();
+  std::vector<SampledGrid> grids = scene.grids;
+  std::vector<std::vector<ColumnSpan>> spans;
+  for (std::size_t g = 0; g < grids.size(); ++g) {
+    const double fu = g == 6 ? 800 : 1266;  // a wider camera too
+    spans.push_back(FieldOfViewSpans(grids[g].spec, fu, 816, 1600, grids[g].point));
+  }
+  for (std::size_t r = 0; r < spans[7].size(); ++r)  // rows left out, and spans past the edges
+    spans[7][r] = r % 3 == 0 ? ColumnSpan{0, 0} : r % 3 == 1 ? ColumnSpan{-5, 7} : ColumnSpan{150, 400};
+  GridSpec ego;
+  ego.x_min_m = -50, ego.z_min_m = -50, ego.resolution_m = 0.5, ego.rows = 200, ego.cols = 200;
+  geom::Affine2 world_from_ego;
+  world_from_ego.linear << std::cos(0.2), -std::sin(0.2), std::sin(0.2), std::cos(0.2);
+  std::vector<ColumnSpan> ego_spans(ego.rows);
+  for (int r = 0; r < ego.rows; ++r) ego_spans[r] = {r / 2, ego.cols - r / 3};
+  for (std::size_t g = 0; g < grids.size(); ++g) grids[g].cells_read = spans[g];
+  const SampledGrid ego_all{ego, world_from_ego, CellPoint::kCenter};
+  SampledGrid ego_some = ego_all;
+  ego_some.cells_read = ego_spans;
+
+  const auto expect_read = [](const Mask& all, const Mask& some, std::span<const ColumnSpan> read,
+                              const std::string& what) {
+    ASSERT_EQ(all.size(), some.size()) << what;
+    int in_span = 0, differ = 0;
+    for (int r = 0; r < all.spec().rows; ++r)
+      for (int c = 0; c < all.spec().cols; ++c) {
+        const bool read_here = c >= read[r].begin && c < read[r].end;
+        in_span += read_here;
+        differ += some.row_data(r)[c] != (read_here ? all.row_data(r)[c] : 0);
+      }
+    EXPECT_GT(in_span, 0) << what;
+    EXPECT_EQ(differ, 0) << what;
+  };
+  for (const std::size_t n : {1u, 3u}) {
+    const std::span<const SweepView> used(scene.sweeps.data(), n);
+    TraceOptions all, some;
+    all.keyframe_boxes = some.keyframe_boxes = scene.annotated;
+    all.sampled_grids = scene.grids;
+    some.sampled_grids = grids;
+    some.classify_only_sampled_rows = true;
+    const ObservationGrid full = TraceObservations(used, all, nullptr);
+    const ObservationGrid read = TraceObservations(used, some, nullptr);
+    ASSERT_EQ(read.sampled.size(), grids.size());
+    for (std::size_t g = 0; g < grids.size(); ++g)
+      expect_read(full.sampled[g], read.sampled[g], spans[g], std::to_string(n) + " sweeps, grid " + std::to_string(g));
+    ExpectSameTrace(used, some, "camera grids reading some cells");
+
+    TraceOptions ego_options;
+    ego_options.keyframe_boxes = scene.annotated;
+    ego_options.half_extent_m = 50 * std::numbers::sqrt2 + 0.25;
+    ego_options.sampled_grids = {&ego_all, 1};
+    const ObservationGrid ego_full = TraceObservations(used, ego_options, nullptr);
+    ego_options.sampled_grids = {&ego_some, 1};
+    const ObservationGrid ego_read = TraceObservations(used, ego_options, nullptr);
+    ASSERT_TRUE(ego_read.observed.empty()) << "the ego grid takes the sparse path";
+    expect_read(ego_full.sampled[0], ego_read.sampled[0], ego_spans, std::to_string(n) + " sweeps, ego grid");
+    ExpectSameTrace(used, ego_options, "an ego grid reading some cells");
   }
 }
 
