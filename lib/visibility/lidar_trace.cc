@@ -120,19 +120,29 @@ constexpr std::uint8_t kMoreRanges = 4;
 inline float CentreY(const float* centre_y, std::size_t k) { return centre_y[k]; }
 inline float CentreY(float centre_y, std::size_t) { return centre_y; }
 
-// Per azimuth bin: its first hidden range [start2, end2) (squared cells) and
-// the state of a cell outside it (kSeen or kUndecided, plus kMoreRanges).
-struct FirstRanges {
-  const float* start2;
-  const float* end2;
-  const std::int32_t* outside;
+// Per azimuth bin, in 8 bytes so that one load (one gather lane) fetches it:
+// its first hidden range [start2, end2) (squared cells, both >= 0) with two
+// flags in their sign bits: start2's set when a cell outside the range is
+// seen (the bin is known), end2's when the bin has more ranges than its
+// first. The magnitudes are the ranges' own bits.
+struct FirstRange {
+  float start2, end2;
 };
+struct FirstRanges {
+  const FirstRange* bins;
+};
+
+// A cell's state outside its bin's first range, from the two sign flags:
+// kSeen or kUndecided, plus kMoreRanges.
+inline std::int32_t OutsideState(const FirstRange& r) {
+  return (std::signbit(r.start2) ? kSeen : kUndecided) | (std::signbit(r.end2) ? kMoreRanges : 0);
+}
 
 // The trace's one per-cell loop that the compiler does not vectorise by
 // itself (its loads are indexed by bin): n cells with centres (centre_x[k],
 // CentreY(centre_y, k)) in grid cells and bins[k], against their bin's first
 // hidden range, from the sensor at (fox, foy): kHidden inside it, else the
-// bin's `outside` state, into out[k]. Returns the OR of the states. Written
+// bin's OutsideState, into out[k]. Returns the OR of the states. Written
 // out for each instruction set; every version does the same IEEE operations
 // and compares (no FMA), so all give the same bits.
 template <typename CentreYs>
@@ -143,11 +153,11 @@ std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float f
   for (std::size_t k = 0; k < n; ++k) {
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
-    const int b = bins[k];
+    const FirstRange& r = first.bins[bins[k]];
     // Selected with masks: as a branch, it mispredicts at every shadow's edge.
     const std::int32_t hidden =
-        -static_cast<std::int32_t>((range2 >= first.start2[b]) & (range2 < first.end2[b]));
-    const std::int32_t state = (first.outside[b] & ~hidden) | (kHidden & hidden);
+        -static_cast<std::int32_t>((range2 >= std::abs(r.start2)) & (range2 < std::abs(r.end2)));
+    const std::int32_t state = (OutsideState(r) & ~hidden) | (kHidden & hidden);
     any |= state;
     out[k] = static_cast<std::uint8_t>(state);
   }
@@ -239,13 +249,17 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom:
   return mask;
 }
 
-// Eight cells a step: the bins' ranges and states gathered, the states
-// narrowed to bytes.
+// Eight cells a step: their bins' FirstRange gathered as two 4-lane 64-bit
+// gathers and split into the starts and the ends, the states narrowed to
+// bytes.
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
                               CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
   const __m256 origin_x = _mm256_set1_ps(fox);
   const __m256i hidden_state = _mm256_set1_epi32(kHidden);
+  const __m256 magnitude = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256i seen = _mm256_set1_epi32(kSeen), more_ranges = _mm256_set1_epi32(kMoreRanges);
+  const auto* pairs = reinterpret_cast<const long long*>(first.bins);
   __m256i any = _mm256_setzero_si256();
   std::size_t k = 0;
   for (; k + 8 <= n; k += 8) {
@@ -256,10 +270,23 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
     else
       dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
     const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
-    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bins + k));
-    const __m256 hidden = _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_i32gather_ps(first.start2, b, 4), _CMP_GE_OQ),
-                                        _mm256_cmp_ps(range2, _mm256_i32gather_ps(first.end2, b, 4), _CMP_LT_OQ));
-    const __m256i outside = _mm256_i32gather_epi32(reinterpret_cast<const int*>(first.outside), b, 4);
+    // Lanes (start2, end2) of cells 0-3 and of 4-7; then every start, every
+    // end, in cell order (the shuffle works per 128-bit half: 0 1 4 5 | 2 3
+    // 6 7, which the permute puts back).
+    const __m256 low = _mm256_castsi256_ps(
+        _mm256_i32gather_epi64(pairs, _mm_loadu_si128(reinterpret_cast<const __m128i*>(bins + k)), 8));
+    const __m256 high = _mm256_castsi256_ps(
+        _mm256_i32gather_epi64(pairs, _mm_loadu_si128(reinterpret_cast<const __m128i*>(bins + k + 4)), 8));
+    const __m256 start2 = _mm256_castpd_ps(
+        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(2, 0, 2, 0))), 0xd8));
+    const __m256 end2 = _mm256_castpd_ps(
+        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(3, 1, 3, 1))), 0xd8));
+    const __m256 hidden = _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
+                                        _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ));
+    // OutsideState from the sign bits.
+    const __m256i outside =
+        _mm256_or_si256(_mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(start2), 31), seen),
+                        _mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(end2), 31), more_ranges));
     const __m256i state = _mm256_blendv_epi8(outside, hidden_state, _mm256_castps_si256(hidden));
     any = _mm256_or_si256(any, state);
     // States are 0..7: two unsigned-saturating packs keep them.

@@ -719,25 +719,17 @@ class KeyframeProfiles {
   // members would be reloaded per cell.
   const Profile* profiles() const { return profiles_.data(); }
   const ShadowInterval* intervals() const { return more_.data(); }
-  // The profiles as the cell loop reads them, one array per field (set by
-  // Finish), so that it loads without branches and vectorises: each bin's
-  // first hidden range, and its state outside it (kSeen or kUndecided), with
-  // kMoreRanges added when the bin has more.
-  const float* first_start2() const { return start2_.data(); }
-  const float* first_end2() const { return end2_.data(); }
-  const std::int32_t* outside() const { return outside_.data(); }
+  // The profiles as the cell loop reads them (FirstRange, set by Finish):
+  // 8 bytes a bin, loaded without branches.
+  const FirstRange* first_ranges() const { return first_.data(); }
 
  private:
   void SplitFields() {
     const std::size_t n = profiles_.size();
-    start2_.resize(n);
-    end2_.resize(n);
-    outside_.resize(n);
+    first_.resize(n);
     for (std::size_t b = 0; b < n; ++b) {
       const Profile& p = profiles_[b];
-      start2_[b] = p.start2;
-      end2_[b] = p.end2;
-      outside_[b] = (p.known ? kSeen : kUndecided) | (p.more_begin < p.more_end ? kMoreRanges : 0);
+      first_[b] = {p.known ? -p.start2 : p.start2, p.more_begin < p.more_end ? -p.end2 : p.end2};
     }
   }
 
@@ -748,8 +740,7 @@ class KeyframeProfiles {
   std::vector<Profile> profiles_;
   std::vector<Spilled> spilled_;
   std::vector<ShadowInterval> more_, window_;
-  std::vector<float> start2_, end2_;
-  std::vector<std::int32_t> outside_;
+  std::vector<FirstRange> first_;
 };
 
 // The keyframe's sweep, classified: its hidden ranges and the azimuth bins
@@ -757,9 +748,7 @@ class KeyframeProfiles {
 struct KeyframeShadows {
   const Profile* profiles;
   const ShadowInterval* intervals;
-  const float* first_start2;  // KeyframeProfiles' arrays
-  const float* first_end2;
-  const std::int32_t* outside;
+  const FirstRange* first_ranges;  // KeyframeProfiles
   float origin_x, origin_y;  // cells
   int per_quadrant;
 };
@@ -797,7 +786,7 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
   }
   // Against each bin's first hidden range (FirstRangeStates, lidar_trace.cc);
   // then the few cells outside it whose bin has more.
-  const FirstRanges first{key.first_start2, key.first_end2, key.outside};
+  const FirstRanges first{key.first_ranges};
   if ((FirstRangeStates(first, fox, foy, centre_x, centre_y, n, bins, out) & kMoreRanges) == 0) return;
   const Profile* profiles = key.profiles;
   const ShadowInterval* intervals = key.intervals;
@@ -862,8 +851,8 @@ void TraceShadows(std::span<const SweepView> sweeps, const TraceOptions& options
       boxes.Build(options.keyframe_boxes, *grid, bins, ox, oy, oz,
                   [](int b, const ShadowInterval& interval) { keyframe.Add(b, interval); });
       keyframe.Finish();
-      const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), keyframe.first_start2(),
-                                keyframe.first_end2(), keyframe.outside(), fox, foy, bins.per_quadrant()};
+      const KeyframeShadows key{keyframe.profiles(), keyframe.intervals(), keyframe.first_ranges(), fox, foy,
+                                bins.per_quadrant()};
       if (cells != nullptr) {
         bins_scratch.resize(kChunk);
         for (std::size_t k = 0; k < num_states; k += kChunk)  // each cell in its own quadrant
