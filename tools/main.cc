@@ -18,7 +18,7 @@ namespace {
 // first touch of each 4 KiB page is a page fault, which on a virtual machine
 // costs ~8 us (more than parsing the page's JSON), and a run's loading
 // touches tens of MB (tables, map files, their parsers). In 2 MiB pages that
-// is a few dozen faults: 60 % fewer page faults on the nuScenes bench, load
+// is a few dozen faults: half the page faults of a nuScenes bench run, load
 // 0.073 -> 0.045 s, Argoverse labels 12 % faster. Where huge pages are off or
 // unknown, madvise does nothing (or fails, ignored) and nothing else changes.
 void AdviseHugePagesForTheHeap() {

@@ -233,7 +233,8 @@ struct IndexFourRows {
   }
 };
 
-// The baseline's ReadObserved, its four-row steps as IndexFourRows.
+// ReadObserved for the AVX2 trace: the baseline's walk, its four-row steps
+// as IndexFourRows.
 Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom::Affine2& world_from_bev,
                   CellPoint point, std::span<const ColumnSpan> cells_read = {}) {
   Mask mask(spec, 0);

@@ -1,7 +1,9 @@
 // The LiDAR trace's code (TraceObservations), included by
 // lidar_trace.cc once per instruction set it is compiled for, each time in its
 // own namespace: no includes of its own, and nothing here may depend on which
-// instruction set it is compiled for.
+// instruction set it is compiled for. Its includer provides, per namespace,
+// the kernels written out per instruction set (FirstRangeStates, and for
+// AVX2 its own ReadObserved), which give the same bits.
 
 namespace {
 
