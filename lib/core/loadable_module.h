@@ -1,5 +1,6 @@
 #pragma once
 
+#include <stdexcept>
 #include <string>
 
 namespace bev {
@@ -25,5 +26,14 @@ struct LoadableModule {
 // message naming every file tried and why each failed, and calling it an
 // installation problem.
 void* LoadModuleApi(const LoadableModule& module, int interface_version, std::string* error);
+
+// LoadModuleApi's result as the module's API, or Error(the message) thrown.
+template <typename Api, typename Error = std::runtime_error>
+Api& LoadModuleOrThrow(const LoadableModule& module, int interface_version) {
+  std::string error;
+  void* api = LoadModuleApi(module, interface_version, &error);
+  if (api == nullptr) throw Error(error);
+  return *static_cast<Api*>(api);
+}
 
 }  // namespace bev

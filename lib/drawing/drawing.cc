@@ -1,7 +1,5 @@
 #include "drawing/drawing.h"
 
-#include <stdexcept>
-
 #include "core/loadable_module.h"
 
 namespace bev::drawing {
@@ -17,10 +15,7 @@ const OpenCvApi& Load() {
       .needed_for = "drawing figures and the reference protocols' fills (view, eval, --compat)",
       .entry_symbol = kEntrySymbol,
   };
-  std::string error;
-  const void* api = LoadModuleApi(module, kInterfaceVersion, &error);
-  if (api == nullptr) throw std::runtime_error(error);
-  return *static_cast<const OpenCvApi*>(api);
+  return LoadModuleOrThrow<const OpenCvApi>(module, kInterfaceVersion);
 }
 
 // Rings as OpenCV's arrays of pointers and counts.

@@ -1,7 +1,5 @@
 #include "gdalio/gdal_io.h"
 
-#include <string>
-
 #include "core/loadable_module.h"
 
 namespace bev::gdalio {
@@ -17,10 +15,7 @@ GdalApi& Load() {
       .needed_for = "reading and writing fused maps (fuse, view of a .tif, splits check --maps)",
       .entry_symbol = kEntrySymbol,
   };
-  std::string error;
-  void* api = LoadModuleApi(module, kInterfaceVersion, &error);
-  if (api == nullptr) throw GdalModuleError(error);
-  return *static_cast<GdalApi*>(api);
+  return LoadModuleOrThrow<GdalApi, GdalModuleError>(module, kInterfaceVersion);
 }
 
 }  // namespace
