@@ -5,8 +5,8 @@
 #include <cstdio>
 #include <utility>
 
-#include "drawing/drawing.h"
 #include "viewer/palette.h"
+#include "viewer/rgb_canvas.h"
 
 namespace bev::viewer {
 
@@ -19,14 +19,8 @@ constexpr int kRow = 16;
 constexpr int kSwatch = 12;
 constexpr int kBelow = 34;  // scale bar
 
-drawing::Colour ToScalar(Rgb c) { return {static_cast<double>(c.r), static_cast<double>(c.g), static_cast<double>(c.b)}; }
-
-drawing::Canvas CanvasOf(RgbImage& figure) {
-  return {figure.rgb.data(), figure.height, figure.width, 3, static_cast<std::size_t>(figure.width) * 3};
-}
-
 void Text(const drawing::Canvas& mat, const std::string& text, int x, int y, double scale) {
-  drawing::PutText(mat, text, {x, y}, drawing::kFontHersheySimplex, scale, ToScalar(kTextColor), 1,
+  drawing::PutText(mat, text, {x, y}, drawing::kFontHersheySimplex, scale, ColourOf(kTextColor), 1,
                    drawing::kLineAntialiased);
 }
 
@@ -64,7 +58,7 @@ void DrawScaleBar(const drawing::Canvas& mat, int x0, int panel_bottom, int widt
   const double bar_m = ScaleBarMetres(width * resolution_m);
   const int bar_px = static_cast<int>(std::lround(bar_m / resolution_m * scale));
   const int bar_y = panel_bottom + 18;
-  drawing::Line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ToScalar(kTextColor), 2);
+  drawing::Line(mat, {x0, bar_y}, {x0 + bar_px, bar_y}, ColourOf(kTextColor), 2);
   char label[32];
   std::snprintf(label, sizeof label, "%g m", bar_m);
   Text(mat, label, x0 + bar_px + 6, bar_y + 4, 0.4);
@@ -73,8 +67,8 @@ void DrawScaleBar(const drawing::Canvas& mat, int x0, int panel_bottom, int widt
 // One legend row j: a framed swatch and its name.
 void DrawLegendRow(const drawing::Canvas& mat, int lx, int y0, int j, Rgb colour, const std::string& name) {
   const int y = y0 + j * kRow;
-  drawing::Rectangle(mat, lx - 1, y - 1, kSwatch + 2, kSwatch + 2, ToScalar({110, 110, 110}), 1);
-  drawing::Rectangle(mat, lx, y, kSwatch, kSwatch, ToScalar(colour), drawing::kFilled);
+  drawing::Rectangle(mat, lx - 1, y - 1, kSwatch + 2, kSwatch + 2, ColourOf({110, 110, 110}), 1);
+  drawing::Rectangle(mat, lx, y, kSwatch, kSwatch, ColourOf(colour), drawing::kFilled);
   Text(mat, name, lx + kSwatch + 6, y + 10, 0.38);
 }
 
@@ -98,15 +92,15 @@ RgbImage RenderFusedMapFigure(const FusedMapPicture& p) {
     }
     return colour;
   });
-  const drawing::Canvas mat = CanvasOf(figure);
+  const drawing::Canvas mat = CanvasOf(&figure);
   if (!p.trajectory_px.empty()) {
     std::vector<drawing::Point> points;
     for (const auto& [x, y] : p.trajectory_px)
       points.push_back({x0 + static_cast<int>(std::lround(x * scale)), y0 + static_cast<int>(std::lround(y * scale))});
     const drawing::Canvas panel = mat.Region(x0, y0, panel_w, panel_h);
     for (drawing::Point& pt : points) pt = {pt.x - x0, pt.y - y0};
-    drawing::Polylines(panel, {points}, false, ToScalar(kCameraMarkerColor), 2, drawing::kLineAntialiased);
-    drawing::Circle(panel, points.front(), 5, ToScalar(kCameraMarkerColor), 2, drawing::kLineAntialiased);
+    drawing::Polylines(panel, {points}, false, ColourOf(kCameraMarkerColor), 2, drawing::kLineAntialiased);
+    drawing::Circle(panel, points.front(), 5, ColourOf(kCameraMarkerColor), 2, drawing::kLineAntialiased);
   }
   Text(mat, p.title, kMargin, 19, 0.5);
   DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
@@ -137,7 +131,7 @@ RgbImage RenderOverlapFigure(const OverlapPicture& p) {
     const std::uint8_t s = p.cells[at];
     return s == 3 ? kBoth : s == 2 ? kVal : s == 1 ? kTrain : kEmptyColor;
   });
-  const drawing::Canvas mat = CanvasOf(figure);
+  const drawing::Canvas mat = CanvasOf(&figure);
   Text(mat, p.title, kMargin, 19, 0.45);
   DrawScaleBar(mat, x0, y0 + panel_h, p.width, p.resolution_m, scale);
   const int lx = x0 + panel_w + kMargin;

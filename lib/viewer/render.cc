@@ -6,21 +6,13 @@
 #include <optional>
 
 #include "core/input_error.h"
-#include "drawing/drawing.h"
 #include "imageio/jpeg.h"
 #include "imageio/png.h"
 #include "viewer/palette.h"
+#include "viewer/rgb_canvas.h"
 
 namespace bev::viewer {
 namespace {
-
-// OpenCV only draws here; the bytes stay RGB (a colour is read as r, g, b).
-drawing::Canvas Wrap(RgbImage* image) {
-  return {image->rgb.data(), image->height, image->width, 3, static_cast<std::size_t>(image->width) * 3};
-}
-// A read-only view: the canvas type has no const form, the data is not written.
-drawing::Canvas WrapConst(const RgbImage& image) { return Wrap(const_cast<RgbImage*>(&image)); }
-drawing::Colour ToScalar(Rgb c) { return {static_cast<double>(c.r), static_cast<double>(c.g), static_cast<double>(c.b)}; }
 
 constexpr int kFont = drawing::kFontHersheySimplex;
 
@@ -41,7 +33,7 @@ std::string FitText(const std::string& text, int max_width_px, double scale) {
 }
 
 void PutText(RgbImage* image, const std::string& text, int x, int baseline_y, double scale) {
-  drawing::PutText(Wrap(image), text, {x, baseline_y}, kFont, scale, ToScalar(kTextColor), 1,
+  drawing::PutText(CanvasOf(image), text, {x, baseline_y}, kFont, scale, ColourOf(kTextColor), 1,
                    drawing::kLineAntialiased);
 }
 
@@ -215,7 +207,7 @@ RgbImage ResizeToHeight(const RgbImage& image, int height_px) {
   const int width_px = std::max(
       1, static_cast<int>(std::lround(static_cast<double>(image.width) * height_px / image.height)));
   RgbImage out(width_px, height_px, kBackgroundColor);
-  drawing::OpenCv().resize_area(WrapConst(image), Wrap(&out));
+  drawing::OpenCv().resize_area(CanvasOf(image), CanvasOf(&out));
   return out;
 }
 
@@ -225,7 +217,7 @@ RgbImage ShrinkToWidth(const RgbImage& image, int max_width_px) {
                                         static_cast<double>(image.height) * max_width_px /
                                         image.width)));
   RgbImage out(max_width_px, height_px, kBackgroundColor);
-  drawing::OpenCv().resize_area(WrapConst(image), Wrap(&out));
+  drawing::OpenCv().resize_area(CanvasOf(image), CanvasOf(&out));
   return out;
 }
 
@@ -300,7 +292,7 @@ void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
       Eigen::Vector2d direction = planar.Direction(ray_ego.x(), ray_ego.y());
       if (direction.norm() < 1e-9) continue;  // looking straight down
       direction.normalize();
-      drawing::Line(panel_px, to_px(origin), to_px(origin + ray_m * direction), ToScalar(kFrustumColor), 1,
+      drawing::Line(panel_px, to_px(origin), to_px(origin + ray_m * direction), ColourOf(kFrustumColor), 1,
                     drawing::kLine8);
     }
   }
@@ -312,10 +304,10 @@ void DrawGroundMarkers(const GroundMarkers& markers, const GridSpec& grid,
   drawing::Point car[5];
   for (int k = 0; k < 5; ++k)
     car[k] = to_px(planar.Point(scale * outline[k][0], scale * outline[k][1]));
-  drawing::FillConvexPoly(panel_px, car, 5, ToScalar(kCameraMarkerColor), drawing::kLineAntialiased);
+  drawing::FillConvexPoly(panel_px, car, 5, ColourOf(kCameraMarkerColor), drawing::kLineAntialiased);
   const drawing::Point* polygon[1] = {car};
   const int count[1] = {5};
-  drawing::OpenCv().polylines(panel_px, polygon, count, 1, true, ToScalar(kTextColor), 1, drawing::kLineAntialiased);
+  drawing::OpenCv().polylines(panel_px, polygon, count, 1, true, ColourOf(kTextColor), 1, drawing::kLineAntialiased);
 }
 
 std::string PanelCaption(LabelFrame frame, PanelOrientation orientation, const GridSpec& grid) {
@@ -427,7 +419,7 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     if (ground_view) {
       if (options.ground != nullptr) {
         DrawGroundMarkers(*options.ground, grid, orientation, options.cell_px,
-                          Wrap(&figure).Region(panel.x, panel.y, panel.width, panel.height));
+                          CanvasOf(&figure).Region(panel.x, panel.y, panel.width, panel.height));
       }
       continue;
     }
@@ -437,7 +429,7 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
       const int bottom = panel.y + panel.height;
       const drawing::Point triangle[3] = {{marker_x, bottom}, {marker_x - 6, bottom + 10},
                                           {marker_x + 6, bottom + 10}};
-      drawing::FillConvexPoly(Wrap(&figure), triangle, 3, ToScalar(kCameraMarkerColor));
+      drawing::FillConvexPoly(CanvasOf(&figure), triangle, 3, ColourOf(kCameraMarkerColor));
     }
   }
 
@@ -448,10 +440,10 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
     const int length_px =
         static_cast<int>(std::lround(kScaleBarLengthM / grid.resolution_m * options.cell_px));
     const int y = panel.y + panel.height + kScaleBarOffsetPx;
-    const drawing::Canvas mat = Wrap(&figure);
-    drawing::Line(mat, {x0, y}, {x0 + length_px, y}, ToScalar(kTextColor), 2);
-    drawing::Line(mat, {x0, y - 5}, {x0, y}, ToScalar(kTextColor), 1);
-    drawing::Line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ToScalar(kTextColor), 1);
+    const drawing::Canvas mat = CanvasOf(&figure);
+    drawing::Line(mat, {x0, y}, {x0 + length_px, y}, ColourOf(kTextColor), 2);
+    drawing::Line(mat, {x0, y - 5}, {x0, y}, ColourOf(kTextColor), 1);
+    drawing::Line(mat, {x0 + length_px, y - 5}, {x0 + length_px, y}, ColourOf(kTextColor), 1);
     PutText(&figure, FormatMetres(kScaleBarLengthM) + " m", x0 + length_px + 6, y + 4, 0.4);
   }
   // Legend: every class in bit order, then INVALID, then "no class".
@@ -462,8 +454,8 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
                              : j == num_classes ? std::to_string(j) + " INVALID"
                                                 : "no class";
     // The frame lies outside the swatch so the swatch keeps the exact colour.
-    drawing::Rectangle(Wrap(&figure), layout.legend.x - 1, y - 1, kLegendSwatchPx + 2, kLegendSwatchPx + 2,
-                       ToScalar({110, 110, 110}), 1);
+    drawing::Rectangle(CanvasOf(&figure), layout.legend.x - 1, y - 1, kLegendSwatchPx + 2, kLegendSwatchPx + 2,
+                       ColourOf({110, 110, 110}), 1);
     FillRect({layout.legend.x, y, kLegendSwatchPx, kLegendSwatchPx}, color, &figure);
     PutText(&figure, name, layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
   }
@@ -475,8 +467,8 @@ RgbImage RenderFigure(const Label& label, std::span<const std::string> class_nam
             layout.legend.x + kLegendSwatchPx + 6, y + 10, 0.38);
     if (!options.ground->cameras.empty()) {
       y += kLegendRowPx;
-      drawing::Line(Wrap(&figure), {layout.legend.x, y + kLegendSwatchPx / 2},
-                    {layout.legend.x + kLegendSwatchPx - 1, y + kLegendSwatchPx / 2}, ToScalar(kFrustumColor), 2);
+      drawing::Line(CanvasOf(&figure), {layout.legend.x, y + kLegendSwatchPx / 2},
+                    {layout.legend.x + kLegendSwatchPx - 1, y + kLegendSwatchPx / 2}, ColourOf(kFrustumColor), 2);
       PutText(&figure, "camera fields of view", layout.legend.x + kLegendSwatchPx + 6, y + 10,
               0.38);
     }
