@@ -6,6 +6,7 @@ INVALID, the open road in front of it is not)."""
 import json
 import os
 import pathlib
+import shutil
 import sys
 import tempfile
 
@@ -60,6 +61,13 @@ def main():
                            "sample_annotation", "instance", "category")}
     by_token = {name: {r["token"]: r for r in rows} for name, rows in tables.items()}
     out = pathlib.Path(tempfile.mkdtemp(prefix="bevforge-fixture-"))
+    try:
+        return check_labels(tables, by_token, out)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def check_labels(tables, by_token, out):
     run("generate", "nuscenes", "--dataroot", FIXTURE, "--version", "v1.0-mini", "--out", out,
         "--no-map", "--quiet")
 

@@ -10,7 +10,8 @@ namespace bev::testing {
 // Tests call GTEST_SKIP() on nullopt so a checkout without the real data passes.
 std::optional<std::filesystem::path> FixturePath(const std::string& relative);
 
-// A fresh, empty directory under the system temp dir, unique per call.
+// A fresh, empty directory under the system temp dir, unique per call; removed
+// when the test process exits (kept if BEV_KEEP_TEST_DIRS=1).
 std::filesystem::path MakeTempDir(const std::string& prefix);
 
 }  // namespace bev::testing
