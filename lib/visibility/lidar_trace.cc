@@ -275,9 +275,9 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
     // end, in cell order (the shuffle works per 128-bit half: 0 1 4 5 | 2 3
     // 6 7, which the permute puts back).
     const __m256 low = _mm256_castsi256_ps(
-        _mm256_i32gather_epi64(pairs, _mm_loadu_si128(reinterpret_cast<const __m128i*>(bins + k)), 8));
+        _mm256_setr_epi64x(pairs[bins[k]], pairs[bins[k + 1]], pairs[bins[k + 2]], pairs[bins[k + 3]]));
     const __m256 high = _mm256_castsi256_ps(
-        _mm256_i32gather_epi64(pairs, _mm_loadu_si128(reinterpret_cast<const __m128i*>(bins + k + 4)), 8));
+        _mm256_setr_epi64x(pairs[bins[k + 4]], pairs[bins[k + 5]], pairs[bins[k + 6]], pairs[bins[k + 7]]));
     const __m256 start2 = _mm256_castpd_ps(
         _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(2, 0, 2, 0))), 0xd8));
     const __m256 end2 = _mm256_castpd_ps(
