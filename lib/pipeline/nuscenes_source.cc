@@ -1,6 +1,7 @@
 // The nuScenes DatasetSource: the only place the pipeline and the tools learn
 // nuScenes' layout (tables, keyframes, tokens as label names).
 #include <algorithm>
+#include <exception>
 #include <map>
 #include <memory>
 #include <set>
@@ -71,6 +72,9 @@ class NuScenesSource final : public DatasetSource {
                         "scene");
       load.scene_names = options_.scene_list->names();
     }
+    // The maps are read while the large tables are: they need only the
+    // selected scenes' logs.
+    if (!options_.without_map) load.alongside_large_tables = [this](const nu::Tables& t) { LoadMaps(t); };
     tables_ = nu::LoadTables(options_.dataroot, options_.version, load);
     if (!run.cameras.empty()) sample_options_.cameras = run.cameras;
     sample_options_.lidar_sweeps =
@@ -89,21 +93,10 @@ class NuScenesSource final : public DatasetSource {
 
   void Open(const std::vector<bool>& in_partition, GenerateSummary* summary) override {
     const nu::Tables& t = *tables_;
-    // Maps only for the locations of the selected scenes, each indexed once.
-    for (nu::Index scene : t.selected_scenes) {
-      if (options_.without_map) break;
-      const std::string& location = t.logs[t.scenes[scene].log].location;
-      if (map_indices_.count(location)) continue;
-      nu::MapLayers map = nu::LoadMapLayers(
-          nu::MapExpansionPath(t.dataroot, location),
-          {.polygon_layers = run_->spec.layers.MapPolygonSources(),
-           .line_layers = run_->spec.layers.MapLineSources(),
-           .record_fields = run_->spec.layers.RecordFilterFields()});
-      auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines),
-                                                      run_->semantics == labels::Semantics::kBevfusion);
-      summary->map_polygons_invalid += index->num_invalid();
-      map_indices_.emplace(location, std::move(index));
-    }
+    // A map's error is reported here, where it was before the maps were read
+    // alongside the tables: after every check that runs before Open.
+    if (map_error_) std::rethrow_exception(map_error_);
+    summary->map_polygons_invalid += map_polygons_invalid_;
     // Whole scenes per partition.
     for (std::size_t g = 0; g < t.selected_scenes.size(); ++g) {
       if (!in_partition[g]) continue;
@@ -357,6 +350,29 @@ class NuScenesSource final : public DatasetSource {
   }
 
  private:
+  // Maps only for the locations of the selected scenes, each indexed once;
+  // an error is kept for Open. Runs inside LoadTables, beside the workers
+  // that parse the large tables.
+  void LoadMaps(const nu::Tables& t) {
+    try {
+      for (nu::Index scene : t.selected_scenes) {
+        const std::string& location = t.logs[t.scenes[scene].log].location;
+        if (map_indices_.count(location)) continue;
+        nu::MapLayers map = nu::LoadMapLayers(
+            nu::MapExpansionPath(t.dataroot, location),
+            {.polygon_layers = run_->spec.layers.MapPolygonSources(),
+             .line_layers = run_->spec.layers.MapLineSources(),
+             .record_fields = run_->spec.layers.RecordFilterFields()});
+        auto index = std::make_unique<labels::MapIndex>(map.polygons, std::move(map.lines),
+                                                        run_->semantics == labels::Semantics::kBevfusion);
+        map_polygons_invalid_ += index->num_invalid();
+        map_indices_.emplace(location, std::move(index));
+      }
+    } catch (...) {
+      map_error_ = std::current_exception();
+    }
+  }
+
   // The tables of the whole copy (splits, eval, view), loaded once.
   const nu::Tables& AllTables() {
     if (tables_) return *tables_;
@@ -378,6 +394,8 @@ class NuScenesSource final : public DatasetSource {
   nu::SampleOptions sample_options_;
   std::vector<std::string> cameras_;
   std::map<std::string, std::unique_ptr<labels::MapIndex>> map_indices_;
+  int map_polygons_invalid_ = 0;
+  std::exception_ptr map_error_;
   std::vector<nu::Index> work_;
   std::vector<std::size_t> work_group_;
   std::map<nu::Token, nu::Index> data_by_token_;

@@ -5,6 +5,7 @@
 #include <thread>
 #include <unordered_map>
 #include <unordered_set>
+#include <utility>
 
 #include "core/check.h"
 #include "core/files.h"
@@ -786,16 +787,25 @@ Tables LoadTables(const fs::path& dataroot, const std::string& version,
     Worker ann_worker([&] {
       LoadAnnotations(paths.Of("sample_annotation"), t, ix, sample_selected, &anns);
     });
-    std::exception_ptr ego_error;
+    // The calling thread takes the smallest table, then the caller's work:
+    // its allocations stay in the main thread's malloc arena, whose memory
+    // is already mapped (a worker's fresh arena faults in every page).
+    std::exception_ptr ego_error, alongside_error;
     try {
       LoadEgoPoses(paths.Of("ego_pose"), &ego);
     } catch (...) {
       ego_error = std::current_exception();
     }
+    try {
+      if (options.alongside_large_tables) options.alongside_large_tables(std::as_const(t));
+    } catch (...) {
+      alongside_error = std::current_exception();
+    }
     // Report errors in a fixed table order, whichever thread failed first.
     data_worker.Finish();
     ann_worker.Finish();
     if (ego_error) std::rethrow_exception(ego_error);
+    if (alongside_error) std::rethrow_exception(alongside_error);
   }
 
   // Resolve the links that span the large tables, in file order.

@@ -3,6 +3,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -111,6 +112,8 @@ struct Annotation {
   std::uint8_t visibility_bin = 0;  // 1..4, 0 = not annotated
 };
 
+struct Tables;
+
 // Which records LoadTables keeps. Records that are dropped are still parsed
 // and their tokens still resolve (no false "dangling" errors).
 struct LoadOptions {
@@ -123,6 +126,13 @@ struct LoadOptions {
   bool keep_camera_sweeps = false;
   // RADAR_* readings are never used by the label code.
   bool keep_radar = false;
+  // Work to overlap with the parse of the three large tables (sample_data,
+  // sample_annotation, ego_pose: most of the load), on the calling thread
+  // while workers parse two of them. It runs once the small tables are read
+  // and the scenes selected, and may read those (sensors, logs, scenes,
+  // samples, selected_scenes) but nothing the large tables fill. Its
+  // exception is rethrown after any of the large tables'.
+  std::function<void(const Tables&)> alongside_large_tables;
 };
 
 struct Tables {
