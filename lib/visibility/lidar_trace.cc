@@ -250,9 +250,10 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom:
   return mask;
 }
 
-// Eight cells a step: their bins' FirstRange gathered as two 4-lane 64-bit
-// gathers and split into the starts and the ends, the states narrowed to
-// bytes.
+// Eight cells a step: their bins' FirstRange loaded as two 4-lane 64-bit
+// vectors and split into the starts and the ends, the states narrowed to
+// bytes. The loads are scalar: AVX2's gathers are microcoded on AMD, and
+// two of them made the trace 14 % slower there (BM_TraceObservations).
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
                               CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
