@@ -17,8 +17,9 @@ namespace {
 
 constexpr std::size_t kFloatsPerPoint = 5;
 constexpr std::size_t kBytesPerPoint = kFloatsPerPoint * sizeof(float);
-// Records a read: 80 KB, still in cache when converted; 7 reads a sweep.
-constexpr std::size_t kPointsPerRead = 4096;
+// Records a read: 320 KB, still in L2 when converted; 2 reads a 27 k-return
+// sweep (80 KB reads, 7 a sweep, labelled ≈ 1 % slower on the bench data).
+constexpr std::size_t kPointsPerRead = 16384;
 
 // Reads the records of `path` a piece at a time: resize(count) once, then
 // store(first, values, n) per piece, values = n records of 5 floats.

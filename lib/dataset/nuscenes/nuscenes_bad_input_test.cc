@@ -197,10 +197,10 @@ TEST(NuScenesBadInputTest, TruncatedPcdBinIsCorrupt) {
 }
 
 TEST(NuScenesBadInputTest, PcdBinPointsReadAcrossPieces) {
-  // 10 000 records: more than two of the reader's 4 096-record pieces. Record
-  // i = (i, -i, i / 4, intensity i % 256, ring i % 32), exact in float32.
+  // 40 000 records: more than two of the reader's 16 384-record pieces.
+  // Record i = (i, -i, i / 4, intensity i % 256, ring i % 32), exact in float32.
   const fs::path dir = testing::MakeTempDir("nusc-pcd-pieces");
-  constexpr int kPoints = 10000;
+  constexpr int kPoints = 40000;
   std::vector<float> values;
   for (int i = 0; i < kPoints; ++i)
     values.insert(values.end(), {float(i), float(-i), i / 4.0f, float(i % 256), float(i % 32)});
@@ -210,7 +210,7 @@ TEST(NuScenesBadInputTest, PcdBinPointsReadAcrossPieces) {
   const PointCloud cloud = ReadPcdBin(dir / "many.pcd.bin");
   ASSERT_EQ(points.size(), std::size_t{kPoints});
   ASSERT_EQ(cloud.points.size(), std::size_t{kPoints});
-  for (int i : {0, 4095, 4096, 8191, 8192, kPoints - 1}) {
+  for (int i : {0, 16383, 16384, 32767, 32768, kPoints - 1}) {
     EXPECT_EQ(points[i], Eigen::Vector3f(float(i), float(-i), i / 4.0f)) << i;
     EXPECT_EQ(cloud.points[i], points[i]) << i;
     EXPECT_EQ(cloud.intensity[i], float(i % 256)) << i;
