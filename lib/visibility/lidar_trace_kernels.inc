@@ -86,6 +86,16 @@ class GroundHeight {
     const float z = lowest_[static_cast<std::size_t>(std::max(i, 0))];
     return i >= 0 ? z : kNone;
   }
+  // AtCell of cells[0, n) into out, the table's address held in a register
+  // (through the member, the compiler reloads it after every store).
+  void AtCells(const int* cells, std::size_t n, float* out) const {
+    const float* lowest = lowest_.data();
+    for (std::size_t k = 0; k < n; ++k) {
+      const int i = cells[k];
+      const float z = lowest[static_cast<std::size_t>(std::max(i, 0))];
+      out[k] = i >= 0 ? z : kNone;
+    }
+  }
 
  private:
   static constexpr float kNone = std::numeric_limits<float>::infinity();
@@ -269,7 +279,7 @@ class SweepShadows {
     range_.resize(count);
     shadow_end_.resize(count);
     ground_z_.resize(count);
-    for (std::size_t i = 0; i < count; ++i) ground_z_[i] = ground.AtCell(ground_cells[first + i]);
+    ground.AtCells(ground_cells.data() + first, count, ground_z_.data());
     // Two loops without branches, so that the compiler vectorises them (few
     // arrays each: the run-time alias checks of more would stop it).
     // Each return's range and shadow end; for an obstacle, the sight
