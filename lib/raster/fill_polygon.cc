@@ -30,12 +30,20 @@ int FirstCentreAtOrAfter(double estimate, int n, double value, Centre centre) {
   return index;
 }
 
+// A value at or before the first centre gives 0, and one past the last
+// gives n, whatever the estimate's rounding (its corrections end there too):
+// tested first, they spare the division for the many vertices and crossings
+// beside the grid.
 int FirstRowAtOrAfter(const GridSpec& spec, double z) {
+  if (z <= spec.CenterZ(0)) return 0;
+  if (z > spec.CenterZ(spec.rows - 1)) return spec.rows;
   return FirstCentreAtOrAfter((z - spec.z_min_m) / spec.resolution_m - 0.5, spec.rows, z,
                               [&](int row) { return spec.CenterZ(row); });
 }
 
 int FirstColAtOrAfter(const GridSpec& spec, double x) {
+  if (x <= spec.CenterX(0)) return 0;
+  if (x > spec.CenterX(spec.cols - 1)) return spec.cols;
   return FirstCentreAtOrAfter((x - spec.x_min_m) / spec.resolution_m - 0.5, spec.cols, x,
                               [&](int col) { return spec.CenterX(col); });
 }
@@ -47,9 +55,25 @@ struct CrossingEdge {
   double ax, az, dx_dz;
 };
 
-void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<CrossingEdge>* edges) {
+// A ring edge wholly left of the first column's centre or right of the last
+// one's: each of its crossings starts or ends a run at column 0 or at cols
+// whatever its x, so its rows only count it (most edges of a large map
+// polygon are beside the grid).
+struct BesideEdge {
+  int row_begin, row_end;
+  bool right;
+};
+
+// Where an edge's crossings can lie: between its ends' x, give or take the
+// rounding of ax + (z - az) * dx_dz (a few ulps of the operands; this margin
+// is a billion times that).
+double CrossingMargin(double ax, double bx) { return 1e-9 * (1 + std::abs(ax) + std::abs(bx)); }
+
+void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<CrossingEdge>* edges,
+                  std::vector<BesideEdge>* beside) {
   const std::size_t n = ring.size();
   if (n == 0) return;
+  const double first_centre = spec.CenterX(0), last_centre = spec.CenterX(spec.cols - 1);
   // Each vertex's first scanline at or after it, once: both its edges use it.
   const int first_row = FirstRowAtOrAfter(spec, ring[0].y());
   int row_a = first_row;
@@ -60,8 +84,15 @@ void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<Cros
     // Scanlines z with min <= z < max of the ends, i.e. (a.z <= z) != (b.z <= z);
     // none for a horizontal edge.
     const int row_begin = std::min(row_a, row_b), row_end = std::max(row_a, row_b);
-    if (a.y() != b.y() && row_begin < row_end)
-      edges->push_back({row_begin, row_end, a.x(), a.y(), (b.x() - a.x()) / (b.y() - a.y())});
+    if (a.y() != b.y() && row_begin < row_end) {
+      const double margin = CrossingMargin(a.x(), b.x());
+      if (std::max(a.x(), b.x()) + margin <= first_centre)
+        beside->push_back({row_begin, row_end, false});
+      else if (std::min(a.x(), b.x()) - margin > last_centre)
+        beside->push_back({row_begin, row_end, true});
+      else
+        edges->push_back({row_begin, row_end, a.x(), a.y(), (b.x() - a.x()) / (b.y() - a.y())});
+    }
     row_a = row_b;
   }
 }
@@ -80,7 +111,8 @@ bool AllFinite(const geom::Polygon2& polygon) {
 
 void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vector<Span>* spans) {
   thread_local std::vector<CrossingEdge> edges;
-  thread_local std::vector<int> row_start;
+  thread_local std::vector<BesideEdge> beside;
+  thread_local std::vector<int> row_start, left_count, right_count;
   thread_local std::vector<double> xs;
   // A NaN vertex (bad data) has no inside; skipping it also keeps the
   // crossing count of every scanline even.
@@ -104,24 +136,37 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
       z_hi < spec.CenterZ(0) - res || z_lo > spec.CenterZ(spec.rows - 1) + res)
     return;
   edges.clear();
-  AddRingEdges(polygon.exterior, spec, &edges);
-  for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, spec, &edges);
-  if (edges.empty()) return;
+  beside.clear();
+  AddRingEdges(polygon.exterior, spec, &edges, &beside);
+  for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, spec, &edges, &beside);
+  if (edges.empty() && beside.empty()) return;
   // Each row's crossings in a bucket (counts from the edges' row ranges, then
   // each edge writes its crossings in place), then each row's few sorted: a
   // global sort of (row, x) pairs dominated the cost on large map polygons.
   // Only the rows the polygon crosses: most map polygons span a few rows.
-  int first_row = edges.front().row_begin, last_row = edges.front().row_end - 1;
+  int first_row = spec.rows, last_row = -1;
   for (const CrossingEdge& e : edges) {
     first_row = std::min(first_row, e.row_begin);
     last_row = std::max(last_row, e.row_end - 1);
   }
+  for (const BesideEdge& e : beside) {
+    first_row = std::min(first_row, e.row_begin);
+    last_row = std::max(last_row, e.row_end - 1);
+  }
   const int num_rows = last_row - first_row + 1;
-  // row_start[r + 1] += 1 for every row r an edge crosses, by differences.
+  // row_start[r + 1] += 1 for every row r an edge crosses, by differences;
+  // the edges beside the grid likewise into their side's count.
   row_start.assign(static_cast<std::size_t>(num_rows) + 2, 0);
+  left_count.assign(static_cast<std::size_t>(num_rows) + 1, 0);
+  right_count.assign(static_cast<std::size_t>(num_rows) + 1, 0);
   for (const CrossingEdge& e : edges) {
     ++row_start[e.row_begin - first_row + 1];
     --row_start[e.row_end - first_row + 1];
+  }
+  for (const BesideEdge& e : beside) {
+    std::vector<int>& count = e.right ? right_count : left_count;
+    ++count[e.row_begin - first_row];
+    --count[e.row_end - first_row];
   }
   for (int r = 1; r <= num_rows; ++r) row_start[r] += row_start[r - 1];  // crossings of row r - 1
   for (int r = 0; r < num_rows; ++r) row_start[r + 1] += row_start[r];  // their ends
@@ -132,22 +177,32 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
       xs[row_start[row - first_row]++] = e.ax + (spec.CenterZ(row) - e.az) * e.dx_dz;
   // row_start[r] now holds the end of row first_row + r; it begins where the
   // row before ends.
-  int begin = 0;
+  int begin = 0, left = 0, right = 0;
   for (int r = 0; r < num_rows; ++r) {
     const int end = row_start[r];
+    left += left_count[r];
+    right += right_count[r];
     if (end - begin == 2) {  // most rows: std::sort's call costs more than the one swap
       if (xs[begin + 1] < xs[begin]) std::swap(xs[begin], xs[begin + 1]);
     } else {
       std::sort(xs.begin() + begin, xs.begin() + end);
     }
     // Every closed ring crosses a scanline an even number of times, so pairs
-    // within one row are (enter, exit) by the even-odd rule.
-    BEV_CHECK((end - begin) % 2 == 0);
-    for (int i = begin; i + 1 < end; i += 2) {
-      const int col_begin = FirstColAtOrAfter(spec, xs[i]);
-      const int col_end = FirstColAtOrAfter(spec, xs[i + 1]);
-      if (col_begin < col_end) spans->push_back({first_row + r, col_begin, col_end});
+    // within one row are (enter, exit) by the even-odd rule. The row's
+    // columns in order: `left` zeros, the sorted crossings', `right` cols.
+    BEV_CHECK((left + (end - begin) + right) % 2 == 0);
+    const int row = first_row + r;
+    int open = left % 2 == 1 ? 0 : -1;  // a run's first column, waiting for its end
+    for (int i = begin; i < end; ++i) {
+      const int col = FirstColAtOrAfter(spec, xs[i]);
+      if (open < 0) {
+        open = col;
+      } else {
+        if (open < col) spans->push_back({row, open, col});
+        open = -1;
+      }
     }
+    if (open >= 0 && open < spec.cols) spans->push_back({row, open, spec.cols});  // right > 0: parity
     begin = end;
   }
 }

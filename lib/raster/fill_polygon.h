@@ -24,8 +24,10 @@ struct Span {
 // rule over the exterior and every hole (so concave outlines and holes are
 // exact). A centre on an edge is inside when the edge is the left or lower
 // one of the run: the crossing rule is half-open in z, and a run covers
-// centres in [x_enter, x_exit). Cost O(edges + crossings log crossings), so a
-// huge map polygon costs its edge count, not rows * edges.
+// centres in [x_enter, x_exit). Cost O(edges + rows + crossings log
+// crossings), counting only the crossings of edges that reach over the grid
+// (an edge wholly beside it is counted per row): a huge map polygon costs
+// its edge count, not rows * edges.
 void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vector<Span>* spans);
 
 // Sets every cell of `mask` whose centre is inside `polygon` to `value`.

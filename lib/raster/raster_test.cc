@@ -199,6 +199,55 @@ TEST(FillPolygonTest, PolygonsBesideTheGridMatchTheEvenOddOracle) {
   EXPECT_GT(empty, 50);
 }
 
+// Random rings, self-crossing too (the fill and the oracle are both
+// even-odd over every edge), whose vertices lie far beside the grid, just
+// either side of its outer column centres, or over it: most of their edges
+// lie wholly left or right of the grid, which the fill counts per row
+// without computing their crossings, and some rows have no crossing over
+// the grid at all. Equal to the oracle, cell for cell.
+TEST(FillPolygonTest, RingsReachingFarBesideTheGridMatchTheEvenOddOracle) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const GridSpec spec{.x_min_m = -5, .z_min_m = -5, .resolution_m = 0.25, .rows = 40, .cols = 44};
+  const double first = spec.CenterX(0), last = spec.CenterX(spec.cols - 1);
+  const std::vector<double> beside_x = {-400,         -60,          first - 0.3, first - 1e-6,
+                                        first - 1e-12, first + 1e-7, last - 1e-7, last + 1e-12,
+                                        last + 1e-6,  last + 0.3,   75,          900};
+  auto ring = [&](int n) {
+    Ring r;
+    for (int i = 0; i < n; ++i) {
+      const double x = unit(rng) < 0.75 ? beside_x[static_cast<std::size_t>(unit(rng) * beside_x.size())]
+                                         : -6 + 13 * unit(rng);
+      r.emplace_back(x, -7 + 14 * unit(rng));
+    }
+    return r;
+  };
+  int full_rows = 0, filled = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    Polygon2 polygon;
+    polygon.exterior = ring(3 + trial % 12);
+    if (trial % 4 == 0) polygon.holes.push_back(ring(3 + trial % 5));
+    Mask mask(spec);
+    FillPolygon(polygon, 1, &mask);
+    Mask oracle(spec, 0);
+    for (int row = 0; row < spec.rows; ++row) {
+      for (int col = 0; col < spec.cols; ++col) {
+        bool inside = InRing(polygon.exterior, spec.CenterX(col), spec.CenterZ(row));
+        for (const Ring& h : polygon.holes) inside ^= InRing(h, spec.CenterX(col), spec.CenterZ(row));
+        oracle.at(row, col) = inside;
+      }
+      int set = 0;
+      for (int col = 0; col < spec.cols; ++col) set += oracle.at(row, col);
+      full_rows += set == spec.cols;
+    }
+    ASSERT_EQ(Draw(mask), Draw(oracle));
+    filled += Count(mask) > 0;
+  }
+  EXPECT_GT(filled, 150);
+  EXPECT_GT(full_rows, 300);  // rows inside from the left edge to the right one
+}
+
 // Reference-mode tests. Edges chosen axis-aligned or at 45 degrees in grid
 // units, where every scan-conversion rule agrees: the cells filled are the
 // lattice points (corners) inside or on the closed polygon.
