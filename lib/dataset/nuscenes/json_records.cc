@@ -281,6 +281,14 @@ bool GetBool(simdjson::ondemand::value& value, const RecordContext& where, const
 
 Token GetToken(simdjson::ondemand::value& value, const RecordContext& where, const char* field,
                bool allow_empty) {
+  // Nearly every token is 32 hex digits with no escape: read from the
+  // document itself, without consuming the value. get_string would copy it
+  // into the parser's string buffer, whose pages a large table faults in by
+  // the thousand (a third of sample_annotation's load). Anything else takes
+  // get_string's way, errors included.
+  const std::string_view raw = value.raw_json_token();
+  if (raw.size() >= 34 && raw[0] == '"' && raw[33] == '"')
+    if (const std::optional<Token> token = Token::FromHex(raw.substr(1, 32))) return *token;
   const std::string_view text = GetString(value, where, field);
   if (allow_empty && text.empty()) return Token{};
   const std::optional<Token> token = Token::FromHex(text);
