@@ -141,13 +141,19 @@ class Canvas {
     raster::OrPolyline<Bits>(plane_line, width_m, static_cast<Bits>(layers), &bits_);
   }
 
-  void Box(const geom::Ring& ring, std::uint64_t layers) {
-    if (semantics_ == Semantics::kDefault) {
-      geom::Polygon2 footprint;
-      footprint.exterior = ring;
-      OrPolygon(footprint, static_cast<Bits>(layers));
-    } else {
-      ForEachBit(layers, [&](int k) { raster::FillConvexPolyRoddick(ring, 1, &masks_[k]); });
+  // The reference's box fill; the default one is OrSpans of the footprint's
+  // spans, which the caller keeps for the visibility too.
+  void RoddickBox(const geom::Ring& ring, std::uint64_t layers) {
+    BEV_CHECK(semantics_ != Semantics::kDefault);
+    ForEachBit(layers, [&](int k) { raster::FillConvexPolyRoddick(ring, 1, &masks_[k]); });
+  }
+
+  void OrSpans(std::span<const raster::Span> spans, std::uint64_t layers) {
+    BEV_CHECK(semantics_ == Semantics::kDefault);
+    const Bits value = static_cast<Bits>(layers);
+    for (const raster::Span& s : spans) {
+      Bits* row = bits_.row_data(s.row);
+      for (int col = s.col_begin; col < s.col_end; ++col) row[col] |= value;
     }
   }
 
@@ -210,10 +216,7 @@ class Canvas {
     thread_local std::vector<raster::Span> spans;
     spans.clear();
     raster::PolygonSpans(polygon, bits_.spec(), &spans);
-    for (const raster::Span& s : spans) {
-      Bits* row = bits_.row_data(s.row);
-      for (int col = s.col_begin; col < s.col_end; ++col) row[col] |= value;
-    }
+    OrSpans(spans, value);
   }
 
   Semantics semantics_;
@@ -549,7 +552,7 @@ SampleLabeler::SampleLabeler(const scene::Sample& sample, const LabelContext& co
   fov_spans.reserve(views.size());  // no reallocation: cells_read points into them
   for (std::size_t v = 0; v < views.size(); ++v) {
     const geom::View& view = views[v];
-    sampled.push_back({view.grid, view.world_from_plane, visibility::CellPoint::kCenter});
+    sampled.push_back({view.grid, view.world_from_plane, visibility::CellPoint::kCenter, {}});
     const int camera = view_cameras_.empty() ? -1 : view_cameras_[v];
     if (camera >= 0) {
       fov_spans.push_back(CameraFieldOfView(view.grid, sample.cameras[camera], visibility::CellPoint::kCenter).spans);
@@ -679,9 +682,11 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
   }
 
   // BEVFusion's map targets have no boxes, and no INVALID cells to draw
-  // unmapped ones into. The footprints of boxes the LiDAR hit are kept for
-  // the visibility below.
-  std::vector<geom::Polygon2> seen_footprints;
+  // unmapped ones into. The cells of the boxes the LiDAR hit are kept for
+  // the visibility below (the default rule's): a footprint's spans are found
+  // once for both.
+  std::vector<raster::Span> seen_cells;
+  thread_local std::vector<raster::Span> box_spans;
   for (std::size_t b = 0; !devkit && b < sample_.boxes.size(); ++b) {
     const BoxLayers& box = box_bits_[b];
     ++(box.kind == BoxClass::kDrawn      ? stats_->boxes_drawn
@@ -689,8 +694,14 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
                                          : stats_->boxes_dropped_few_points);
     if (box.bits == 0 && !box.seen) continue;
     geom::Ring ring = BoxRing(sample_.boxes[b], camera, plane_from_world, context_.box_corners);
-    if (box.bits != 0) canvas.Box(ring, box.bits);
-    if (box.seen) seen_footprints.push_back({std::move(ring), {}});
+    if (!exact) {
+      if (box.bits != 0) canvas.RoddickBox(ring, box.bits);
+      continue;
+    }
+    box_spans.clear();
+    raster::PolygonSpans(geom::Polygon2{std::move(ring), {}}, spec, &box_spans);
+    if (box.bits != 0) canvas.OrSpans(box_spans, box.bits);
+    if (box.seen) seen_cells.insert(seen_cells.end(), box_spans.begin(), box_spans.end());
   }
 
   // valid = in the field of view AND visible.
@@ -716,7 +727,9 @@ Grid<Bits> SampleLabeler::Label(int view_index, int camera_index) const {
     Mask observed = observed_->sampled[view_index];
     // An object the keyframe LiDAR hit was seen: its footprint's cells are
     // observed, though the ground under it (which the trace asks about) was not.
-    for (const geom::Polygon2& footprint : seen_footprints) raster::FillPolygon(footprint, 1, &observed);
+    BEV_CHECK(observed.spec() == spec);
+    for (const raster::Span& s : seen_cells)
+      std::fill(observed.row_data(s.row) + s.col_begin, observed.row_data(s.row) + s.col_end, std::uint8_t{1});
     and_into(observed);
   } else if (!devkit) {
     Mask visible = visibility::RoddickOcclusionMask(
