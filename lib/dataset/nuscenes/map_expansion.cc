@@ -5,8 +5,10 @@
 
 #include <algorithm>
 #include <array>
+#include <deque>
 #include <string_view>
-#include <unordered_map>
+#include <cstdint>
+#include <cstring>
 
 #include "core/files.h"
 #include "core/input_error.h"
@@ -24,14 +26,17 @@ using geom::Point2;
 using geom::Polygon2;
 using geom::Ring;
 
-// Where the parser is, for error messages: "<layer> record <i>" and a field.
+// Where the parser is, for error messages: "<layer> <i>" and a field. Both
+// are spelled out only for an error: they change at every record and field.
 struct Cursor {
   const std::filesystem::path* file;
-  std::string record;
-  std::string field;
+  const char* layer = nullptr;  // the record's layer; nullptr: no record
+  std::size_t index = 0;
+  std::string_view field;       // a literal, or a name of the request
 
+  std::string record() const { return layer == nullptr ? "" : std::string(layer) + " " + std::to_string(index); }
   [[noreturn]] void Fail(const std::string& problem) const {
-    throw InputError(*file, record, field, problem);
+    throw InputError(*file, record(), std::string(field), problem);
   }
 };
 
@@ -51,7 +56,7 @@ double RequireDouble(od::value value, const Cursor& at) {
 // top-level object. A layer that is absent is an error.
 template <typename F>
 void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
-  at->record.clear();
+  at->layer = nullptr;
   at->field = layer;
   od::value value;
   if (top.find_field_unordered(layer).get(value)) at->Fail("missing layer");
@@ -59,14 +64,15 @@ void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
   if (value.get_array().get(array)) at->Fail("expected an array of records");
   std::size_t index = 0;
   for (od::value element : array) {
-    at->record = std::string(layer) + " " + std::to_string(index);
-    at->field.clear();
+    at->layer = layer;
+    at->index = index;
+    at->field = {};
     od::object object;
     if (element.get_object().get(object)) at->Fail("record is not an object");
     fn(object, index);
     ++index;
   }
-  at->record.clear();
+  at->layer = nullptr;
 }
 
 // Whether the top-level object has a field `layer` (the layers newer than the
@@ -118,12 +124,85 @@ std::vector<RecordField> RecordFields(od::object& object, const std::vector<std:
   return fields;
 }
 
-std::vector<std::string> RequireStringArray(od::value value, const Cursor& at) {
+// Records by token, over views that outlive the table: open addressing,
+// values in insertion order (std::unordered_map's node per record and its
+// pointer chase were a fifth of a map's load).
+template <typename Value>
+class TokenTable {
+ public:
+  // False (and nothing added) when the token is there already.
+  bool Insert(std::string_view token, Value value) {
+    if (2 * (keys_.size() + 1) > slots_.size()) Grow();
+    std::size_t slot = Hash(token) & (slots_.size() - 1);
+    for (; slots_[slot] != 0; slot = (slot + 1) & (slots_.size() - 1))
+      if (keys_[slots_[slot] - 1] == token) return false;
+    keys_.push_back(token);
+    values_.push_back(std::move(value));
+    slots_[slot] = static_cast<std::uint32_t>(keys_.size());
+    return true;
+  }
+  const Value* Find(std::string_view token) const {
+    if (slots_.empty()) return nullptr;
+    for (std::size_t slot = Hash(token) & (slots_.size() - 1); slots_[slot] != 0;
+         slot = (slot + 1) & (slots_.size() - 1))
+      if (keys_[slots_[slot] - 1] == token) return &values_[slots_[slot] - 1];
+    return nullptr;
+  }
+
+ private:
+  // Eight bytes a step, each folded in by a multiply (murmur's constants).
+  static std::uint64_t Hash(std::string_view text) {
+    std::uint64_t h = 0x9e3779b97f4a7c15ull ^ text.size();
+    std::size_t i = 0;
+    for (; i + 8 <= text.size(); i += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, text.data() + i, 8);
+      h = (h ^ word) * 0xff51afd7ed558ccdull;
+      h ^= h >> 32;
+    }
+    std::uint64_t tail = 0;
+    std::memcpy(&tail, text.data() + i, text.size() - i);
+    h = (h ^ tail) * 0xc4ceb9fe1a85ec53ull;
+    return h ^ (h >> 29);
+  }
+  void Grow() {
+    std::vector<std::uint32_t> slots(std::max<std::size_t>(64, 2 * slots_.size()), 0);
+    for (std::uint32_t k = 1; k <= keys_.size(); ++k) {
+      std::size_t slot = Hash(keys_[k - 1]) & (slots.size() - 1);
+      while (slots[slot] != 0) slot = (slot + 1) & (slots.size() - 1);
+      slots[slot] = k;
+    }
+    slots_ = std::move(slots);
+  }
+
+  std::vector<std::uint32_t> slots_;  // 1 + an index of keys_ and values_; 0: empty
+  std::vector<std::string_view> keys_;
+  std::vector<Value> values_;
+};
+
+// A token, as a view of the document itself when it has no escape (all of a
+// map's, in practice: a copy of each would be most of the load's
+// allocations), else unescaped into `owned`, which keeps it. The value is
+// not consumed in the first case: the iteration skips it.
+std::string_view TokenView(od::value value, const Cursor& at, std::deque<std::string>* owned) {
+  const std::string_view raw = value.raw_json_token();  // the string's quotes included
+  if (raw.size() >= 2 && raw[0] == '"') {
+    const std::size_t close = raw.find('"', 1);
+    if (close != std::string_view::npos) {
+      const std::string_view text = raw.substr(1, close - 1);
+      if (text.find('\\') == std::string_view::npos) return text;
+    }
+  }
+  return owned->emplace_back(RequireString(value, at));
+}
+
+// An array of tokens, as TokenView's views, into *out.
+void RequireTokenArray(od::value value, const Cursor& at, std::deque<std::string>* owned,
+                       std::vector<std::string_view>* out) {
   od::array array;
   if (value.get_array().get(array)) at.Fail("expected an array of tokens");
-  std::vector<std::string> out;
-  for (od::value element : array) out.emplace_back(RequireString(element, at));
-  return out;
+  out->clear();
+  for (od::value element : array) out->push_back(TokenView(element, at, owned));
 }
 
 // GEOS validity of one polygon. Rings with fewer than 3 vertices cannot form a
@@ -191,7 +270,7 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
   if (std::filesystem::exists(path)) RequireRegularFile(path);
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
-  Cursor at{&path, "", ""};
+  Cursor at{&path, nullptr, 0, {}};
   // Validate the whole document first: simdjson 3.0's on-demand
   // find_field_unordered assumes the part of an object it already passed is
   // well formed when it wraps around, and malformed JSON there is undefined
@@ -227,64 +306,68 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         if (text != "1.0" && text != "1.1" && text != "1.2" && text != "1.3")
           at.Fail("unsupported version \"" + std::string(text) + "\" (expected 1.0 .. 1.3)");
       }
-      at.field.clear();
+      at.field = {};
     }
 
-    std::unordered_map<std::string, Point2> nodes;
+    // Tokens are views of `json` (or of owned_tokens): both outlive the maps.
+    std::deque<std::string> owned_tokens;
+    std::vector<std::string_view> tokens;  // one record's list, reused
+    TokenTable<Point2> nodes;
     ForEachInLayer(top, "node", &at, [&](od::object& record, std::size_t) {
       // Read in file order: token, x, y are the node's only keys.
-      std::string token(RequireString(RequireField(record, "token", &at), at));
+      const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
       const double x = RequireDouble(RequireField(record, "x", &at), at);
       const double y = RequireDouble(RequireField(record, "y", &at), at);
-      if (!nodes.emplace(std::move(token), Point2(x, y)).second) {
+      if (!nodes.Insert(token, Point2(x, y))) {
         at.field = "token";
         at.Fail("duplicate token");
       }
     });
 
-    const auto resolve_ring = [&](const std::vector<std::string>& tokens) {
+    const auto resolve_ring = [&](const std::vector<std::string_view>& tokens) {
       Ring ring;
       ring.reserve(tokens.size());
-      for (const std::string& token : tokens) {
-        const auto it = nodes.find(token);
-        if (it == nodes.end()) at.Fail("token " + token + " names no record in layer node");
-        ring.push_back(it->second);
+      for (const std::string_view token : tokens) {
+        const Point2* node = nodes.Find(token);
+        if (node == nullptr) at.Fail("token " + std::string(token) + " names no record in layer node");
+        ring.push_back(*node);
       }
       // Some map rings repeat the first node at the end; our rings are open.
       if (ring.size() > 1 && ring.front() == ring.back()) ring.pop_back();
       return ring;
     };
 
-    std::unordered_map<std::string, Polygon2> polygons;
+    TokenTable<Polygon2> polygons;
     ForEachInLayer(top, "polygon", &at, [&](od::object& record, std::size_t) {
-      std::string token(RequireString(RequireField(record, "token", &at), at));
+      const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
       Polygon2 polygon;
-      polygon.exterior =
-          resolve_ring(RequireStringArray(RequireField(record, "exterior_node_tokens", &at), at));
+      RequireTokenArray(RequireField(record, "exterior_node_tokens", &at), at, &owned_tokens, &tokens);
+      polygon.exterior = resolve_ring(tokens);
       od::array holes;
       if (RequireField(record, "holes", &at).get_array().get(holes))
         at.Fail("expected an array of holes");
       for (od::value hole : holes) {
         od::object hole_object;
         if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
-        polygon.holes.push_back(resolve_ring(
-            RequireStringArray(RequireField(hole_object, "node_tokens", &at), at)));
+        RequireTokenArray(RequireField(hole_object, "node_tokens", &at), at, &owned_tokens, &tokens);
+        polygon.holes.push_back(resolve_ring(tokens));
         at.field = "holes";
       }
-      if (!polygons.emplace(std::move(token), std::move(polygon)).second) {
+      if (!polygons.Insert(token, std::move(polygon))) {
         at.field = "token";
         at.Fail("duplicate token");
       }
     });
 
     const ValidityChecker checker;
-    const auto emit = [&](const std::string& polygon_token, const char* layer, std::string_view record_token,
+    const auto emit = [&](std::string_view polygon_token, const char* layer, std::string_view record_token,
                           const std::vector<RecordField>& fields) {
-      const auto it = polygons.find(polygon_token);
-      if (it == polygons.end()) at.Fail("token " + polygon_token + " names no record in layer polygon");
+      const Polygon2* found = polygons.Find(polygon_token);
+      if (found == nullptr)
+        at.Fail("token " + std::string(polygon_token) + " names no record in layer polygon");
       scene::MapPolygon polygon;
       polygon.layer = layer;
-      polygon.world = it->second;
+      polygon.world = *found;
       polygon.valid = checker.IsValid(polygon.world);
       polygon.token = record_token;
       polygon.fields = fields;
@@ -293,16 +376,15 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
     ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
       const std::string record_token = RecordToken(record, &at);
       const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-      const std::vector<std::string> tokens =
-          RequireStringArray(RequireField(record, "polygon_tokens", &at), at);
-      for (const std::string& token : tokens) emit(token, "drivable_area", record_token, fields);
+      RequireTokenArray(RequireField(record, "polygon_tokens", &at), at, &owned_tokens, &tokens);
+      for (const std::string_view token : tokens) emit(token, "drivable_area", record_token, fields);
     });
     for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string record_token = RecordToken(record, &at);
         const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-        const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer, record_token, fields);
+        emit(TokenView(RequireField(record, "polygon_token", &at), at, &owned_tokens), layer,
+             record_token, fields);
       });
     }
     // The other polygon layers, read only when asked for: a lane or road
@@ -315,21 +397,22 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
       ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
         const std::string record_token = RecordToken(record, &at);
         const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-        const std::string token(RequireString(RequireField(record, "polygon_token", &at), at));
-        emit(token, layer, record_token, fields);
+        emit(TokenView(RequireField(record, "polygon_token", &at), at, &owned_tokens), layer,
+             record_token, fields);
       });
     }
     if (!request.line_layers.empty() && HasLayer(top, "line")) {
-      std::unordered_map<std::string, std::vector<Point2>> lines;
+      TokenTable<std::vector<Point2>> lines;
       ForEachInLayer(top, "line", &at, [&](od::object& record, std::size_t) {
-        std::string token(RequireString(RequireField(record, "token", &at), at));
+        const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
         std::vector<Point2> points;
-        for (const std::string& node : RequireStringArray(RequireField(record, "node_tokens", &at), at)) {
-          const auto it = nodes.find(node);
-          if (it == nodes.end()) at.Fail("token " + node + " names no record in layer node");
-          points.push_back(it->second);
+        RequireTokenArray(RequireField(record, "node_tokens", &at), at, &owned_tokens, &tokens);
+        for (const std::string_view node : tokens) {
+          const Point2* found = nodes.Find(node);
+          if (found == nullptr) at.Fail("token " + std::string(node) + " names no record in layer node");
+          points.push_back(*found);
         }
-        if (!lines.emplace(std::move(token), std::move(points)).second) {
+        if (!lines.Insert(token, std::move(points))) {
           at.field = "token";
           at.Fail("duplicate token");
         }
@@ -342,11 +425,11 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
           const std::string record_token = RecordToken(record, &at);
           std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-          const std::string token(RequireString(RequireField(record, "line_token", &at), at));
-          const auto it = lines.find(token);
-          if (it == lines.end()) at.Fail("token " + token + " names no record in layer line");
-          if (it->second.empty()) return;  // a line with no node draws nothing
-          line_out.push_back({layer, it->second, record_token, std::move(fields)});
+          const std::string_view token = TokenView(RequireField(record, "line_token", &at), at, &owned_tokens);
+          const std::vector<Point2>* found = lines.Find(token);
+          if (found == nullptr) at.Fail("token " + std::string(token) + " names no record in layer line");
+          if (found->empty()) return;  // a line with no node draws nothing
+          line_out.push_back({layer, *found, record_token, std::move(fields)});
         });
       }
     }
