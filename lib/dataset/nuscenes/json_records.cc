@@ -1,6 +1,7 @@
 #include "dataset/nuscenes/json_records.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -85,6 +86,11 @@ class ElementScanner {
         depth_ = 2;
         continue;
       }
+      // Inside a record only quotes and brackets count: skip to the next.
+      if (!kInRecordSyntax[static_cast<unsigned char>(c)]) {
+        while (i + 1 < size && !kInRecordSyntax[static_cast<unsigned char>(buf[i + 1])]) ++i;
+        continue;
+      }
       switch (c) {
         case '"':
           in_string_ = true;
@@ -114,6 +120,12 @@ class ElementScanner {
 
  private:
   static bool IsSpace(char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t'; }
+  // The bytes the scan acts on inside a record.
+  static constexpr std::array<bool, 256> kInRecordSyntax = [] {
+    std::array<bool, 256> table{};
+    for (const char c : {'"', '{', '}', '[', ']'}) table[static_cast<unsigned char>(c)] = true;
+    return table;
+  }();
 
   const std::filesystem::path& file_;
   int depth_ = 0;

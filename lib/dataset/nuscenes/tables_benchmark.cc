@@ -41,7 +41,7 @@ void BM_LoadTables(benchmark::State& state) {
   state.counters["annotations"] = static_cast<double>(annotations);
 }
 // One iteration: a trainval load takes seconds. Arg: keep_camera_sweeps.
-BENCHMARK(BM_LoadTables)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_LoadTables)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // BuildSample for every keyframe of every scene, metadata only (no point
 // files): the per-sample cost the label pipeline pays on top of the load.
