@@ -50,6 +50,10 @@ echo "bevforge fuse (scripts/bench_fuse.py: a 40-sample scene, a 2 km city):"
 echo "start-up (scripts/bench_startup.py: --version and a 4-label generate, wall and CPU):"
 /usr/bin/python3 "$(dirname "$0")/bench_startup.py" --bevforge "$bin"
 
+echo "nuScenes load, the bench data's tables (one shot) and map files:"
+BEV_BENCH_NUSCENES_ROOT="$work/nuscenes" BEV_BENCH_NUSCENES_VERSION=v1.0-mini \
+  "$build/lib/bev_dataset_benchmark" --benchmark_filter='LoadTables/0|LoadMapLayers' 2>&1 | grep '^BM_'
+
 if [ "${2:-}" = "--trainval" ]; then
   [ -d "$work/trainval" ] || "$bin" synth nuscenes "$work/trainval" --metadata-only --scale trainval --seed 1
   echo "trainval-scale table load:"
