@@ -31,19 +31,20 @@ int FirstCentreAtOrAfter(double estimate, int n, double value, Centre centre) {
 }
 
 // A value at or before the first centre gives 0, and one past the last
-// gives n, whatever the estimate's rounding (its corrections end there too):
-// tested first, they spare the division for the many vertices and crossings
-// beside the grid.
+// gives n, whatever the estimate's rounding (its corrections end there too;
+// with one centre, a value an ulp past it may round to the first early
+// answer, so that case is left to it): tested first, they spare the
+// division for the many vertices and crossings beside the grid.
 int FirstRowAtOrAfter(const GridSpec& spec, double z) {
   if (z <= spec.CenterZ(0)) return 0;
-  if (z > spec.CenterZ(spec.rows - 1)) return spec.rows;
+  if (spec.rows > 1 && z > spec.CenterZ(spec.rows - 1)) return spec.rows;
   return FirstCentreAtOrAfter((z - spec.z_min_m) / spec.resolution_m - 0.5, spec.rows, z,
                               [&](int row) { return spec.CenterZ(row); });
 }
 
 int FirstColAtOrAfter(const GridSpec& spec, double x) {
   if (x <= spec.CenterX(0)) return 0;
-  if (x > spec.CenterX(spec.cols - 1)) return spec.cols;
+  if (spec.cols > 1 && x > spec.CenterX(spec.cols - 1)) return spec.cols;
   return FirstCentreAtOrAfter((x - spec.x_min_m) / spec.resolution_m - 0.5, spec.cols, x,
                               [&](int col) { return spec.CenterX(col); });
 }

@@ -294,10 +294,10 @@ bool GetBool(simdjson::ondemand::value& value, const RecordContext& where, const
 Token GetToken(simdjson::ondemand::value& value, const RecordContext& where, const char* field,
                bool allow_empty) {
   // Nearly every token is 32 hex digits with no escape: read from the
-  // document itself, without consuming the value. get_string would copy it
-  // into the parser's string buffer, whose pages a large table faults in by
-  // the thousand (a third of sample_annotation's load). Anything else takes
-  // get_string's way, errors included.
+  // document itself, without consuming the value (the record's iteration
+  // skips it), where get_string would first copy it into the parser's string
+  // buffer (BM_LoadTables/0 4 % slower). Anything else takes get_string's
+  // way, errors included.
   const std::string_view raw = value.raw_json_token();
   if (raw.size() >= 34 && raw[0] == '"' && raw[33] == '"')
     if (const std::optional<Token> token = Token::FromHex(raw.substr(1, 32))) return *token;
