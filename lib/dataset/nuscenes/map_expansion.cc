@@ -5,10 +5,10 @@
 
 #include <algorithm>
 #include <array>
-#include <deque>
-#include <string_view>
 #include <cstdint>
 #include <cstring>
+#include <deque>
+#include <string_view>
 
 #include "core/files.h"
 #include "core/input_error.h"
@@ -181,8 +181,8 @@ class TokenTable {
 };
 
 // A token, as a view of the document itself when it has no escape (all of a
-// map's, in practice: a copy of each would be most of the load's
-// allocations), else unescaped into `owned`, which keeps it. The value is
+// map's, in practice: a std::string of each was a heap allocation per
+// token), else unescaped into `owned`, which keeps it. The value is
 // not consumed in the first case: the iteration skips it.
 std::string_view TokenView(od::value value, const Cursor& at, std::deque<std::string>* owned) {
   const std::string_view raw = value.raw_json_token();  // the string's quotes included
