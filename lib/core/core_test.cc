@@ -131,6 +131,26 @@ TEST(FilesTest, AtomicWriteNeverFollowsASymlinkAtATempName) {
   EXPECT_FALSE(std::filesystem::is_symlink(file));
 }
 
+// A symlink at the final name is replaced, not written through: the new file
+// is linked or renamed in its place.
+TEST(FilesTest, AtomicWriteReplacesASymlinkAtTheFinalName) {
+  const std::filesystem::path dir = testing::MakeTempDir("files-final-symlink");
+  const std::filesystem::path victim = dir / "victim.txt";
+  WriteFileAtomic(victim, std::string_view("secret"));
+  const std::filesystem::path file = dir / "label.png";
+  std::filesystem::create_symlink(victim, file);
+  WriteFileAtomic(file, std::string_view("label"), Durability::kProcessCrashSafe);
+  EXPECT_EQ(ReadFileText(victim), "secret");
+  EXPECT_FALSE(std::filesystem::is_symlink(file));
+  EXPECT_EQ(ReadFileText(file), "label");
+  int entries = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    ++entries;
+    EXPECT_FALSE(IsAtomicTempName(entry.path())) << entry.path();
+  }
+  EXPECT_EQ(entries, 2);
+}
+
 TEST(FilesTest, NonRegularFilesAreRefusedWithoutBlocking) {
   const std::filesystem::path dir = testing::MakeTempDir("files-fifo");
   ASSERT_EQ(::mkfifo((dir / "fifo").c_str(), 0644), 0);

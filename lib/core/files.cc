@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <stdexcept>
@@ -138,24 +139,95 @@ std::string ReadFileText(const std::filesystem::path& path) {
 
 namespace {
 
-// CreateTempFileFor's open: the descriptor, or -1 with errno set.
-int OpenTempFile(const std::filesystem::path& path, std::filesystem::path* temp) {
+// A temp name for `path`: unpredictable per process, so nobody can plant a
+// file at the next one; the create (O_EXCL | O_NOFOLLOW, or a link) refuses
+// one that is there anyway, and we then try another.
+std::filesystem::path NextTempName(const std::filesystem::path& path) {
   static std::atomic<std::uint64_t> counter{0};
-  // Unpredictable per process, so nobody can plant a file at the next name;
-  // O_EXCL | O_NOFOLLOW refuses one that is there anyway (we then try another).
   static const std::uint64_t salt = [] {
     std::random_device device;
     return (std::uint64_t{device()} << 32) ^ device();
   }();
+  static const std::string pid = std::to_string(::getpid());
+  return path.string() + std::string(kTempMarker) + pid + "." +
+         std::to_string(salt ^ (counter.fetch_add(1) * 0x9E3779B97F4A7C15ull));
+}
+
+// CreateTempFileFor's open: the descriptor, or -1 with errno set.
+int OpenTempFile(const std::filesystem::path& path, std::filesystem::path* temp) {
   for (int attempt = 0; attempt < 100; ++attempt) {
-    *temp = path.string() + std::string(kTempMarker) + std::to_string(::getpid()) + "." +
-            std::to_string(salt ^ (counter.fetch_add(1) * 0x9E3779B97F4A7C15ull));
+    *temp = NextTempName(path);
     const int fd =
         ::open(temp->c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd >= 0 || (errno != EEXIST && errno != ELOOP)) return fd;
   }
   errno = EEXIST;
   return -1;
+}
+
+// All of bytes to fd; false with errno set on a failure.
+bool WriteAll(int fd, std::span<const std::uint8_t> bytes) {
+  std::size_t written = 0;
+  while (written < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    written += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+// WriteFileAtomic through an unnamed file (O_TMPFILE) in path's directory,
+// linked at `path` once written (through /proc/self/fd, which needs no
+// privilege): two system calls fewer than a temp name and a rename, and a
+// crash leaves no temp file behind. An existing file at `path` is replaced
+// through a temp name and a rename, as before. False, with nothing written,
+// when this way is closed (no such directory, a filesystem or kernel without
+// unnamed files, no /proc): the caller then takes the temp-name way.
+bool WriteThroughUnnamedFile(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
+                             Durability durability) {
+#if defined(O_TMPFILE)
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
+  const int fd = ::open(dir.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
+  if (fd < 0) return false;
+  if (!WriteAll(fd, bytes)) {
+    const int error = errno;
+    ::close(fd);
+    errno = error;
+    throw IoError(path, "write failed");
+  }
+  if (durability == Durability::kSynced && ::fdatasync(fd) != 0) {
+    const int error = errno;
+    ::close(fd);
+    errno = error;
+    throw IoError(path, "sync failed");
+  }
+  char self[32];
+  std::snprintf(self, sizeof self, "/proc/self/fd/%d", fd);
+  bool published = ::linkat(AT_FDCWD, self, AT_FDCWD, path.c_str(), AT_SYMLINK_FOLLOW) == 0;
+  for (int attempt = 0; !published && errno == EEXIST && attempt < 100; ++attempt) {
+    // `path` exists: linked at a fresh temp name, then renamed over it.
+    const std::filesystem::path temp = NextTempName(path);
+    if (::linkat(AT_FDCWD, self, AT_FDCWD, temp.c_str(), AT_SYMLINK_FOLLOW) != 0) continue;
+    if (::rename(temp.c_str(), path.c_str()) != 0) {
+      const int error = errno;
+      ::unlink(temp.c_str());
+      ::close(fd);
+      errno = error;
+      throw IoError(path, "rename failed");
+    }
+    published = true;
+  }
+  const int link_error = errno;
+  if (::close(fd) != 0 && published) throw IoError(path, "close failed");
+  errno = link_error;
+  return published;
+#else
+  (void)path, (void)bytes, (void)durability;
+  return false;
+#endif
 }
 
 [[noreturn]] void ThrowTempFileError(const std::filesystem::path& temp) {
@@ -173,6 +245,7 @@ int CreateTempFileFor(const std::filesystem::path& path, std::filesystem::path* 
 
 void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                      Durability durability) {
+  if (WriteThroughUnnamedFile(path, bytes, durability)) return;
   std::filesystem::path temp;
   // Most writes go to a directory that exists: it is created only when the
   // temp file cannot be (a stat per file cost more than the file's write).
@@ -182,16 +255,12 @@ void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uin
     fd = OpenTempFile(path, &temp);
   }
   if (fd < 0) ThrowTempFileError(temp);
-  std::size_t written = 0;
-  while (written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      ::close(fd);
-      ::unlink(temp.c_str());
-      throw IoError(temp, "write failed");
-    }
-    written += static_cast<std::size_t>(n);
+  if (!WriteAll(fd, bytes)) {
+    const int error = errno;
+    ::close(fd);
+    ::unlink(temp.c_str());
+    errno = error;
+    throw IoError(temp, "write failed");
   }
   // fdatasync before rename: otherwise a crash can leave the final name
   // pointing at an empty file on some filesystems.

@@ -63,7 +63,8 @@ bool LexicallyInside(std::string_view relative);
 // not "." or "..", and without '/' or NUL.
 bool IsPlainFileName(std::string_view name);
 
-// Whether WriteFileAtomic waits for the data to reach the disk before the rename.
+// Whether WriteFileAtomic waits for the data to reach the disk before the
+// file appears at its name (the link or the rename).
 enum class Durability {
   kSynced,  // fdatasync first: the final name survives a power loss with full content
   // No fdatasync: still never partial after kill -9 (the page cache outlives the
@@ -74,10 +75,14 @@ enum class Durability {
 };
 
 // Writes `bytes` to `path` so that `path` is either absent, its old content, or
-// the complete new content, even after kill -9: the bytes go to a unique temp
-// name in the same directory, then are renamed over `path`. The temp file is
-// created with O_EXCL | O_NOFOLLOW under an unpredictable name, so a file or
-// symlink planted there is never written through.
+// the complete new content, even after kill -9. Where the filesystem has
+// unnamed files (O_TMPFILE: ext4, xfs, btrfs, tmpfs) the bytes go to one in
+// the same directory, which is then linked at `path` (or, when `path` exists,
+// at a unique temp name renamed over it); a crash before the link leaves
+// nothing. Elsewhere they go to a unique temp name, then are renamed over
+// `path`. A temp name is created with O_EXCL | O_NOFOLLOW (or a link, which
+// never follows one) under an unpredictable name, so a file or symlink
+// planted there is never written through.
 // Parent directories are created. Throws std::runtime_error on I/O failure.
 void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                      Durability durability = Durability::kSynced);
