@@ -165,6 +165,18 @@ int OpenTempFile(const std::filesystem::path& path, std::filesystem::path* temp)
   return -1;
 }
 
+// Throws IoError(named, what) for the error errno holds, after closing fd
+// (when >= 0) and removing `temp` (when not empty): neither may change the
+// error reported.
+[[noreturn]] void FailWriting(int fd, const std::filesystem::path& temp,
+                              const std::filesystem::path& named, const char* what) {
+  const int error = errno;
+  if (fd >= 0) ::close(fd);
+  if (!temp.empty()) ::unlink(temp.c_str());
+  errno = error;
+  throw IoError(named, what);
+}
+
 // All of bytes to fd; false with errno set on a failure.
 bool WriteAll(int fd, std::span<const std::uint8_t> bytes) {
   std::size_t written = 0;
@@ -183,27 +195,18 @@ bool WriteAll(int fd, std::span<const std::uint8_t> bytes) {
 // linked at `path` once written (through /proc/self/fd, which needs no
 // privilege): two system calls fewer than a temp name and a rename, and a
 // crash leaves no temp file behind. An existing file at `path` is replaced
-// through a temp name and a rename, as before. False, with nothing written,
+// through a temp name and a rename, as before. False, with nothing left behind,
 // when this way is closed (no such directory, a filesystem or kernel without
-// unnamed files, no /proc): the caller then takes the temp-name way.
+// unnamed files, no /proc; what was written is dropped with the unnamed
+// file): the caller then takes the temp-name way.
 bool WriteThroughUnnamedFile(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                              Durability durability) {
 #if defined(O_TMPFILE)
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
   const int fd = ::open(dir.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
   if (fd < 0) return false;
-  if (!WriteAll(fd, bytes)) {
-    const int error = errno;
-    ::close(fd);
-    errno = error;
-    throw IoError(path, "write failed");
-  }
-  if (durability == Durability::kSynced && ::fdatasync(fd) != 0) {
-    const int error = errno;
-    ::close(fd);
-    errno = error;
-    throw IoError(path, "sync failed");
-  }
+  if (!WriteAll(fd, bytes)) FailWriting(fd, {}, path, "write failed");
+  if (durability == Durability::kSynced && ::fdatasync(fd) != 0) FailWriting(fd, {}, path, "sync failed");
   char self[32];
   std::snprintf(self, sizeof self, "/proc/self/fd/%d", fd);
   bool published = ::linkat(AT_FDCWD, self, AT_FDCWD, path.c_str(), AT_SYMLINK_FOLLOW) == 0;
@@ -211,13 +214,7 @@ bool WriteThroughUnnamedFile(const std::filesystem::path& path, std::span<const 
     // `path` exists: linked at a fresh temp name, then renamed over it.
     const std::filesystem::path temp = NextTempName(path);
     if (::linkat(AT_FDCWD, self, AT_FDCWD, temp.c_str(), AT_SYMLINK_FOLLOW) != 0) continue;
-    if (::rename(temp.c_str(), path.c_str()) != 0) {
-      const int error = errno;
-      ::unlink(temp.c_str());
-      ::close(fd);
-      errno = error;
-      throw IoError(path, "rename failed");
-    }
+    if (::rename(temp.c_str(), path.c_str()) != 0) FailWriting(fd, temp, path, "rename failed");
     published = true;
   }
   const int link_error = errno;
@@ -255,24 +252,12 @@ void WriteFileAtomic(const std::filesystem::path& path, std::span<const std::uin
     fd = OpenTempFile(path, &temp);
   }
   if (fd < 0) ThrowTempFileError(temp);
-  if (!WriteAll(fd, bytes)) {
-    const int error = errno;
-    ::close(fd);
-    ::unlink(temp.c_str());
-    errno = error;
-    throw IoError(temp, "write failed");
-  }
+  if (!WriteAll(fd, bytes)) FailWriting(fd, temp, temp, "write failed");
   // fdatasync before rename: otherwise a crash can leave the final name
   // pointing at an empty file on some filesystems.
-  const bool synced = durability == Durability::kProcessCrashSafe || ::fdatasync(fd) == 0;
-  if (!synced || ::close(fd) != 0) {
-    ::unlink(temp.c_str());
-    throw IoError(temp, "sync failed");
-  }
-  if (::rename(temp.c_str(), path.c_str()) != 0) {
-    ::unlink(temp.c_str());
-    throw IoError(path, "rename failed");
-  }
+  if (durability == Durability::kSynced && ::fdatasync(fd) != 0) FailWriting(fd, temp, temp, "sync failed");
+  if (::close(fd) != 0) FailWriting(-1, temp, temp, "sync failed");
+  if (::rename(temp.c_str(), path.c_str()) != 0) FailWriting(-1, temp, path, "rename failed");
 }
 
 void WriteFileAtomic(const std::filesystem::path& path, std::string_view text,
