@@ -1,8 +1,10 @@
 #include <benchmark/benchmark.h>
 #include <zlib.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <random>
 #include <vector>
 
 #include "imageio/png.h"
@@ -25,6 +27,78 @@ std::vector<std::uint16_t> LabelLikeImage() {
     }
   return pixels;
 }
+
+// A camera label as a busy street gives it (200 x 196, the pon preset's 14
+// layers and the invalid bit 14): a winding road with a cross street, kerbside
+// walkways, a crossing and a car park; 60 parked and moving boxes of ten
+// classes; outside the field of view, the LiDAR shadows behind the boxes and
+// scattered unobserved far cells invalid. Its edges are slanted and curved:
+// deflate alternates ~5 500 literals with ~1 000 runs (the labels of
+// scripts/bench.sh's city average ~3 000 and ~900).
+std::vector<std::uint16_t> CityLabelImage(unsigned seed) {
+  constexpr int kCols = 200, kRows = 196;
+  struct Box {
+    double x, z, cos_yaw, sin_yaw, half_length, half_width;
+    std::uint16_t bit;
+  };
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const double phase = 6.3 * unit(rng);  // where along the road
+  std::vector<Box> boxes;
+  for (int i = 0; i < 60; ++i) {
+    const double z = 3 + 45 * unit(rng), x = (2 * unit(rng) - 1) * 0.6 * z;
+    const double yaw = i % 2 == 0 ? 0.1 * (2 * unit(rng) - 1) : 6.3 * unit(rng);
+    const bool pedestrian = i % 5 == 0;
+    boxes.push_back({x, z, std::cos(yaw), std::sin(yaw), pedestrian ? 0.4 : 2.3,
+                     pedestrian ? 0.4 : 0.95, static_cast<std::uint16_t>(1 << (4 + i % 10))});
+  }
+  std::vector<std::uint16_t> pixels(kCols * kRows);
+  for (int row = 0; row < kRows; ++row)
+    for (int col = 0; col < kCols; ++col) {
+      const double x = (col + 0.5 - 100) * 0.25, z = 1 + (row + 0.5) * 0.25;
+      std::uint16_t bits = 0;
+      const double offset = std::abs(x - 3 * std::sin(z / 9 + phase)), kerb = 6 + 2 * std::sin(z / 5 + phase);
+      const bool cross_street = std::abs(z - 30 - 2 * std::sin(x / 7)) < 5;
+      if (offset < kerb || cross_street) bits |= 1;                                  // road
+      if ((offset < kerb && z > 21 && z < 24) || (cross_street && std::abs(x - 8) < 1.5)) bits |= 2;
+      if (!cross_street && offset >= kerb && offset < kerb + 3.5) bits |= 4;         // walkway
+      if (x > 12 && z > 36 && z < 46 + 2 * std::sin(x / 3)) bits |= 8;               // car park
+      bool shadowed = false;
+      for (const Box& b : boxes) {
+        const double dx = x - b.x, dz = z - b.z;
+        const double along = dx * b.cos_yaw + dz * b.sin_yaw, across = dz * b.cos_yaw - dx * b.sin_yaw;
+        if (std::abs(along) < b.half_length && std::abs(across) < b.half_width) bits |= b.bit;
+        // Behind the box as seen from the sensor, within its angular half-width.
+        const double range = std::hypot(b.x, b.z), cell_range = std::hypot(x, z);
+        if (cell_range > range + b.half_width &&
+            std::abs(x * b.z - z * b.x) < cell_range * range * (b.half_length / range))
+          shadowed = true;
+      }
+      const bool in_view = std::abs(x) < 0.64 * z;
+      const bool unobserved = z > 35 && (col * 7919 + row * 104729) % 11 == 0;
+      if (!in_view || shadowed || unobserved) bits |= 1 << 14;
+      pixels[row * kCols + col] = bits;
+    }
+  return pixels;
+}
+
+// Sixteen different such labels in turn: one label encoded over and over
+// would let the branch predictor learn its symbols, which no run allows.
+void BM_EncodeCityLabelPng(benchmark::State& state) {
+  std::vector<std::vector<std::uint16_t>> labels;
+  for (unsigned seed = 0; seed < 16; ++seed) labels.push_back(CityLabelImage(seed));
+  std::size_t bytes = 0, next = 0;
+  for (auto _ : state) {
+    const std::vector<std::uint8_t> png = EncodePng16(labels[next], 200, 196);
+    next = (next + 1) % labels.size();
+    bytes += png.size();
+    benchmark::DoNotOptimize(png.data());
+  }
+  state.counters["png_bytes"] = static_cast<double>(bytes) / static_cast<double>(state.iterations());
+  state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                  benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_EncodeCityLabelPng);
 
 void BM_EncodeLabelPng(benchmark::State& state) {
   const std::vector<std::uint16_t> pixels = LabelLikeImage();

@@ -458,34 +458,38 @@ class RleDeflater {
     SendTree(dtree_, dcodes - 1);
   }
 
-  // The block's symbols in the given codes, then end-of-block. A match is
-  // one Put: its length code, extra bits and distance-1 code (<= 35 bits).
+  // The block's symbols in the given codes, then end-of-block: one table of
+  // every symbol's bits (a match's length code, extra bits and distance-1
+  // code, <= 35 bits), so that no branch tells literals from matches.
   void CompressBlock(const std::uint16_t* lcode, const std::uint16_t* llen,
                      const std::uint16_t* dcode, const std::uint16_t* dlen) {
-    std::uint64_t match_bits[256];
-    std::uint8_t match_count[256];
+    std::uint64_t symbol_bits[kLiterals + 256];
+    std::uint8_t symbol_count[kLiterals + 256];
+    for (int literal = 0; literal < kLiterals; ++literal) {
+      symbol_bits[literal] = lcode[literal];
+      symbol_count[literal] = static_cast<std::uint8_t>(llen[literal]);
+    }
     for (int length = 0; length < 256; ++length) {
       const int code = kLength.code[length];
       const int symbol = kLiterals + 1 + code;
       const int extra = kExtraLBits[code];
-      if (llen[symbol] == 0 || llen[symbol] > kMaxBits) {  // unused (or scan_tree's guard)
-        match_bits[length] = match_count[length] = 0;
-        continue;
+      std::uint64_t bits = 0;
+      int count = 0;
+      if (llen[symbol] != 0 && llen[symbol] <= kMaxBits) {  // else unused (or scan_tree's guard)
+        bits = lcode[symbol];
+        count = llen[symbol];
+        if (extra != 0)  // (258's code has none: its offset from base is not sent)
+          bits |= static_cast<std::uint64_t>(length - kLength.base[code]) << count;
+        count += extra;
+        bits |= static_cast<std::uint64_t>(dcode[0]) << count;
+        count += dlen[0];
       }
-      std::uint64_t bits = lcode[symbol];
-      int count = llen[symbol];
-      if (extra != 0)  // (258's code has none: its offset from base is not sent)
-        bits |= static_cast<std::uint64_t>(length - kLength.base[code]) << count;
-      count += extra;
-      bits |= static_cast<std::uint64_t>(dcode[0]) << count;
-      count += dlen[0];
-      match_bits[length] = bits;
-      match_count[length] = static_cast<std::uint8_t>(count);
+      symbol_bits[kMatch + length] = bits;
+      symbol_count[kMatch + length] = static_cast<std::uint8_t>(count);
     }
     for (std::size_t i = 0; i < num_symbols_; ++i) {
       const std::uint16_t s = symbols_[i];
-      if (s < kMatch) bits_.Put(lcode[s], llen[s]);
-      else bits_.Put(match_bits[s - kMatch], match_count[s - kMatch]);
+      bits_.Put(symbol_bits[s], symbol_count[s]);
       bits_.Flush();
     }
     bits_.Put(lcode[kEndBlock], llen[kEndBlock]);
