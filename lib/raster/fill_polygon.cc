@@ -30,24 +30,34 @@ int FirstCentreAtOrAfter(double estimate, int n, double value, Centre centre) {
   return index;
 }
 
-// A value at or before the first centre gives 0, and one past the last
-// gives n, whatever the estimate's rounding (its corrections end there too;
-// with one centre, a value an ulp past it may round to the first early
-// answer, so that case is left to it): tested first, they spare the
-// division for the many vertices and crossings beside the grid.
-int FirstRowAtOrAfter(const GridSpec& spec, double z) {
-  if (z <= spec.CenterZ(0)) return 0;
-  if (spec.rows > 1 && z > spec.CenterZ(spec.rows - 1)) return spec.rows;
-  return FirstCentreAtOrAfter((z - spec.z_min_m) / spec.resolution_m - 0.5, spec.rows, z,
-                              [&](int row) { return spec.CenterZ(row); });
-}
+// One axis's cell centres, min + (i + 0.5) * res for i in [0, n), as
+// GridSpec::CenterX / CenterZ compute them. Held by value in the fill's loops,
+// so that its fields stay in registers (through a GridSpec reference every
+// Span stored could alias them, and each crossing reloaded and recomputed).
+struct Centres {
+  double min, res;
+  int n;
+  double first, last;  // centre(0), centre(n - 1)
 
-int FirstColAtOrAfter(const GridSpec& spec, double x) {
-  if (x <= spec.CenterX(0)) return 0;
-  if (spec.cols > 1 && x > spec.CenterX(spec.cols - 1)) return spec.cols;
-  return FirstCentreAtOrAfter((x - spec.x_min_m) / spec.resolution_m - 0.5, spec.cols, x,
-                              [&](int col) { return spec.CenterX(col); });
-}
+  Centres(double min_m, double resolution_m, int count)
+      : min(min_m), res(resolution_m), n(count), first(centre(0)), last(centre(count - 1)) {}
+  double centre(int i) const { return min + (i + 0.5) * res; }
+
+  // A value at or before the first centre gives 0, and one past the last
+  // gives n, whatever the estimate's rounding (its corrections end there
+  // too; with one centre, a value an ulp past it may round to the first
+  // early answer, so that case is left to it): tested first, they spare the
+  // division for the many vertices and crossings beside the grid.
+  int FirstAtOrAfter(double value) const {
+    if (value <= first) return 0;
+    if (n > 1 && value > last) return n;
+    return FirstCentreAtOrAfter((value - min) / res - 0.5, n, value,
+                                [this](int i) { return centre(i); });
+  }
+};
+
+Centres RowCentres(const GridSpec& spec) { return {spec.z_min_m, spec.resolution_m, spec.rows}; }
+Centres ColCentres(const GridSpec& spec) { return {spec.x_min_m, spec.resolution_m, spec.cols}; }
 
 // A ring edge that crosses scanlines: rows [row_begin, row_end), each at
 // x = ax + (centre z - az) * dx_dz.
@@ -70,18 +80,18 @@ struct BesideEdge {
 // is a billion times that).
 double CrossingMargin(double ax, double bx) { return 1e-9 * (1 + std::abs(ax) + std::abs(bx)); }
 
-void AddRingEdges(const geom::Ring& ring, const GridSpec& spec, std::vector<CrossingEdge>* edges,
-                  std::vector<BesideEdge>* beside) {
+void AddRingEdges(const geom::Ring& ring, const Centres rows, const Centres cols,
+                  std::vector<CrossingEdge>* edges, std::vector<BesideEdge>* beside) {
   const std::size_t n = ring.size();
   if (n == 0) return;
-  const double first_centre = spec.CenterX(0), last_centre = spec.CenterX(spec.cols - 1);
+  const double first_centre = cols.first, last_centre = cols.last;
   // Each vertex's first scanline at or after it, once: both its edges use it.
-  const int first_row = FirstRowAtOrAfter(spec, ring[0].y());
+  const int first_row = rows.FirstAtOrAfter(ring[0].y());
   int row_a = first_row;
   for (std::size_t i = 0; i < n; ++i) {
     const geom::Point2& a = ring[i];
     const geom::Point2& b = ring[(i + 1) % n];
-    const int row_b = i + 1 < n ? FirstRowAtOrAfter(spec, b.y()) : first_row;
+    const int row_b = i + 1 < n ? rows.FirstAtOrAfter(b.y()) : first_row;
     // Scanlines z with min <= z < max of the ends, i.e. (a.z <= z) != (b.z <= z);
     // none for a horizontal edge.
     const int row_begin = std::min(row_a, row_b), row_end = std::max(row_a, row_b);
@@ -138,14 +148,15 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
     return;
   edges.clear();
   beside.clear();
-  AddRingEdges(polygon.exterior, spec, &edges, &beside);
-  for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, spec, &edges, &beside);
+  const Centres rows = RowCentres(spec), cols = ColCentres(spec);
+  AddRingEdges(polygon.exterior, rows, cols, &edges, &beside);
+  for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, rows, cols, &edges, &beside);
   if (edges.empty() && beside.empty()) return;
   // Each row's crossings in a bucket (counts from the edges' row ranges, then
   // each edge writes its crossings in place), then each row's few sorted: a
   // global sort of (row, x) pairs dominated the cost on large map polygons.
   // Only the rows the polygon crosses: most map polygons span a few rows.
-  int first_row = spec.rows, last_row = -1;
+  int first_row = rows.n, last_row = -1;
   for (const CrossingEdge& e : edges) {
     first_row = std::min(first_row, e.row_begin);
     last_row = std::max(last_row, e.row_end - 1);
@@ -175,7 +186,7 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   // Edge order within a row, as the crossings were listed before the sort.
   for (const CrossingEdge& e : edges)
     for (int row = e.row_begin; row < e.row_end; ++row)
-      xs[row_start[row - first_row]++] = e.ax + (spec.CenterZ(row) - e.az) * e.dx_dz;
+      xs[row_start[row - first_row]++] = e.ax + (rows.centre(row) - e.az) * e.dx_dz;
   // row_start[r] now holds the end of row first_row + r; it begins where the
   // row before ends.
   int begin = 0, left = 0, right = 0;
@@ -195,7 +206,7 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
     const int row = first_row + r;
     int open = left % 2 == 1 ? 0 : -1;  // a run's first column, waiting for its end
     for (int i = begin; i < end; ++i) {
-      const int col = FirstColAtOrAfter(spec, xs[i]);
+      const int col = cols.FirstAtOrAfter(xs[i]);
       if (open < 0) {
         open = col;
       } else {
@@ -203,7 +214,7 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
         open = -1;
       }
     }
-    if (open >= 0 && open < spec.cols) spans->push_back({row, open, spec.cols});  // right > 0: parity
+    if (open >= 0 && open < cols.n) spans->push_back({row, open, cols.n});  // right > 0: parity
     begin = end;
   }
 }
