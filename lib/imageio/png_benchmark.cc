@@ -68,10 +68,10 @@ std::vector<std::uint16_t> CityLabelImage(unsigned seed) {
         const double dx = x - b.x, dz = z - b.z;
         const double along = dx * b.cos_yaw + dz * b.sin_yaw, across = dz * b.cos_yaw - dx * b.sin_yaw;
         if (std::abs(along) < b.half_length && std::abs(across) < b.half_width) bits |= b.bit;
-        // Behind the box as seen from the sensor, within its angular half-width.
+        // Behind the box as seen from the sensor: farther, and the sine of
+        // the angle between the two directions under half_length / range.
         const double range = std::hypot(b.x, b.z), cell_range = std::hypot(x, z);
-        if (cell_range > range + b.half_width &&
-            std::abs(x * b.z - z * b.x) < cell_range * range * (b.half_length / range))
+        if (cell_range > range + b.half_width && std::abs(x * b.z - z * b.x) < cell_range * b.half_length)
           shadowed = true;
       }
       const bool in_view = std::abs(x) < 0.64 * z;
