@@ -142,13 +142,12 @@ void PolygonSpans(const geom::Polygon2& polygon, const GridSpec& spec, std::vect
   };
   extend(polygon.exterior);
   for (const geom::Ring& hole : polygon.holes) extend(hole);
+  const Centres rows = RowCentres(spec), cols = ColCentres(spec);
   const double res = spec.resolution_m;
-  if (x_hi < spec.CenterX(0) - res || x_lo > spec.CenterX(spec.cols - 1) + res ||
-      z_hi < spec.CenterZ(0) - res || z_lo > spec.CenterZ(spec.rows - 1) + res)
+  if (x_hi < cols.first - res || x_lo > cols.last + res || z_hi < rows.first - res || z_lo > rows.last + res)
     return;
   edges.clear();
   beside.clear();
-  const Centres rows = RowCentres(spec), cols = ColCentres(spec);
   AddRingEdges(polygon.exterior, rows, cols, &edges, &beside);
   for (const geom::Ring& hole : polygon.holes) AddRingEdges(hole, rows, cols, &edges, &beside);
   if (edges.empty() && beside.empty()) return;
