@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstring>
 #include <deque>
+#include <optional>
 #include <string_view>
 
 #include "core/files.h"
@@ -18,10 +19,13 @@ namespace {
 
 namespace od = simdjson::ondemand;
 
-// Polygon layers beyond the paper's four (record field polygon_token) and the
-// line layers (line_token), in the order they are read.
-constexpr const char* kExtraPolygonLayers[] = {"road_segment", "road_block", "lane", "stop_line"};
-constexpr const char* kLineLayers[] = {"road_divider", "lane_divider"};
+// The polygon layers in the order their polygons are returned: the paper's
+// four (drivable_area by polygon_tokens, the rest by polygon_token), then
+// those read only on request. Then the line layers (line_token), on request.
+constexpr std::array<const char*, 8> kPolygonLayers = {"drivable_area", "ped_crossing", "walkway", "carpark_area",
+                                                       "road_segment",  "road_block",   "lane",    "stop_line"};
+constexpr std::size_t kNumPaperLayers = 4;
+constexpr std::array<const char*, 2> kLineLayers = {"road_divider", "lane_divider"};
 using geom::Point2;
 using geom::Polygon2;
 using geom::Ring;
@@ -52,14 +56,19 @@ double RequireDouble(od::value value, const Cursor& at) {
   return number;
 }
 
-// Calls fn(object, index) for each element of the array `layer` of the
-// top-level object. A layer that is absent is an error.
+// The file is read in one pass, each object's fields in the order they come
+// (as the tables are), never by name: simdjson 3.0's on-demand
+// find_field_unordered assumes that what it passed over is well formed when
+// it wraps around, and malformed JSON met again there is undefined behaviour
+// (a fuzz finding, fuzz/README.md). Read in order, nothing is met twice, and
+// the file needs no whole-document DOM parse to validate it first (a tape
+// about twice the file's size: 2-3 % of a bench run).
+
+// Calls fn(object, index) for each element of the layer array `value`.
 template <typename F>
-void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
+void ForEachRecordOf(od::value value, const char* layer, Cursor* at, F fn) {
   at->layer = nullptr;
   at->field = layer;
-  od::value value;
-  if (top.find_field_unordered(layer).get(value)) at->Fail("missing layer");
   od::array array;
   if (value.get_array().get(array)) at->Fail("expected an array of records");
   std::size_t index = 0;
@@ -75,54 +84,87 @@ void ForEachInLayer(od::object& top, const char* layer, Cursor* at, F fn) {
   at->layer = nullptr;
 }
 
-// Whether the top-level object has a field `layer` (the layers newer than the
-// paper's are optional: synthetic and older maps may lack them).
-bool HasLayer(od::object& top, const char* layer) {
-  od::value value;
-  return !top.find_field_unordered(layer).get(value);
+// Calls fn(key, value) for each field of `object` in file order, the first
+// of a repeated key only (as a lookup by name would find).
+template <std::size_t N, typename F>
+void ForEachField(od::object& object, const std::array<std::string_view, N>& keys, F fn) {
+  std::uint32_t seen = 0;
+  static_assert(N <= 32);
+  for (od::field field : object) {
+    const std::string_view key = field.unescaped_key();
+    for (std::size_t k = 0; k < N; ++k) {
+      if (keys[k] != key) continue;
+      if ((seen & (1u << k)) == 0) {
+        seen |= 1u << k;
+        fn(k, field.value());
+      }
+      break;
+    }
+  }
 }
 
-// Field `name` of `object` in any order (ondemand would otherwise need the
-// file's key order).
-od::value RequireField(od::object& object, const char* name, Cursor* at) {
-  at->field = name;
-  od::value value;
-  if (object.find_field_unordered(name).get(value)) at->Fail("missing");
-  return value;
+// Fails naming the first of `names` whose bit (k for names[k]) is not in
+// `seen`: a field the record lacks.
+void RequireFields(std::uint32_t seen, std::initializer_list<const char*> names, Cursor* at) {
+  std::uint32_t bit = 1;
+  for (const char* name : names) {
+    if ((seen & bit) == 0) {
+      at->field = name;
+      at->Fail("missing");
+    }
+    bit <<= 1;
+  }
 }
 
-// The record's own token, for the vector output's source tokens; absent = ""
-// (the labels do not need it, so a map without record tokens still reads).
-std::string RecordToken(od::object& object, Cursor* at) {
-  at->field = "token";
-  od::value value;
-  const simdjson::error_code error = object.find_field_unordered("token").get(value);
-  if (error == simdjson::NO_SUCH_FIELD) return "";
-  if (error) at->Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
-  return std::string(RequireString(value, *at));
-}
+// The requested scalar fields of one record (strings and booleans), taken as
+// the record's fields come and kept in the request's order; the first of a
+// repeated key counts, and a field of another type is not kept.
+class RequestedFields {
+ public:
+  explicit RequestedFields(const std::vector<std::string>& names)
+      : names_(names), taken_(names.size()), values_(names.size()) {}
 
-// The requested scalar fields of a record (strings and booleans).
-std::vector<RecordField> RecordFields(od::object& object, const std::vector<std::string>& names, Cursor* at) {
-  std::vector<RecordField> fields;
-  for (const std::string& name : names) {
-    at->field = name;
-    od::value value;
-    const simdjson::error_code error = object.find_field_unordered(name).get(value);
-    if (error == simdjson::NO_SUCH_FIELD) continue;
-    if (error) at->Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
+  // Starts a record.
+  void Clear() {
+    std::fill(taken_.begin(), taken_.end(), false);
+    for (std::optional<RecordField>& value : values_) value.reset();
+  }
+  // The request's index of `key`, -1 when not requested or already taken.
+  int Claim(std::string_view key) {
+    for (std::size_t j = 0; j < names_.size(); ++j) {
+      if (names_[j] != key) continue;
+      if (taken_[j]) return -1;
+      taken_[j] = true;
+      return static_cast<int>(j);
+    }
+    return -1;
+  }
+  void Take(int j, od::value value, Cursor* at) {
+    at->field = names_[j];
     od::json_type type;
     if (value.type().get(type)) at->Fail("invalid JSON");
     if (type == od::json_type::string) {
-      fields.push_back({name, std::string(RequireString(value, *at)), false});
+      values_[j] = RecordField{names_[j], std::string(RequireString(value, *at)), false};
     } else if (type == od::json_type::boolean) {
       bool b = false;
       if (value.get_bool().get(b)) at->Fail("expected a boolean");
-      fields.push_back({name, b ? "true" : "false", true});
+      values_[j] = RecordField{names_[j], b ? "true" : "false", true};
     }
   }
-  return fields;
-}
+  // A string value a record also reads for itself (its token).
+  void TakeText(int j, std::string_view text) { values_[j] = RecordField{names_[j], std::string(text), false}; }
+  std::vector<RecordField> Fields() const {
+    std::vector<RecordField> fields;
+    for (const std::optional<RecordField>& value : values_)
+      if (value) fields.push_back(*value);
+    return fields;
+  }
+
+ private:
+  const std::vector<std::string>& names_;
+  std::vector<bool> taken_;
+  std::vector<std::optional<RecordField>> values_;
+};
 
 // Records by token, over views that outlive the table: open addressing,
 // values in insertion order (std::unordered_map's node per record and its
@@ -196,13 +238,19 @@ std::string_view TokenView(od::value value, const Cursor& at, std::deque<std::st
   return owned->emplace_back(RequireString(value, at));
 }
 
-// An array of tokens, as TokenView's views, into *out.
-void RequireTokenArray(od::value value, const Cursor& at, std::deque<std::string>* owned,
-                       std::vector<std::string_view>* out) {
+// A run of the pass's token list: [first, first + count).
+struct TokenRun {
+  std::size_t first = 0, count = 0;
+};
+
+// An array of tokens, as TokenView's views, appended to *out.
+TokenRun AppendTokenArray(od::value value, const Cursor& at, std::deque<std::string>* owned,
+                          std::vector<std::string_view>* out) {
   od::array array;
   if (value.get_array().get(array)) at.Fail("expected an array of tokens");
-  out->clear();
+  const std::size_t first = out->size();
   for (od::value element : array) out->push_back(TokenView(element, at, owned));
+  return {first, out->size() - first};
 }
 
 // GEOS validity of one polygon. Rings with fewer than 3 vertices cannot form a
@@ -271,170 +319,315 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
   if (simdjson::padded_string::load(path.string()).get(json))
     throw InputError(path, "cannot read map expansion file");
   Cursor at{&path, nullptr, 0, {}};
-  // Validate the whole document first: simdjson 3.0's on-demand
-  // find_field_unordered assumes the part of an object it already passed is
-  // well formed when it wraps around, and malformed JSON there is undefined
-  // behaviour (a fuzz finding, fuzz/README.md). The DOM parse is transient:
-  // about twice the file size, once per map file.
-  {
-    simdjson::dom::parser validator;
-    if (const simdjson::error_code error = validator.parse(json).error(); error)
-      at.Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
-  }
-  MapLayers result;
-  std::vector<scene::MapPolygon>& out = result.polygons;
-  std::vector<scene::MapLine>& line_out = result.lines;
+  const auto requested = [](const std::vector<std::string>& names, const char* layer) {
+    return std::find(names.begin(), names.end(), layer) != names.end();
+  };
+  // What the pass keeps: nodes as points; polygons and lines as runs of node
+  // tokens; the layers' records as runs of polygon or line tokens. Polygons
+  // come before their nodes in the devkit's files, so the links are resolved
+  // after the pass. Tokens are views of `json` (or of owned_tokens): both
+  // outlive the maps.
+  struct Shape {
+    std::string_view token;
+    TokenRun ring;                       // a polygon's exterior, a line's nodes
+    std::size_t first_hole = 0, num_holes = 0;  // into hole_runs
+  };
+  struct LinkRecord {
+    std::string token;  // "" when the record has none
+    std::vector<RecordField> fields;
+    TokenRun links;
+  };
+  std::deque<std::string> owned_tokens;
+  std::vector<std::string_view> tokens;  // every run's
+  std::vector<TokenRun> hole_runs;
+  TokenTable<Point2> nodes;
+  std::vector<Shape> polygon_shapes, line_shapes;
+  std::array<std::vector<LinkRecord>, kPolygonLayers.size()> polygon_records;
+  std::array<std::vector<LinkRecord>, kLineLayers.size()> line_records;
+  bool has_node = false, has_polygon = false, has_line = false;
+  std::array<bool, kPolygonLayers.size()> has_polygon_layer{};
+  std::array<bool, kLineLayers.size()> has_line_layer{};
+  RequestedFields fields(request.record_fields);
+
+  // A layer record: its token, requested fields and the tokens under
+  // `link_key` (an array when `link_is_array`, else one token).
+  const auto read_link_record = [&](od::object& record, const char* link_key, bool link_is_array) {
+    LinkRecord out;
+    fields.Clear();
+    bool has_token = false, linked = false;
+    for (od::field field : record) {
+      const std::string_view key = field.unescaped_key();
+      const int slot = fields.Claim(key);
+      od::value value = field.value();
+      if (key == "token" && !has_token) {
+        has_token = true;
+        at.field = "token";
+        out.token = std::string(RequireString(value, at));
+        if (slot >= 0) fields.TakeText(slot, out.token);
+      } else if (key == link_key && !linked) {
+        at.field = link_key;
+        if (link_is_array) {
+          out.links = AppendTokenArray(value, at, &owned_tokens, &tokens);
+        } else {
+          out.links = {tokens.size(), 1};
+          tokens.push_back(TokenView(value, at, &owned_tokens));
+          if (slot >= 0) fields.TakeText(slot, tokens.back());
+        }
+        linked = true;
+      } else if (slot >= 0) {
+        fields.Take(slot, value, &at);
+      }
+    }
+    if (!linked) {
+      at.field = link_key;
+      at.Fail("missing");
+    }
+    out.fields = fields.Fields();
+    return out;
+  };
+
+  std::string top_key;
   try {
     od::parser parser;
     od::document doc = parser.iterate(json);
     od::object top;
-    if (doc.get_object().get(top)) at.Fail("not a JSON object (map expansion)");
-
-    // Version: absent in early 1.0 files; anything 1.0 .. 1.3 reads the same
-    // for the polygon layers.
-    {
-      od::value version;
-      // Only NO_SUCH_FIELD means "absent": after any other error (malformed
-      // JSON) the iterator is abandoned, and using it again is undefined
-      // behaviour inside simdjson (a fuzz finding, fuzz/README.md).
-      const simdjson::error_code error = top.find_field_unordered("version").get(version);
-      if (error != simdjson::SUCCESS && error != simdjson::NO_SUCH_FIELD)
-        at.Fail(std::string("invalid JSON: ") + simdjson::error_message(error));
-      if (error == simdjson::SUCCESS) {
+    if (const simdjson::error_code error = doc.get_object().get(top); error)
+      at.Fail(error == simdjson::INCORRECT_TYPE ? std::string("not a JSON object (map expansion)")
+                                                : std::string("invalid JSON: ") + simdjson::error_message(error));
+    bool has_version = false;
+    for (od::field field : top) {
+      const std::string_view key = field.unescaped_key();
+      od::value value = field.value();
+      // A layer skipped, too, is named when it is malformed; a copy: the
+      // key's bytes are the parser's, gone by the time the error is caught.
+      top_key.assign(key);
+      at.field = top_key;
+      // Version: absent in early 1.0 files; anything 1.0 .. 1.3 reads the
+      // same for these layers.
+      if (key == "version") {
+        if (has_version) continue;
+        has_version = true;
         at.field = "version";
-        const std::string_view text = RequireString(version, at);
+        const std::string_view text = RequireString(value, at);
         if (text != "1.0" && text != "1.1" && text != "1.2" && text != "1.3")
           at.Fail("unsupported version \"" + std::string(text) + "\" (expected 1.0 .. 1.3)");
-      }
-      at.field = {};
-    }
-
-    // Tokens are views of `json` (or of owned_tokens): both outlive the maps.
-    std::deque<std::string> owned_tokens;
-    std::vector<std::string_view> tokens;  // one record's list, reused
-    TokenTable<Point2> nodes;
-    ForEachInLayer(top, "node", &at, [&](od::object& record, std::size_t) {
-      // Read in file order: token, x, y are the node's only keys.
-      const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
-      const double x = RequireDouble(RequireField(record, "x", &at), at);
-      const double y = RequireDouble(RequireField(record, "y", &at), at);
-      if (!nodes.Insert(token, Point2(x, y))) {
-        at.field = "token";
-        at.Fail("duplicate token");
-      }
-    });
-
-    const auto resolve_ring = [&](const std::vector<std::string_view>& tokens) {
-      Ring ring;
-      ring.reserve(tokens.size());
-      for (const std::string_view token : tokens) {
-        const Point2* node = nodes.Find(token);
-        if (node == nullptr) at.Fail("token " + std::string(token) + " names no record in layer node");
-        ring.push_back(*node);
-      }
-      // Some map rings repeat the first node at the end; our rings are open.
-      if (ring.size() > 1 && ring.front() == ring.back()) ring.pop_back();
-      return ring;
-    };
-
-    TokenTable<Polygon2> polygons;
-    ForEachInLayer(top, "polygon", &at, [&](od::object& record, std::size_t) {
-      const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
-      Polygon2 polygon;
-      RequireTokenArray(RequireField(record, "exterior_node_tokens", &at), at, &owned_tokens, &tokens);
-      polygon.exterior = resolve_ring(tokens);
-      od::array holes;
-      if (RequireField(record, "holes", &at).get_array().get(holes))
-        at.Fail("expected an array of holes");
-      for (od::value hole : holes) {
-        od::object hole_object;
-        if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
-        RequireTokenArray(RequireField(hole_object, "node_tokens", &at), at, &owned_tokens, &tokens);
-        polygon.holes.push_back(resolve_ring(tokens));
-        at.field = "holes";
-      }
-      if (!polygons.Insert(token, std::move(polygon))) {
-        at.field = "token";
-        at.Fail("duplicate token");
-      }
-    });
-
-    const ValidityChecker checker;
-    const auto emit = [&](std::string_view polygon_token, const char* layer, std::string_view record_token,
-                          const std::vector<RecordField>& fields) {
-      const Polygon2* found = polygons.Find(polygon_token);
-      if (found == nullptr)
-        at.Fail("token " + std::string(polygon_token) + " names no record in layer polygon");
-      scene::MapPolygon polygon;
-      polygon.layer = layer;
-      polygon.world = *found;
-      polygon.valid = checker.IsValid(polygon.world);
-      polygon.token = record_token;
-      polygon.fields = fields;
-      out.push_back(std::move(polygon));
-    };
-    ForEachInLayer(top, "drivable_area", &at, [&](od::object& record, std::size_t) {
-      const std::string record_token = RecordToken(record, &at);
-      const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-      RequireTokenArray(RequireField(record, "polygon_tokens", &at), at, &owned_tokens, &tokens);
-      for (const std::string_view token : tokens) emit(token, "drivable_area", record_token, fields);
-    });
-    for (const char* layer : {"ped_crossing", "walkway", "carpark_area"}) {
-      ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
-        const std::string record_token = RecordToken(record, &at);
-        const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-        emit(TokenView(RequireField(record, "polygon_token", &at), at, &owned_tokens), layer,
-             record_token, fields);
-      });
-    }
-    // The other polygon layers, read only when asked for: a lane or road
-    // segment index costs load time and memory nobody else needs.
-    for (const char* layer : kExtraPolygonLayers) {
-      if (std::find(request.polygon_layers.begin(), request.polygon_layers.end(), layer) ==
-              request.polygon_layers.end() ||
-          !HasLayer(top, layer))
-        continue;
-      ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
-        const std::string record_token = RecordToken(record, &at);
-        const std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-        emit(TokenView(RequireField(record, "polygon_token", &at), at, &owned_tokens), layer,
-             record_token, fields);
-      });
-    }
-    if (!request.line_layers.empty() && HasLayer(top, "line")) {
-      TokenTable<std::vector<Point2>> lines;
-      ForEachInLayer(top, "line", &at, [&](od::object& record, std::size_t) {
-        const std::string_view token = TokenView(RequireField(record, "token", &at), at, &owned_tokens);
-        std::vector<Point2> points;
-        RequireTokenArray(RequireField(record, "node_tokens", &at), at, &owned_tokens, &tokens);
-        for (const std::string_view node : tokens) {
-          const Point2* found = nodes.Find(node);
-          if (found == nullptr) at.Fail("token " + std::string(node) + " names no record in layer node");
-          points.push_back(*found);
-        }
-        if (!lines.Insert(token, std::move(points))) {
-          at.field = "token";
-          at.Fail("duplicate token");
-        }
-      });
-      for (const char* layer : kLineLayers) {
-        if (std::find(request.line_layers.begin(), request.line_layers.end(), layer) ==
-                request.line_layers.end() ||
-            !HasLayer(top, layer))
-          continue;
-        ForEachInLayer(top, layer, &at, [&](od::object& record, std::size_t) {
-          const std::string record_token = RecordToken(record, &at);
-          std::vector<RecordField> fields = RecordFields(record, request.record_fields, &at);
-          const std::string_view token = TokenView(RequireField(record, "line_token", &at), at, &owned_tokens);
-          const std::vector<Point2>* found = lines.Find(token);
-          if (found == nullptr) at.Fail("token " + std::string(token) + " names no record in layer line");
-          if (found->empty()) return;  // a line with no node draws nothing
-          line_out.push_back({layer, *found, record_token, std::move(fields)});
+        at.field = {};
+      } else if (key == "node") {
+        if (has_node) continue;
+        has_node = true;
+        ForEachRecordOf(value, "node", &at, [&](od::object& record, std::size_t) {
+          std::string_view token;
+          double xy[2] = {0, 0};
+          std::uint32_t seen = 0;
+          ForEachField(record, std::array<std::string_view, 3>{"token", "x", "y"},
+                       [&](std::size_t k, od::value v) {
+                         seen |= 1u << k;
+                         if (k == 0) {
+                           at.field = "token";
+                           token = TokenView(v, at, &owned_tokens);
+                         } else {
+                           at.field = k == 1 ? "x" : "y";
+                           xy[k - 1] = RequireDouble(v, at);
+                         }
+                       });
+          RequireFields(seen, {"token", "x", "y"}, &at);
+          if (!nodes.Insert(token, Point2(xy[0], xy[1]))) {
+            at.field = "token";
+            at.Fail("duplicate token");
+          }
         });
+      } else if (key == "polygon") {
+        if (has_polygon) continue;
+        has_polygon = true;
+        ForEachRecordOf(value, "polygon", &at, [&](od::object& record, std::size_t) {
+          Shape shape;
+          std::uint32_t seen = 0;
+          ForEachField(record, std::array<std::string_view, 3>{"token", "exterior_node_tokens", "holes"},
+                       [&](std::size_t k, od::value v) {
+                         seen |= 1u << k;
+                         if (k == 0) {
+                           at.field = "token";
+                           shape.token = TokenView(v, at, &owned_tokens);
+                         } else if (k == 1) {
+                           at.field = "exterior_node_tokens";
+                           shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
+                         } else {
+                           at.field = "holes";
+                           od::array holes;
+                           if (v.get_array().get(holes)) at.Fail("expected an array of holes");
+                           shape.first_hole = hole_runs.size();
+                           for (od::value hole : holes) {
+                             od::object hole_object;
+                             if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
+                             bool found = false;
+                             ForEachField(hole_object, std::array<std::string_view, 1>{"node_tokens"},
+                                          [&](std::size_t, od::value nodes_value) {
+                                            at.field = "node_tokens";
+                                            hole_runs.push_back(
+                                                AppendTokenArray(nodes_value, at, &owned_tokens, &tokens));
+                                            found = true;
+                                          });
+                             if (!found) {
+                               at.field = "node_tokens";
+                               at.Fail("missing");
+                             }
+                             at.field = "holes";
+                           }
+                           shape.num_holes = hole_runs.size() - shape.first_hole;
+                         }
+                       });
+          RequireFields(seen, {"token", "exterior_node_tokens", "holes"}, &at);
+          polygon_shapes.push_back(shape);
+        });
+      } else if (key == "line") {
+        // Read only for the line layers.
+        if (has_line || request.line_layers.empty()) continue;
+        has_line = true;
+        ForEachRecordOf(value, "line", &at, [&](od::object& record, std::size_t) {
+          Shape shape;
+          std::uint32_t seen = 0;
+          ForEachField(record, std::array<std::string_view, 2>{"token", "node_tokens"},
+                       [&](std::size_t k, od::value v) {
+                         seen |= 1u << k;
+                         at.field = k == 0 ? "token" : "node_tokens";
+                         if (k == 0)
+                           shape.token = TokenView(v, at, &owned_tokens);
+                         else
+                           shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
+                       });
+          RequireFields(seen, {"token", "node_tokens"}, &at);
+          line_shapes.push_back(shape);
+        });
+      } else {
+        // The polygon layers (the paper's four always, the others when asked
+        // for: a lane or road segment index costs load time and memory nobody
+        // else needs), the line layers when asked for; the rest is skipped.
+        const auto polygon_layer = std::find(kPolygonLayers.begin(), kPolygonLayers.end(), key);
+        const auto line_layer = std::find(kLineLayers.begin(), kLineLayers.end(), key);
+        if (polygon_layer != kPolygonLayers.end()) {
+          const std::size_t l = static_cast<std::size_t>(polygon_layer - kPolygonLayers.begin());
+          const char* layer = kPolygonLayers[l];
+          if (has_polygon_layer[l] || (l >= kNumPaperLayers && !requested(request.polygon_layers, layer)))
+            continue;
+          has_polygon_layer[l] = true;
+          const bool by_list = l == 0;  // drivable_area: polygon_tokens
+          ForEachRecordOf(value, layer, &at, [&](od::object& record, std::size_t) {
+            polygon_records[l].push_back(
+                read_link_record(record, by_list ? "polygon_tokens" : "polygon_token", by_list));
+          });
+        } else if (line_layer != kLineLayers.end()) {
+          const std::size_t l = static_cast<std::size_t>(line_layer - kLineLayers.begin());
+          const char* layer = kLineLayers[l];
+          if (has_line_layer[l] || !requested(request.line_layers, layer)) continue;
+          has_line_layer[l] = true;
+          ForEachRecordOf(value, layer, &at, [&](od::object& record, std::size_t) {
+            line_records[l].push_back(read_link_record(record, "line_token", false));
+          });
+        }
       }
     }
+    // Anything after the top-level object is malformed.
+    at.field = {};
+    if (!doc.current_location().error()) at.Fail("invalid JSON: content after the top-level object");
   } catch (const simdjson::simdjson_error& e) {
     at.Fail(std::string("invalid JSON: ") + e.what());
+  }
+
+  at.layer = nullptr;
+  for (const auto& [present, layer] : {std::pair{has_node, "node"}, std::pair{has_polygon, "polygon"},
+                                       std::pair{has_polygon_layer[0], kPolygonLayers[0]},
+                                       std::pair{has_polygon_layer[1], kPolygonLayers[1]},
+                                       std::pair{has_polygon_layer[2], kPolygonLayers[2]},
+                                       std::pair{has_polygon_layer[3], kPolygonLayers[3]}}) {
+    if (present) continue;
+    at.field = layer;
+    at.Fail("missing layer");
+  }
+
+  // The links, in file order within each layer.
+  const auto resolve_ring = [&](TokenRun run) {
+    Ring ring;
+    ring.reserve(run.count);
+    for (std::size_t i = run.first; i < run.first + run.count; ++i) {
+      const Point2* node = nodes.Find(tokens[i]);
+      if (node == nullptr) at.Fail("token " + std::string(tokens[i]) + " names no record in layer node");
+      ring.push_back(*node);
+    }
+    // Some map rings repeat the first node at the end; our rings are open.
+    if (ring.size() > 1 && ring.front() == ring.back()) ring.pop_back();
+    return ring;
+  };
+  TokenTable<Polygon2> polygons;
+  for (std::size_t i = 0; i < polygon_shapes.size(); ++i) {
+    const Shape& shape = polygon_shapes[i];
+    at.layer = "polygon";
+    at.index = i;
+    at.field = "exterior_node_tokens";
+    Polygon2 polygon;
+    polygon.exterior = resolve_ring(shape.ring);
+    at.field = "node_tokens";
+    for (std::size_t h = shape.first_hole; h < shape.first_hole + shape.num_holes; ++h)
+      polygon.holes.push_back(resolve_ring(hole_runs[h]));
+    if (!polygons.Insert(shape.token, std::move(polygon))) {
+      at.field = "token";
+      at.Fail("duplicate token");
+    }
+  }
+
+  MapLayers result;
+  const ValidityChecker checker;
+  for (std::size_t l = 0; l < kPolygonLayers.size(); ++l) {
+    const char* layer = kPolygonLayers[l];
+    for (std::size_t r = 0; r < polygon_records[l].size(); ++r) {
+      const LinkRecord& record = polygon_records[l][r];
+      at.layer = layer;
+      at.index = r;
+      at.field = l == 0 ? "polygon_tokens" : "polygon_token";
+      for (std::size_t i = record.links.first; i < record.links.first + record.links.count; ++i) {
+        const Polygon2* found = polygons.Find(tokens[i]);
+        if (found == nullptr)
+          at.Fail("token " + std::string(tokens[i]) + " names no record in layer polygon");
+        scene::MapPolygon polygon;
+        polygon.layer = layer;
+        polygon.world = *found;
+        polygon.valid = checker.IsValid(polygon.world);
+        polygon.token = record.token;
+        polygon.fields = record.fields;
+        result.polygons.push_back(std::move(polygon));
+      }
+    }
+  }
+  if (has_line) {
+    TokenTable<std::vector<Point2>> lines;
+    for (std::size_t i = 0; i < line_shapes.size(); ++i) {
+      at.layer = "line";
+      at.index = i;
+      at.field = "node_tokens";
+      std::vector<Point2> points;
+      points.reserve(line_shapes[i].ring.count);
+      for (std::size_t t = line_shapes[i].ring.first; t < line_shapes[i].ring.first + line_shapes[i].ring.count; ++t) {
+        const Point2* found = nodes.Find(tokens[t]);
+        if (found == nullptr) at.Fail("token " + std::string(tokens[t]) + " names no record in layer node");
+        points.push_back(*found);
+      }
+      if (!lines.Insert(line_shapes[i].token, std::move(points))) {
+        at.field = "token";
+        at.Fail("duplicate token");
+      }
+    }
+    for (std::size_t l = 0; l < kLineLayers.size(); ++l) {
+      for (std::size_t r = 0; r < line_records[l].size(); ++r) {
+        LinkRecord& record = line_records[l][r];
+        at.layer = kLineLayers[l];
+        at.index = r;
+        at.field = "line_token";
+        const std::string_view token = tokens[record.links.first];
+        const std::vector<Point2>* found = lines.Find(token);
+        if (found == nullptr) at.Fail("token " + std::string(token) + " names no record in layer line");
+        if (found->empty()) continue;  // a line with no node draws nothing
+        result.lines.push_back({kLineLayers[l], *found, std::move(record.token), std::move(record.fields)});
+      }
+    }
   }
   return result;
 }

@@ -61,11 +61,13 @@ json HandMap() {
       {"canvas_edge", {100.0, 100.0}}};
 }
 
-fs::path WriteMap(const json& map) {
+fs::path WriteText(const std::string& text) {
   const fs::path path = testing::MakeTempDir("nusc-map") / "hand.json";
-  std::ofstream(path) << map.dump(1);
+  std::ofstream(path) << text;
   return path;
 }
+
+fs::path WriteMap(const json& map) { return WriteText(map.dump(1)); }
 
 void ExpectRing(const geom::Ring& ring, const std::vector<geom::Point2>& expected) {
   ASSERT_EQ(ring.size(), expected.size());
@@ -188,6 +190,39 @@ TEST(MapExpansionTest, MalformedRecordSeenAgainOnWrapAroundIsAnInputError) {
 }
 )";
   EXPECT_THROW(LoadMapExpansion(path), InputError);
+}
+
+// The reader goes through the file once, in order: what follows the
+// top-level object, and a file cut short, are errors all the same.
+TEST(MapExpansionTest, ContentAfterTheMapOrACutFileIsAnInputError) {
+  const std::string text = HandMap().dump();
+  ExpectHandMapPolygons(LoadMapExpansion(WriteText(text)));
+  for (const std::string bad : {text + "{}", text + "}", text + " 1", text.substr(0, text.size() - 1),
+                                text.substr(0, text.size() / 2)}) {
+    try {
+      LoadMapExpansion(WriteText(bad));
+      ADD_FAILURE() << "accepted " << bad.substr(bad.size() - std::min<std::size_t>(bad.size(), 20));
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("invalid JSON"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Fields come in any order within a record, and a repeated key counts once,
+// the first (as a lookup by name finds it): here a second "token" and a
+// second "polygon_token" that names no polygon.
+TEST(MapExpansionTest, RecordFieldsInAnyOrderTheFirstOfARepeatedKey) {
+  json map = HandMap();
+  std::string text = map.dump();
+  const std::string record = R"({"polygon_token":"tri","road_segment_token":"","token":"pc0"})";
+  const std::string reordered =
+      R"({"road_segment_token":"","polygon_token":"tri","token":"pc0","token":"pcX","polygon_token":"nowhere"})";
+  const std::size_t at = text.find(record);
+  ASSERT_NE(at, std::string::npos) << text;
+  text.replace(at, record.size(), reordered);
+  const std::vector<scene::MapPolygon> polygons = LoadMapExpansion(WriteText(text));
+  ExpectHandMapPolygons(polygons);
+  EXPECT_EQ(polygons[3].token, "pc0");
 }
 
 TEST(MapExpansionTest, RequestedRecordFieldsAndTokensAreKept) {
