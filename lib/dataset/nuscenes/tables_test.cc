@@ -32,6 +32,35 @@ TEST(TokenTest, HexRoundTripsAndRejectsNonTokens) {
   EXPECT_EQ(Token{}.Hex(), "");
 }
 
+// Every byte value at every position of a token, against the definition:
+// accepted only for a lowercase hex digit, and then the digits' value (each
+// nibble read on its own).
+TEST(TokenTest, EveryByteAtEveryPositionAgainstTheDigitsValue) {
+  const std::string base = "0123456789abcdeffedcba9876543210";
+  for (int position = 0; position < 32; ++position) {
+    for (int byte = 0; byte < 256; ++byte) {
+      std::string text = base;
+      text[position] = static_cast<char>(byte);
+      const bool is_digit = (byte >= '0' && byte <= '9') || (byte >= 'a' && byte <= 'f');
+      const std::optional<Token> token = Token::FromHex(text);
+      ASSERT_EQ(token.has_value(), is_digit) << "byte " << byte << " at " << position;
+      if (!is_digit) continue;
+      std::uint64_t hi = 0, lo = 0;
+      for (int i = 0; i < 32; ++i) {
+        const char c = text[i];
+        const std::uint64_t nibble = c <= '9' ? c - '0' : c - 'a' + 10;
+        std::uint64_t& half = i < 16 ? hi : lo;
+        half = half * 16 + nibble;
+      }
+      ASSERT_EQ(token->hi, hi) << text;
+      ASSERT_EQ(token->lo, lo) << text;
+    }
+  }
+  // Two bad bytes whose sum with the range offsets would carry between bytes.
+  EXPECT_FALSE(Token::FromHex("\xff\xff" "23456789abcdeffedcba9876543210"));
+  EXPECT_FALSE(Token::FromHex("0123456789abcde\x80\x7f" "edcba9876543210"));
+}
+
 TEST(TokenIndexTest, FindsEveryInsertedTokenAndRejectsDuplicates) {
   std::mt19937_64 rng(42);
   std::vector<Token> tokens(20000);

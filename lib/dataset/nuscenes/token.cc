@@ -1,6 +1,11 @@
 #include "dataset/nuscenes/token.h"
 
 #include <array>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "core/check.h"
 #include "dataset/nuscenes/json_records.h"
@@ -8,6 +13,7 @@
 namespace bev::dataset::nuscenes {
 namespace {
 
+#if !defined(__SSE2__)
 // Digit value of each byte, 0xFF for non-digits: a table beats branches when
 // millions of tokens are parsed.
 constexpr std::array<std::uint8_t, 256> MakeHexTable() {
@@ -18,9 +24,30 @@ constexpr std::array<std::uint8_t, 256> MakeHexTable() {
   return table;
 }
 constexpr std::array<std::uint8_t, 256> kHexValue = MakeHexTable();
+#endif
 
-// Parses 16 hex digits; false if any is not a lowercase hex digit.
+// Sixteen hex digits; false if any is not a lowercase hex digit.
 bool ParseHalf(const char* text, std::uint64_t* out) {
+#if defined(__SSE2__)
+  // In one SSE2 register (every x86-64 has it): a byte table loop over the
+  // 61 k tokens of a bench city's tables was an eighth of their parse, this
+  // is a third of that. Signed compares: bytes >= 0x80 (negative) fail the
+  // lower bounds.
+  const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(text));
+  const __m128i digit = _mm_and_si128(_mm_cmpgt_epi8(c, _mm_set1_epi8('0' - 1)),
+                                      _mm_cmplt_epi8(c, _mm_set1_epi8('9' + 1)));
+  const __m128i letter = _mm_and_si128(_mm_cmpgt_epi8(c, _mm_set1_epi8('a' - 1)),
+                                       _mm_cmplt_epi8(c, _mm_set1_epi8('f' + 1)));
+  const bool ok = _mm_movemask_epi8(_mm_or_si128(digit, letter)) == 0xFFFF;
+  const __m128i nibbles =
+      _mm_add_epi8(_mm_and_si128(c, _mm_set1_epi8(0x0F)), _mm_and_si128(letter, _mm_set1_epi8(9)));
+  // 16-bit lane k holds digits 2k (low byte) and 2k + 1: its low byte
+  // becomes digit 2k << 4 | digit 2k + 1; packed, byte k is that pair.
+  const __m128i pairs = _mm_or_si128(_mm_slli_epi16(nibbles, 4), _mm_srli_epi16(nibbles, 8));
+  const __m128i packed = _mm_packus_epi16(_mm_and_si128(pairs, _mm_set1_epi16(0xFF)), _mm_setzero_si128());
+  *out = __builtin_bswap64(static_cast<std::uint64_t>(_mm_cvtsi128_si64(packed)));  // digit 0 highest
+  return ok;
+#else
   std::uint64_t value = 0;
   std::uint8_t bad = 0;
   for (int i = 0; i < 16; ++i) {
@@ -30,6 +57,7 @@ bool ParseHalf(const char* text, std::uint64_t* out) {
   }
   *out = value;
   return (bad & 0xF0) == 0;
+#endif
 }
 
 std::uint64_t Mix(std::uint64_t x) {
