@@ -9,6 +9,10 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "core/files.h"
 #include "core/input_error.h"
 
@@ -86,9 +90,10 @@ class ElementScanner {
         depth_ = 2;
         continue;
       }
-      // Inside a record only quotes and brackets count: skip to the next.
+      // Inside a record only quotes and brackets count: skip to the next
+      // (the loop's ++i lands on it).
       if (!kInRecordSyntax[static_cast<unsigned char>(c)]) {
-        while (i + 1 < size && !kInRecordSyntax[static_cast<unsigned char>(buf[i + 1])]) ++i;
+        i = NextInRecordSyntax(buf, i + 1, size) - 1;
         continue;
       }
       switch (c) {
@@ -126,6 +131,24 @@ class ElementScanner {
     for (const char c : {'"', '{', '}', '[', ']'}) table[static_cast<unsigned char>(c)] = true;
     return table;
   }();
+  // The first of buf[i, size) in kInRecordSyntax, or size. Sixteen bytes a
+  // step with SSE2 (every x86-64 has it): byte by byte, this skip over
+  // numbers and white space was a fifth of a table's load.
+  static std::size_t NextInRecordSyntax(const char* buf, std::size_t i, std::size_t size) {
+#if defined(__SSE2__)
+    // c | 0x20 turns '[' ']' into '{' '}' and no other byte into either.
+    for (; i + 16 <= size; i += 16) {
+      const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(buf + i));
+      const __m128i folded = _mm_or_si128(c, _mm_set1_epi8(0x20));
+      const __m128i hit = _mm_or_si128(
+          _mm_or_si128(_mm_cmpeq_epi8(folded, _mm_set1_epi8('{')), _mm_cmpeq_epi8(folded, _mm_set1_epi8('}'))),
+          _mm_cmpeq_epi8(c, _mm_set1_epi8('"')));
+      if (const int mask = _mm_movemask_epi8(hit); mask != 0) return i + static_cast<std::size_t>(__builtin_ctz(mask));
+    }
+#endif
+    while (i < size && !kInRecordSyntax[static_cast<unsigned char>(buf[i])]) ++i;
+    return i;
+  }
 
   const std::filesystem::path& file_;
   int depth_ = 0;

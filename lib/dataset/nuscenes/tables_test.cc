@@ -115,6 +115,38 @@ TEST(ForEachRecordTest, AnyChunkSizeYieldsTheSameRecords) {
   }
 }
 
+// Long stretches between the bytes the scanner acts on (it skips them 16
+// at a time), ending at every offset within a 16-byte step: the records'
+// nesting and count still come out right at any chunk size.
+TEST(ForEachRecordTest, LongStretchesBetweenBracketsAtEveryOffset) {
+  std::string text = "[";
+  for (int k = 0; k < 40; ++k) {
+    const std::string pad(k, ' ');
+    if (k > 0) text += ",";
+    text += "{\"n\":" + pad + std::to_string(1000000 + k) + pad + ",\"a\":" + pad + "[" + pad + "1.25" + pad +
+            ",{\"y\":" + pad + "-2e3" + pad + "}" + pad + "]" + pad + "}";
+  }
+  text += "]";
+  const fs::path path = testing::MakeTempDir("nusc-json") / "table.json";
+  std::ofstream(path) << text;
+  const json oracle = json::parse(text);
+  for (const std::size_t chunk : {std::size_t{1}, std::size_t{7}, std::size_t{16}, std::size_t{17},
+                                  text.size() + 1}) {
+    SCOPED_TRACE("chunk " + std::to_string(chunk));
+    std::vector<std::int64_t> seen;
+    internal::ForEachRecord(
+        path,
+        [&](simdjson::ondemand::object& object, const internal::RecordContext& where) {
+          EXPECT_EQ(where.record, seen.size());
+          for (simdjson::ondemand::field field : object)
+            if (field.unescaped_key().value() == "n") seen.push_back(internal::GetInt64(field.value(), where, "n"));
+        },
+        chunk);
+    ASSERT_EQ(seen.size(), oracle.size());
+    for (std::size_t i = 0; i < seen.size(); ++i) EXPECT_EQ(seen[i], oracle[i]["n"].get<std::int64_t>());
+  }
+}
+
 TEST(ForEachRecordTest, RejectsNonArraysScalarsAndTrailingContent) {
   const fs::path dir = testing::MakeTempDir("nusc-json");
   const auto run = [&](const std::string& text) {
