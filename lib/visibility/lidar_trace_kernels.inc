@@ -226,13 +226,39 @@ struct ShadowInterval {
   float end2 = 0;
 };
 
-// Sorts w by start (insertion: a handful) and replaces it, in place, by the
-// union as disjoint intervals, touching ones joined; returns their count.
-// The union is the same whatever the order of equal starts.
+// w sorted by start, for w.size() <= N: each interval goes to its rank
+// among the starts (ties by position), counted over N slots padded with
+// +inf. A fixed count of compares the compiler vectorises, and no branch
+// that depends on the data: real sweeps (trees, poles) put a dozen or so
+// intervals in a window, whose insertion sort mispredicted at every step.
+template <std::size_t N>
+void RankSort(std::span<ShadowInterval> w) {
+  std::array<float, N> starts;
+  starts.fill(std::numeric_limits<float>::infinity());
+  std::array<ShadowInterval, N> sorted;
+  for (std::size_t i = 0; i < w.size(); ++i) starts[i] = w[i].start2;
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    const float s = starts[i];
+    int rank = 0;
+    for (std::size_t j = 0; j < N; ++j) rank += (starts[j] < s) | ((starts[j] == s) & (j < i));
+    sorted[static_cast<std::size_t>(rank)] = w[i];
+  }
+  std::copy_n(sorted.begin(), w.size(), w.begin());
+}
+
+// Sorts w by start and replaces it, in place, by the union as disjoint
+// intervals, touching ones joined; returns their count. The union is the
+// same whatever the order of equal starts.
 std::size_t UniteIntervals(std::span<ShadowInterval> w) {
   if (w.empty()) return 0;
-  for (std::size_t p = 1; p < w.size(); ++p)
-    for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
+  if (w.size() <= 16) {
+    RankSort<16>(w);
+  } else if (w.size() <= 32) {
+    RankSort<32>(w);
+  } else {
+    for (std::size_t p = 1; p < w.size(); ++p)
+      for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
+  }
   std::size_t merged = 0;
   for (std::size_t q = 1; q < w.size(); ++q) {
     if (w[q].start2 <= w[merged].end2)

@@ -1,12 +1,16 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 #include <random>
 #include <vector>
 
 #include "visibility/field_of_view.h"
 #include "visibility/lidar_trace.h"
+#include "testing/testing.h"
 #include "visibility/roddick_occlusion.h"
 
 namespace bev::visibility {
@@ -62,6 +66,40 @@ void BM_TraceObservations(benchmark::State& state) {
 BENCHMARK(BM_TraceObservations)
     ->Args({0, 0})->Args({0, 1})->Args({1, 0})
     ->Unit(benchmark::kMillisecond);
+
+// The real nuScenes sweep of the fixtures (../shared/fixtures, 34.7 k returns
+// in the LiDAR frame), whose structure the synthetic sweeps lack: a firing's
+// returns spread over several 1 mrad azimuth bins (1.3 returns per run of one
+// bin, against 24 in the bench city), and trees, poles and parked cars cast
+// many shadows per bin. Skips when the fixtures are absent.
+void BM_TraceRealNuScenesSweep(benchmark::State& state) {
+  const auto path = testing::FixturePath(
+      "nuscenes-real-sample/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
+  if (!path) {
+    state.SkipWithError("the real nuScenes fixture is absent");
+    return;
+  }
+  // .pcd.bin: five float32 a return (x, y, z, intensity, ring).
+  std::ifstream in(*path, std::ios::binary);
+  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
+  std::vector<Eigen::Vector3f> points;
+  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
+    float xyz[3];
+    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
+    points.emplace_back(xyz[0], xyz[1], xyz[2]);
+  }
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  TraceStats stats;
+  TraceOptions options;
+  options.code = CodeArg(state);
+  for (auto _ : state) {
+    ObservationGrid grid = TraceObservations({&sweep, 1}, options, &stats);
+    benchmark::DoNotOptimize(grid.observed.data());
+  }
+  state.counters["points"] = stats.num_points;
+  state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_TraceRealNuScenesSweep)->Args({0, 0})->Args({0, 1})->Unit(benchmark::kMillisecond);
 
 // An ego label's trace (--preset lss): a 200 x 200 grid at 0.5 m around the
 // sensor, whose corners 70.7 m away grow the trace to 143 m (573 x 573 cells
