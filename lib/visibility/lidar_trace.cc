@@ -168,6 +168,8 @@ std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float f
 
 namespace baseline {
 namespace {
+// RankSort's lanes: one SSE2 register of floats.
+constexpr std::size_t kRankLanes = 4;
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
                               CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
@@ -187,6 +189,8 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
 #endif
 namespace avx2 {
 namespace {
+// RankSort's lanes: one AVX2 register of floats.
+constexpr std::size_t kRankLanes = 8;
 // ReadObserved's four-row step (ForEachSampledGridCell): the four rows'
 // sums side by side in two registers, the same additions and truncations
 // lane by lane, and the cells' indices computed four at a time; only the

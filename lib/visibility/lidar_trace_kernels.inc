@@ -228,22 +228,39 @@ struct ShadowInterval {
 
 // w sorted by start, for w.size() <= N: each interval goes to its rank
 // among the starts (ties by position), counted over N slots padded with
-// +inf. A fixed count of compares the compiler vectorises, and no branch
-// that depends on the data: real sweeps (trees, poles) put a dozen or so
-// intervals in a window, whose insertion sort mispredicted at every step.
+// +inf, kRankLanes at a time (the includer's: a register of floats, as GCC
+// vector types). A fixed count of compares and no branch that
+// depends on the data: real sweeps (trees, poles) put a dozen or so intervals
+// in a window, whose insertion sort mispredicted at every step.
 template <std::size_t N>
 void RankSort(std::span<ShadowInterval> w) {
-  std::array<float, N> starts;
-  starts.fill(std::numeric_limits<float>::infinity());
-  std::array<ShadowInterval, N> sorted;
-  for (std::size_t i = 0; i < w.size(); ++i) starts[i] = w[i].start2;
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    const float s = starts[i];
-    int rank = 0;
-    for (std::size_t j = 0; j < N; ++j) rank += (starts[j] < s) | ((starts[j] == s) & (j < i));
-    sorted[static_cast<std::size_t>(rank)] = w[i];
+  constexpr std::size_t kLanes = kRankLanes;
+  static_assert(N % kLanes == 0);
+  using Floats = float __attribute__((vector_size(4 * kLanes)));
+  using Ints = std::int32_t __attribute__((vector_size(4 * kLanes)));
+  constexpr std::size_t kVectors = N / kLanes;
+  const std::size_t n = w.size();
+  alignas(4 * kLanes) float flat[N];
+  std::fill_n(flat, N, std::numeric_limits<float>::infinity());
+  for (std::size_t i = 0; i < n; ++i) flat[i] = w[i].start2;
+  Floats starts[kVectors];
+  std::memcpy(starts, flat, sizeof starts);
+  Ints lane;
+  for (std::size_t l = 0; l < kLanes; ++l) lane[l] = static_cast<std::int32_t>(l);
+  float start_of[N], end_of[N];  // by rank; [0, n) written below
+  for (std::size_t i = 0; i < n; ++i) {
+    const Floats s = Floats{} + flat[i];
+    Ints count = {};
+    for (std::size_t k = 0; k < kVectors; ++k) {
+      const Ints before = lane + static_cast<std::int32_t>(kLanes * k) < static_cast<std::int32_t>(i);
+      count += (starts[k] < s) | ((starts[k] == s) & before);  // -1 where true
+    }
+    std::int32_t rank = 0;
+    for (std::size_t l = 0; l < kLanes; ++l) rank -= count[l];
+    start_of[rank] = w[i].start2;
+    end_of[rank] = w[i].end2;
   }
-  std::copy_n(sorted.begin(), w.size(), w.begin());
+  for (std::size_t r = 0; r < n; ++r) w[r] = {start_of[r], end_of[r]};
 }
 
 // Sorts w by start and replaces it, in place, by the union as disjoint

@@ -5,12 +5,16 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <utility>
 #include <vector>
 
+#include "testing/testing.h"
 #include "visibility/field_of_view.h"
 #include "visibility/lidar_trace.h"
 #include "visibility/roddick_occlusion.h"
@@ -1046,6 +1050,26 @@ TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
   ego_options.half_extent_m = 50 * std::numbers::sqrt2 + 0.25;
   ego_options.sampled_grids = {&sampled, 1};
   ExpectSameTrace(sweeps, ego_options, "three sweeps, the ego grid's cells");
+}
+
+// The real nuScenes sweep of the fixtures: a firing's returns spread over
+// several azimuth bins and many small shadows per bin (windows of a dozen
+// or more intervals to unite, which the synthetic streets rarely make).
+TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBitsOnTheRealSweep) {
+  if (!TraceHasAvx2Code()) GTEST_SKIP() << "this CPU has no AVX2: the trace has one code path here";
+  BEV_REQUIRE_FIXTURE(path, "nuscenes-real-sample/samples/LIDAR_TOP/"
+                            "n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
+  std::ifstream in(path, std::ios::binary);
+  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
+  std::vector<Eigen::Vector3f> points;  // .pcd.bin: x, y, z, intensity, ring as float32
+  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
+    float xyz[3];
+    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
+    points.emplace_back(xyz[0], xyz[1], xyz[2]);
+  }
+  ASSERT_EQ(points.size(), 34688u);
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  ExpectSameTrace({&sweep, 1}, TraceOptions{}, "the real sweep, every cell");
 }
 
 }  // namespace
