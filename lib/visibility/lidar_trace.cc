@@ -128,8 +128,14 @@ inline float CentreY(float centre_y, std::size_t) { return centre_y; }
 struct FirstRange {
   float start2, end2;
 };
+// With `second` too: per bin its second hidden range ({0, 0}: none), the
+// sign of whose end2 flags more ranges than two; first's end2 flag is then
+// unused. Real sweeps (trees, poles, parked cars) give most bins two or
+// more ranges, and then nearly every cell fell to the per-cell loop over the
+// rest (KeyframeProfiles chooses).
 struct FirstRanges {
   const FirstRange* bins;
+  const FirstRange* second = nullptr;
 };
 
 // A cell's state outside its bin's first range, from the two sign flags:
@@ -150,6 +156,23 @@ std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float f
                                     const float* centre_x, CentreYs centre_y, std::size_t n,
                                     const int* bins, std::uint8_t* out) {
   std::int32_t any = 0;
+  if (first.second != nullptr) {
+    for (std::size_t k = 0; k < n; ++k) {
+      const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
+      const float range2 = dx * dx + dy * dy;
+      const FirstRange& r = first.bins[bins[k]];
+      const FirstRange& q = first.second[bins[k]];
+      const std::int32_t hidden =
+          -static_cast<std::int32_t>(((range2 >= std::abs(r.start2)) & (range2 < std::abs(r.end2))) |
+                                     ((range2 >= std::abs(q.start2)) & (range2 < std::abs(q.end2))));
+      const std::int32_t outside =
+          (std::signbit(r.start2) ? kSeen : kUndecided) | (std::signbit(q.end2) ? kMoreRanges : 0);
+      const std::int32_t state = (outside & ~hidden) | (kHidden & hidden);
+      any |= state;
+      out[k] = static_cast<std::uint8_t>(state);
+    }
+    return any;
+  }
   for (std::size_t k = 0; k < n; ++k) {
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
@@ -255,8 +278,9 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom:
 }
 
 // Eight cells a step: their bins' FirstRange loaded as two 4-lane 64-bit
-// vectors and split into the starts and the ends, the states narrowed to
-// bytes. The loads are scalar: AVX2's gathers are microcoded on AMD, and
+// vectors (lanes (start2, end2) of cells 0-3 and of 4-7) and split into the
+// starts and the ends (the shuffle works per 128-bit half: 0 1 4 5 | 2 3 6
+// 7, which the permute puts back), the states narrowed to bytes. The loads are scalar: AVX2's gathers are microcoded on AMD, and
 // two of them made the trace 14 % slower there (BM_TraceObservations).
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
@@ -266,9 +290,22 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
   const __m256 magnitude = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
   const __m256i seen = _mm256_set1_epi32(kSeen), more_ranges = _mm256_set1_epi32(kMoreRanges);
   const auto* pairs = reinterpret_cast<const long long*>(first.bins);
+  const auto* second_pairs = reinterpret_cast<const long long*>(first.second);
   __m256i any = _mm256_setzero_si256();
   std::size_t k = 0;
-  for (; k + 8 <= n; k += 8) {
+  // The two (start2, end2) vectors of eight cells' bins in `table`, as the
+  // cells' starts and ends.
+  const auto load = [bins](const long long* table, std::size_t at, __m256* starts, __m256* ends) {
+    const __m256 low = _mm256_castsi256_ps(
+        _mm256_setr_epi64x(table[bins[at]], table[bins[at + 1]], table[bins[at + 2]], table[bins[at + 3]]));
+    const __m256 high = _mm256_castsi256_ps(
+        _mm256_setr_epi64x(table[bins[at + 4]], table[bins[at + 5]], table[bins[at + 6]], table[bins[at + 7]]));
+    *starts = _mm256_castpd_ps(
+        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(2, 0, 2, 0))), 0xd8));
+    *ends = _mm256_castpd_ps(
+        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(3, 1, 3, 1))), 0xd8));
+  };
+  for (; second_pairs != nullptr && k + 8 <= n; k += 8) {
     const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + k), origin_x);
     __m256 dy;
     if constexpr (std::is_same_v<CentreYs, float>)
@@ -276,17 +313,32 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
     else
       dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
     const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
-    // Lanes (start2, end2) of cells 0-3 and of 4-7; then every start, every
-    // end, in cell order (the shuffle works per 128-bit half: 0 1 4 5 | 2 3
-    // 6 7, which the permute puts back).
-    const __m256 low = _mm256_castsi256_ps(
-        _mm256_setr_epi64x(pairs[bins[k]], pairs[bins[k + 1]], pairs[bins[k + 2]], pairs[bins[k + 3]]));
-    const __m256 high = _mm256_castsi256_ps(
-        _mm256_setr_epi64x(pairs[bins[k + 4]], pairs[bins[k + 5]], pairs[bins[k + 6]], pairs[bins[k + 7]]));
-    const __m256 start2 = _mm256_castpd_ps(
-        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(2, 0, 2, 0))), 0xd8));
-    const __m256 end2 = _mm256_castpd_ps(
-        _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(3, 1, 3, 1))), 0xd8));
+    __m256 start2, end2, second_start2, second_end2;
+    load(pairs, k, &start2, &end2);
+    load(second_pairs, k, &second_start2, &second_end2);
+    const __m256 hidden = _mm256_or_ps(
+        _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
+                      _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ)),
+        _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(second_start2, magnitude), _CMP_GE_OQ),
+                      _mm256_cmp_ps(range2, _mm256_and_ps(second_end2, magnitude), _CMP_LT_OQ)));
+    const __m256i outside =
+        _mm256_or_si256(_mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(start2), 31), seen),
+                        _mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(second_end2), 31), more_ranges));
+    const __m256i state = _mm256_blendv_epi8(outside, hidden_state, _mm256_castps_si256(hidden));
+    any = _mm256_or_si256(any, state);
+    const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(state), _mm256_extracti128_si256(state, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(out + k), _mm_packus_epi16(words, words));
+  }
+  for (; second_pairs == nullptr && k + 8 <= n; k += 8) {
+    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + k), origin_x);
+    __m256 dy;
+    if constexpr (std::is_same_v<CentreYs, float>)
+      dy = _mm256_set1_ps(centre_y - foy);
+    else
+      dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
+    const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+    __m256 start2, end2;
+    load(pairs, k, &start2, &end2);
     const __m256 hidden = _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
                                         _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ));
     // OutsideState from the sign bits.

@@ -774,17 +774,32 @@ class KeyframeProfiles {
   // members would be reloaded per cell.
   const Profile* profiles() const { return profiles_.data(); }
   const ShadowInterval* intervals() const { return more_.data(); }
-  // The profiles as the cell loop reads them (FirstRange, set by Finish):
-  // 8 bytes a bin, loaded without branches.
-  const FirstRange* first_ranges() const { return first_.data(); }
+  // The profiles as the cell loop reads them (FirstRanges, set by Finish):
+  // 8 bytes a bin, loaded without branches; where many bins have a second
+  // range, their second ranges too.
+  FirstRanges first_ranges() const { return {first_.data(), second_.empty() ? nullptr : second_.data()}; }
 
  private:
   void SplitFields() {
     const std::size_t n = profiles_.size();
+    // Second ranges inline when at least 1 bin in 16 has one (real sweeps:
+    // most do; the synthetic streets: few, and then the one-range loop is
+    // cheaper).
+    std::size_t with_second = 0;
+    for (const Profile& p : profiles_) with_second += p.more_begin < p.more_end;
+    const bool two = 16 * with_second >= n && n > 0;
     first_.resize(n);
+    second_.resize(two ? n : 0);
     for (std::size_t b = 0; b < n; ++b) {
       const Profile& p = profiles_[b];
-      first_[b] = {p.known ? -p.start2 : p.start2, p.more_begin < p.more_end ? -p.end2 : p.end2};
+      const bool more = p.more_begin < p.more_end;
+      if (!two) {
+        first_[b] = {p.known ? -p.start2 : p.start2, more ? -p.end2 : p.end2};
+        continue;
+      }
+      first_[b] = {p.known ? -p.start2 : p.start2, p.end2};
+      const ShadowInterval next = more ? more_[p.more_begin] : ShadowInterval{};
+      second_[b] = {next.start2, p.more_end - p.more_begin > 1 ? -next.end2 : next.end2};
     }
   }
 
@@ -795,7 +810,7 @@ class KeyframeProfiles {
   std::vector<Profile> profiles_;
   std::vector<Spilled> spilled_;
   std::vector<ShadowInterval> more_, window_;
-  std::vector<FirstRange> first_;
+  std::vector<FirstRange> first_, second_;
 };
 
 // The keyframe's sweep, classified: its hidden ranges and the azimuth bins
@@ -803,7 +818,7 @@ class KeyframeProfiles {
 struct KeyframeShadows {
   const Profile* profiles;
   const ShadowInterval* intervals;
-  const FirstRange* first_ranges;  // KeyframeProfiles
+  FirstRanges first_ranges;  // KeyframeProfiles
   float origin_x, origin_y;  // cells
   int per_quadrant;
 };
@@ -841,17 +856,18 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
   }
   // Against each bin's first hidden range (FirstRangeStates, lidar_trace.cc);
   // then the few cells outside it whose bin has more.
-  const FirstRanges first{key.first_ranges};
+  const FirstRanges& first = key.first_ranges;
   if ((FirstRangeStates(first, fox, foy, centre_x, centre_y, n, bins, out) & kMoreRanges) == 0) return;
   const Profile* profiles = key.profiles;
   const ShadowInterval* intervals = key.intervals;
+  const int tested = first.second != nullptr ? 1 : 0;  // of the bin's more ranges, by the kernel
   for (std::size_t k = 0; k < n; ++k) {
     if ((out[k] & kMoreRanges) == 0) continue;
     const float dx = centre_x[k] - fox, dy = CentreY(centre_y, k) - foy;
     const float range2 = dx * dx + dy * dy;
     const Profile& p = profiles[bins[k]];
     bool hidden = false;
-    for (int i = p.more_begin; i < p.more_end; ++i)
+    for (int i = p.more_begin + tested; i < p.more_end; ++i)
       hidden |= (range2 >= intervals[i].start2) & (range2 < intervals[i].end2);
     out[k] = hidden ? kHidden : static_cast<std::uint8_t>(out[k] & ~kMoreRanges);
   }
