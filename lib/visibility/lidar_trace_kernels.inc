@@ -268,13 +268,15 @@ void RankSort(std::span<ShadowInterval> w) {
 // same whatever the order of equal starts.
 std::size_t UniteIntervals(std::span<ShadowInterval> w) {
   if (w.empty()) return 0;
-  if (w.size() <= 16) {
-    RankSort<16>(w);
-  } else if (w.size() <= 32) {
-    RankSort<32>(w);
-  } else {
+  if (w.size() <= 4 || w.size() > 32) {  // a handful: insertion is cheaper
     for (std::size_t p = 1; p < w.size(); ++p)
       for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
+  } else if (w.size() <= 8) {
+    RankSort<8>(w);
+  } else if (w.size() <= 16) {
+    RankSort<16>(w);
+  } else {
+    RankSort<32>(w);
   }
   std::size_t merged = 0;
   for (std::size_t q = 1; q < w.size(); ++q) {

@@ -594,6 +594,57 @@ TEST(ShadowRuleTest, BoxShadowsAlongOneRayUnite) {
   }
 }
 
+// Twelve boxes across the +x axis, so that one azimuth bin holds twelve
+// shadows to unite (real sweeps make windows like it; the boxes above make
+// four), in three orders. A box x0..x0 + 0.8, h high hides [x0, (x0 + 0.8)
+// H / (H - h)); the hidden set is their union, computed here by sorting and
+// merging; every cell centre on the axis at least 0.3 m from an end of it
+// must be hidden or seen as the union says.
+TEST(ShadowRuleTest, ManyBoxShadowsAlongOneRayUnite) {
+  constexpr double kSensor = 1.8;
+  const Eigen::Vector3d origin(0, 0, kSensor);
+  const std::vector<Eigen::Vector3f> points = GroundFan(origin, false);
+  const SweepView sweep{points, geom::Rigid3::Identity(), origin};
+  const std::vector<std::pair<double, double>> near_and_height = {
+      {4, 0.2},   {6.5, 0.3},  {8.5, 0.1}, {11.5, 0.2}, {15.5, 0.1}, {17, 0.1},
+      {21, 0.2},  {24, 0.1},   {28, 0.1},  {32, 0.1},   {34, 0.05},  {37.5, 0.05}};
+  std::vector<std::pair<double, double>> union_of;  // the oracle
+  for (const auto& [x0, h] : near_and_height) union_of.emplace_back(x0, (x0 + 0.8) * kSensor / (kSensor - h));
+  std::sort(union_of.begin(), union_of.end());
+  std::vector<std::pair<double, double>> merged;
+  for (const auto& interval : union_of) {
+    if (!merged.empty() && interval.first <= merged.back().second)
+      merged.back().second = std::max(merged.back().second, interval.second);
+    else
+      merged.push_back(interval);
+  }
+  ASSERT_EQ(merged.size(), 8u);  // B + C, E + F, G + H, J + K joined
+  std::vector<ObstacleBox> boxes;
+  for (const auto& [x0, h] : near_and_height)
+    boxes.push_back({{Eigen::Vector2d(x0, -1), Eigen::Vector2d(x0 + 0.8, -1), Eigen::Vector2d(x0 + 0.8, 1),
+                      Eigen::Vector2d(x0, 1)},
+                     0.0, h});
+  for (int order = 0; order < 3; ++order) {
+    if (order == 1) std::reverse(boxes.begin(), boxes.end());
+    if (order == 2) std::rotate(boxes.begin(), boxes.begin() + 5, boxes.end());
+    TraceOptions options;
+    options.keyframe_boxes = boxes;
+    const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+    int tested = 0;
+    for (double x = 3.125; x < 39.9; x += 0.25) {
+      bool hidden = false, near_an_end = false;
+      for (const auto& [start, end] : merged) {
+        hidden |= x >= start && x < end;
+        near_an_end |= std::abs(x - start) < 0.3 || std::abs(x - end) < 0.3;
+      }
+      if (near_an_end) continue;
+      EXPECT_EQ(grid.ObservedAt(x, 0.125), !hidden) << "x " << x << ", order " << order;
+      ++tested;
+    }
+    EXPECT_GT(tested, 100);
+  }
+}
+
 TEST(ShadowRuleTest, SampledGridsReadWhatTheFullTraceGives) {
   // The box scene of the test above, keyframe and the earlier sweep. Two
   // 0.5 m grids read the trace: one axis-aligned along the box's row (bev x =
