@@ -227,38 +227,42 @@ struct ShadowInterval {
 };
 
 // w sorted by start, for w.size() <= N: each interval goes to its rank
-// among the starts (ties by position), counted over N slots padded with
-// +inf, kRankLanes at a time (the includer's: a register of floats, as GCC
-// vector types). A fixed count of compares and no branch that
-// depends on the data: real sweeps (trees, poles) put a dozen or so intervals
-// in a window, whose insertion sort mispredicted at every step.
+// among the starts (ties by position). The ranks of kRankLanes intervals at
+// a time (the includer's: a register of floats, as GCC vector types), each
+// step comparing all of them with one start: a fixed count of compares and
+// no branch that depends on the data. Real sweeps (trees, poles) put a
+// dozen or more intervals in a window, whose insertion sort mispredicted at
+// every step.
 template <std::size_t N>
 void RankSort(std::span<ShadowInterval> w) {
   constexpr std::size_t kLanes = kRankLanes;
   static_assert(N % kLanes == 0);
   using Floats = float __attribute__((vector_size(4 * kLanes)));
   using Ints = std::int32_t __attribute__((vector_size(4 * kLanes)));
-  constexpr std::size_t kVectors = N / kLanes;
   const std::size_t n = w.size();
-  alignas(4 * kLanes) float flat[N];
-  std::fill_n(flat, N, std::numeric_limits<float>::infinity());
-  for (std::size_t i = 0; i < n; ++i) flat[i] = w[i].start2;
-  Floats starts[kVectors];
-  std::memcpy(starts, flat, sizeof starts);
+  alignas(4 * kLanes) float starts[N];  // padded with +inf: those lanes' ranks are not used
+  std::fill_n(starts, N, std::numeric_limits<float>::infinity());
+  for (std::size_t i = 0; i < n; ++i) starts[i] = w[i].start2;
   Ints lane;
   for (std::size_t l = 0; l < kLanes; ++l) lane[l] = static_cast<std::int32_t>(l);
+  alignas(4 * kLanes) std::int32_t rank[N];
+  for (std::size_t first = 0; first < n; first += kLanes) {
+    Floats mine;
+    std::memcpy(&mine, starts + first, sizeof mine);
+    const Ints index = lane + static_cast<std::int32_t>(first);
+    Ints count = {};
+    for (std::size_t j = 0; j < n; ++j) {
+      const Floats other = Floats{} + starts[j];
+      const Ints before = index > static_cast<std::int32_t>(j);  // j precedes the lane's interval
+      count += (other < mine) | ((other == mine) & before);     // -1 where true
+    }
+    const Ints ranks = -count;
+    std::memcpy(rank + first, &ranks, sizeof ranks);
+  }
   float start_of[N], end_of[N];  // by rank; [0, n) written below
   for (std::size_t i = 0; i < n; ++i) {
-    const Floats s = Floats{} + flat[i];
-    Ints count = {};
-    for (std::size_t k = 0; k < kVectors; ++k) {
-      const Ints before = lane + static_cast<std::int32_t>(kLanes * k) < static_cast<std::int32_t>(i);
-      count += (starts[k] < s) | ((starts[k] == s) & before);  // -1 where true
-    }
-    std::int32_t rank = 0;
-    for (std::size_t l = 0; l < kLanes; ++l) rank -= count[l];
-    start_of[rank] = w[i].start2;
-    end_of[rank] = w[i].end2;
+    start_of[rank[i]] = w[i].start2;
+    end_of[rank[i]] = w[i].end2;
   }
   for (std::size_t r = 0; r < n; ++r) w[r] = {start_of[r], end_of[r]};
 }
@@ -271,10 +275,6 @@ std::size_t UniteIntervals(std::span<ShadowInterval> w) {
   if (w.size() <= 4 || w.size() > 32) {  // a handful: insertion is cheaper
     for (std::size_t p = 1; p < w.size(); ++p)
       for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
-  } else if (w.size() <= 8) {
-    RankSort<8>(w);
-  } else if (w.size() <= 16) {
-    RankSort<16>(w);
   } else {
     RankSort<32>(w);
   }
