@@ -230,9 +230,9 @@ struct ShadowInterval {
 // among the starts (ties by position). The ranks of kRankLanes intervals at
 // a time (the includer's: a register of floats, as GCC vector types), each
 // step comparing all of them with one start: a fixed count of compares and
-// no branch that depends on the data. Real sweeps (trees, poles) put a
-// dozen or more intervals in a window, whose insertion sort mispredicted at
-// every step.
+// no branch that depends on the data. Real sweeps (trees, poles) put up
+// to two dozen intervals in a window (median 8), whose insertion sort
+// mispredicted at every step.
 template <std::size_t N>
 void RankSort(std::span<ShadowInterval> w) {
   constexpr std::size_t kLanes = kRankLanes;

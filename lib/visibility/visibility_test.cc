@@ -1104,8 +1104,8 @@ TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
 }
 
 // The real nuScenes sweep of the fixtures: a firing's returns spread over
-// several azimuth bins and many small shadows per bin (windows of a dozen
-// or more intervals to unite, which the synthetic streets rarely make).
+// several azimuth bins and many small shadows per bin (windows of up to two
+// dozen intervals to unite, which the synthetic streets rarely make).
 TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBitsOnTheRealSweep) {
   if (!TraceHasAvx2Code()) GTEST_SKIP() << "this CPU has no AVX2: the trace has one code path here";
   BEV_REQUIRE_FIXTURE(path, "nuscenes-real-sample/samples/LIDAR_TOP/"
