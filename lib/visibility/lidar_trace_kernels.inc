@@ -250,12 +250,17 @@ void RankSort(std::span<ShadowInterval> w) {
     Floats mine;
     std::memcpy(&mine, starts + first, sizeof mine);
     const Ints index = lane + static_cast<std::int32_t>(first);
-    Ints count = {};
-    for (std::size_t j = 0; j < n; ++j) {
+    // Counted: the starts below the lane's, and the equal ones before it.
+    // Outside the block's own lanes every j is before all of them or after.
+    const std::size_t block_end = std::min(n, first + kLanes);
+    Ints count = {};  // -1 per start counted
+    for (std::size_t j = 0; j < first; ++j) count += (Floats{} + starts[j]) <= mine;
+    for (std::size_t j = first; j < block_end; ++j) {
       const Floats other = Floats{} + starts[j];
-      const Ints before = index > static_cast<std::int32_t>(j);  // j precedes the lane's interval
-      count += (other < mine) | ((other == mine) & before);     // -1 where true
+      const Ints before = index > static_cast<std::int32_t>(j);
+      count += (other < mine) | ((other == mine) & before);
     }
+    for (std::size_t j = block_end; j < n; ++j) count += (Floats{} + starts[j]) < mine;
     const Ints ranks = -count;
     std::memcpy(rank + first, &ranks, sizeof ranks);
   }
