@@ -594,12 +594,13 @@ TEST(ShadowRuleTest, BoxShadowsAlongOneRayUnite) {
   }
 }
 
-// Twelve boxes across the +x axis, so that one azimuth bin holds twelve
+// Fifteen boxes across the +x axis, so that one azimuth bin holds fifteen
 // shadows to unite (real sweeps make windows like it; the boxes above make
-// four), in three orders. A box x0..x0 + 0.8, h high hides [x0, (x0 + 0.8)
-// H / (H - h)); the hidden set is their union, computed here by sorting and
-// merging; every cell centre on the axis at least 0.3 m from an end of it
-// must be hidden or seen as the union says.
+// four), in three orders; three share their near face with another (equal
+// starts), with a longer shadow. A box x0..x0 + 0.8, h high hides [x0, (x0 +
+// 0.8) H / (H - h)); the hidden set is their union, computed here by sorting
+// and merging; every cell centre on the axis at least 0.3 m from an end of
+// it must be hidden or seen as the union says.
 TEST(ShadowRuleTest, ManyBoxShadowsAlongOneRayUnite) {
   constexpr double kSensor = 1.8;
   const Eigen::Vector3d origin(0, 0, kSensor);
@@ -607,7 +608,8 @@ TEST(ShadowRuleTest, ManyBoxShadowsAlongOneRayUnite) {
   const SweepView sweep{points, geom::Rigid3::Identity(), origin};
   const std::vector<std::pair<double, double>> near_and_height = {
       {4, 0.2},   {6.5, 0.3},  {8.5, 0.1}, {11.5, 0.2}, {15.5, 0.1}, {17, 0.1},
-      {21, 0.2},  {24, 0.1},   {28, 0.1},  {32, 0.1},   {34, 0.05},  {37.5, 0.05}};
+      {21, 0.2},  {24, 0.1},   {28, 0.1},  {32, 0.1},   {34, 0.05},  {37.5, 0.05},
+      {8.5, 0.3}, {28, 0.2},   {37.5, 0.1}};
   std::vector<std::pair<double, double>> union_of;  // the oracle
   for (const auto& [x0, h] : near_and_height) union_of.emplace_back(x0, (x0 + 0.8) * kSensor / (kSensor - h));
   std::sort(union_of.begin(), union_of.end());
@@ -618,7 +620,7 @@ TEST(ShadowRuleTest, ManyBoxShadowsAlongOneRayUnite) {
     else
       merged.push_back(interval);
   }
-  ASSERT_EQ(merged.size(), 8u);  // B + C, E + F, G + H, J + K joined
+  ASSERT_EQ(merged.size(), 7u);  // B + C (+ its twin), E + F, G + H, I (its twin reaching J) + J + K
   std::vector<ObstacleBox> boxes;
   for (const auto& [x0, h] : near_and_height)
     boxes.push_back({{Eigen::Vector2d(x0, -1), Eigen::Vector2d(x0 + 0.8, -1), Eigen::Vector2d(x0 + 0.8, 1),
