@@ -757,18 +757,26 @@ class KeyframeProfiles {
   }
   // The bins with waiting intervals: their union with the bin's own.
   void Finish() {
-    std::sort(spilled_.begin(), spilled_.end(),
-              [](const Spilled& x, const Spilled& y) { return x.bin < y.bin; });
-    for (std::size_t first = 0; first < spilled_.size();) {
-      const int b = spilled_[first].bin;
-      std::size_t last = first;
+    // The spills grouped by bin, ascending: a counting sort (the bins are
+    // dense; a real sweep under a street's boxes spills thousands, whose
+    // std::sort was 5 % of a label). The order within a bin does not matter
+    // to the union.
+    const std::size_t num_bins = profiles_.size();
+    spill_start_.assign(num_bins + 1, 0);
+    for (const Spilled& s : spilled_) ++spill_start_[static_cast<std::size_t>(s.bin) + 1];
+    for (std::size_t b = 0; b < num_bins; ++b) spill_start_[b + 1] += spill_start_[b];
+    by_bin_.resize(spilled_.size());
+    spill_next_.assign(spill_start_.begin(), spill_start_.end() - 1);
+    for (const Spilled& s : spilled_) by_bin_[spill_next_[static_cast<std::size_t>(s.bin)]++] = s.interval;
+    for (std::size_t b = 0; b < num_bins; ++b) {
+      const std::size_t first = spill_start_[b], last = spill_start_[b + 1];
+      if (first == last) continue;
       window_.clear();
       Profile& p = profiles_[b];
       if (p.start2 < p.end2) window_.push_back({p.start2, p.end2});
       window_.insert(window_.end(), more_.begin() + p.more_begin, more_.begin() + p.more_end);
-      for (; last < spilled_.size() && spilled_[last].bin == b; ++last)
-        window_.push_back(spilled_[last].interval);
-      first = last;
+      window_.insert(window_.end(), by_bin_.begin() + static_cast<std::ptrdiff_t>(first),
+                     by_bin_.begin() + static_cast<std::ptrdiff_t>(last));
       const std::size_t n = UniteIntervals(window_);  // >= 1: a spill was added
       p.start2 = window_[0].start2, p.end2 = window_[0].end2;
       p.more_begin = static_cast<int>(more_.size());
@@ -816,6 +824,8 @@ class KeyframeProfiles {
   };
   std::vector<Profile> profiles_;
   std::vector<Spilled> spilled_;
+  std::vector<std::size_t> spill_start_, spill_next_;  // Finish's counting sort
+  std::vector<ShadowInterval> by_bin_;
   std::vector<ShadowInterval> more_, window_;
   std::vector<FirstRange> first_, second_;
 };
