@@ -32,6 +32,33 @@ for mode in default roddick; do
   done
 done
 
+# The same city with the real nuScenes sweep of the fixtures (../shared/fixtures,
+# or $BEV_FIXTURES_DIR) in place of every synthetic one, each at its own
+# sample's pose: the synthetic LiDAR puts a firing's returns in one azimuth
+# bin and casts few shadows, a real sweep spreads them and casts many, which
+# the trace pays for (README, Speed). Hard links: no copy of the camera images.
+fixtures="${BEV_FIXTURES_DIR:-$(cd "$(dirname "$0")" && pwd)/../../shared/fixtures}"
+real_sweep="$fixtures/nuscenes-real-sample/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin"
+if [ -f "$real_sweep" ]; then
+  if [ ! -d "$work/nuscenes-real-sweep" ]; then
+    cp -al "$work/nuscenes" "$work/nuscenes-real-sweep.tmp"
+    cp "$real_sweep" "$work/real-sweep.pcd.bin"
+    for f in "$work/nuscenes-real-sweep.tmp"/samples/LIDAR_TOP/*.pcd.bin; do
+      rm "$f" && ln "$work/real-sweep.pcd.bin" "$f"
+    done
+    mv "$work/nuscenes-real-sweep.tmp" "$work/nuscenes-real-sweep"
+  fi
+  echo "the real-sweep city, end to end (labels/s):"
+  for preset in pon lss; do
+    rm -rf "$work/out"
+    rate=$("$bin" generate nuscenes --dataroot "$work/nuscenes-real-sweep" --version v1.0-mini --out "$work/out" \
+           --quiet --jobs 1 --preset "$preset" | labels_per_second)
+    printf '  nuscenes   %-8s --jobs 1  %s\n' "$preset" "$rate"
+  done
+else
+  echo "the real-sweep city: skipped (no $real_sweep)"
+fi
+
 echo "ego/lidar views, nuScenes, end to end (labels/s):"
 for preset in lss bevfusion-map "bevfusion-map --compat bevfusion"; do
   rm -rf "$work/out"
