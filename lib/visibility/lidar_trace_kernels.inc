@@ -366,40 +366,79 @@ class SweepShadows {
       const int b = AzimuthBins::OfFinite(dx, dy, per_quadrant, per_quadrant_f);
       bin_of[i] = kept ? b : -1;
     }
-    // Each return's sort key.
-    keys_.resize(count);
-    BinnedReturn* keys = keys_.data();
-    for (std::size_t i = 0; i < count; ++i) keys[i] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
-    // A bin's returns are its runs: stretches of consecutive returns in it.
-    // A column's returns are consecutive and mostly share a bin, so most bins
-    // are one run, whose keys are sorted where they lie; the returns of a bin
-    // of several runs are gathered first. Each bin's runs are chained from
-    // first_run_.
-    if (runs_.size() < count) runs_.resize(count);  // at most one per return
-    Run* runs = runs_.data();
-    first_run_.assign(num_bins, -1);
-    int* first_run = first_run_.data();
-    int num_runs = 0, num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
-    for (std::size_t i = 0; i < count;) {
-      const int b = bin_of[i];
-      if (b < 0) {
-        ++i;
-        continue;
+    // Each bin's returns, two ways that give every bin the same keys. A
+    // synthetic column's returns are consecutive and share a bin: most bins
+    // are one run of consecutive returns, sorted where they lie, and the runs
+    // of the rest are chained from first_run_ and gathered. A real sweep
+    // spreads a firing over several bins (1.3 returns a run): there a
+    // counting sort by bin puts each bin's returns side by side (the chains
+    // and gathers were a third of this function). The bins' changes among
+    // the first returns tell which.
+    const std::size_t probe = std::min<std::size_t>(count, 2048);
+    std::size_t changes = 0;
+    for (std::size_t i = 1; i < probe; ++i) changes += bin_of[i] != bin_of[i - 1];
+    const bool by_counting = 4 * changes > probe;  // runs shorter than four returns
+    int num_in_grid = 0, num_obstacles = 0;  // locals: stats may alias the arrays
+    BinnedReturn* keys = nullptr;
+    Run* runs = nullptr;
+    int* first_run = nullptr;
+    int* bin_start = nullptr;  // by_counting: bin b's keys at [bin_start[b], bin_start[b + 1])
+    std::uint8_t* has_obstacle = nullptr;
+    filled_.clear();
+    if (by_counting) {
+      bin_start_.assign(static_cast<std::size_t>(num_bins) + 2, 0);
+      bin_start = bin_start_.data();
+      for (std::size_t i = 0; i < count; ++i) {
+        const int b = bin_of[i];
+        ++bin_start[(b < 0 ? num_bins : b) + 1];  // bin num_bins: the returns of none
       }
-      std::size_t end = i;
-      int obstacles = 0;
-      for (; end < count && bin_of[end] == b; ++end) obstacles += shadow_ends[end] >= 0;
-      runs[num_runs] = {static_cast<int>(i), static_cast<int>(end), first_run[b], obstacles > 0};
-      first_run[b] = num_runs++;
-      num_in_grid += static_cast<int>(end - i);
-      num_obstacles += obstacles;
-      i = end;
+      for (int b = 0; b < num_bins; ++b) bin_start[b + 1] += bin_start[b];
+      num_in_grid = bin_start[num_bins];
+      keys_.resize(static_cast<std::size_t>(num_in_grid));
+      keys = keys_.data();
+      bin_next_.assign(bin_start, bin_start + num_bins);
+      has_obstacle_.assign(num_bins, 0);
+      int* next = bin_next_.data();
+      has_obstacle = has_obstacle_.data();
+      for (std::size_t i = 0; i < count; ++i) {
+        const int b = bin_of[i];
+        if (b < 0) continue;
+        const bool obstacle = shadow_ends[i] >= 0;
+        keys[next[b]++] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
+        has_obstacle[b] |= obstacle;
+        num_obstacles += obstacle;
+      }
+      for (int b = 0; b < num_bins; ++b)
+        if (bin_start[b] < bin_start[b + 1]) filled_.push_back(b);
+    } else {
+      keys_.resize(count);
+      keys = keys_.data();
+      for (std::size_t i = 0; i < count; ++i) keys[i] = MakeBinnedReturn(ranges[i], shadow_ends[i]);
+      if (runs_.size() < count) runs_.resize(count);  // at most one per return
+      runs = runs_.data();
+      first_run_.assign(num_bins, -1);
+      first_run = first_run_.data();
+      int num_runs = 0;
+      for (std::size_t i = 0; i < count;) {
+        const int b = bin_of[i];
+        if (b < 0) {
+          ++i;
+          continue;
+        }
+        std::size_t end = i;
+        int obstacles = 0;
+        for (; end < count && bin_of[end] == b; ++end) obstacles += shadow_ends[end] >= 0;
+        runs[num_runs] = {static_cast<int>(i), static_cast<int>(end), first_run[b], obstacles > 0};
+        first_run[b] = num_runs++;
+        num_in_grid += static_cast<int>(end - i);
+        num_obstacles += obstacles;
+        i = end;
+      }
+      for (int b = 0; b < num_bins; ++b)
+        if (first_run[b] >= 0) filled_.push_back(b);
     }
     stats->num_traced += num_in_grid;
     stats->num_rays += num_obstacles;
-    filled_.clear();
-    for (int b = 0; b < num_bins; ++b)
-      if (first_run[b] >= 0) filled_.push_back(b);
 
     // Per bin: sort by range (ground first on ties), then sweep outwards.
     const float clip_gap = static_cast<float>(options.shadow_clip_gap_m) * inv_res;
@@ -417,18 +456,26 @@ class SweepShadows {
       done = b + 1;
       first_interval_[b + 1] = static_cast<int>(intervals_.size());
       // Ground returns alone cast no shadow.
-      bool any_obstacle = false;
-      for (int r = first_run[b]; r >= 0; r = runs[r].next) any_obstacle |= runs[r].obstacle;
-      if (!any_obstacle) continue;
-      const Run& run = runs[first_run[b]];
-      BinnedReturn* begin = keys + run.begin;
-      BinnedReturn* end = keys + run.end;
-      if (run.next >= 0) {
-        gathered_.clear();
-        for (int r = first_run[b]; r >= 0; r = runs[r].next)
-          gathered_.insert(gathered_.end(), keys + runs[r].begin, keys + runs[r].end);
-        begin = gathered_.data();
-        end = begin + gathered_.size();
+      BinnedReturn* begin;
+      BinnedReturn* end;
+      if (by_counting) {
+        if (!has_obstacle[b]) continue;
+        begin = keys + bin_start[b];
+        end = keys + bin_start[b + 1];
+      } else {
+        bool any_obstacle = false;
+        for (int r = first_run[b]; r >= 0; r = runs[r].next) any_obstacle |= runs[r].obstacle;
+        if (!any_obstacle) continue;
+        const Run& run = runs[first_run[b]];
+        begin = keys + run.begin;
+        end = keys + run.end;
+        if (run.next >= 0) {
+          gathered_.clear();
+          for (int r = first_run[b]; r >= 0; r = runs[r].next)
+            gathered_.insert(gathered_.end(), keys + runs[r].begin, keys + runs[r].end);
+          begin = gathered_.data();
+          end = begin + gathered_.size();
+        }
       }
       // Keys are whole integers, so any sort orders them alike. A nuScenes
       // bin holds a few dozen returns (insertion sort); an Argoverse column of
@@ -570,7 +617,9 @@ class SweepShadows {
   std::vector<float> ground_z_;  // per return
   std::vector<int> bin_of_;
   std::vector<float> range_, shadow_end_;  // per return
-  std::vector<BinnedReturn> keys_, gathered_;  // per return; a bin of several runs
+  std::vector<BinnedReturn> keys_, gathered_;  // per return (by bin when counted); a bin of several runs
+  std::vector<int> bin_start_, bin_next_;  // the counting sort's
+  std::vector<std::uint8_t> has_obstacle_;  // per bin, the counting sort's
   // Returns [begin, end) of one bin; the bin's next run (-1: none);
   // whether one of them is an obstacle.
   struct Run {

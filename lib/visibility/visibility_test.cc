@@ -1105,6 +1105,38 @@ TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBits) {
   ExpectSameTrace(sweeps, ego_options, "three sweeps, the ego grid's cells");
 }
 
+// The trace groups a sweep's returns by azimuth bin one of two ways, by how
+// they come: runs of consecutive returns (a synthetic column's share a bin)
+// or a counting sort (a real sweep's firings spread over bins). The same
+// busy street in firing order and shuffled takes each way, and the two must
+// see the same cells.
+TEST(ShadowRuleTest, ReturnsInAnyOrderGiveTheSameTrace) {
+  std::mt19937 rng(5);
+  const std::vector<StreetBox> street = StreetBoxes(&rng, 120);
+  const Eigen::Vector3d sensor(0, 0, 1.84);
+  const std::vector<Eigen::Vector3f> ordered = StreetSweep(street, sensor, 0.3, 21);
+  std::vector<Eigen::Vector3f> shuffled = ordered;
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  geom::Rigid3 world_from_sensor = geom::Rigid3::Identity();
+  world_from_sensor.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  world_from_sensor.translation() = sensor;
+  TraceOptions options;
+  const std::vector<ObstacleBox> annotated = Annotated(street, 80);
+  options.keyframe_boxes = annotated;
+  TraceStats ordered_stats, shuffled_stats;
+  const SweepView a{ordered, world_from_sensor, Eigen::Vector3d::Zero()};
+  const SweepView b{shuffled, world_from_sensor, Eigen::Vector3d::Zero()};
+  const ObservationGrid in_order = TraceObservations({&a, 1}, options, &ordered_stats);
+  const ObservationGrid out_of_order = TraceObservations({&b, 1}, options, &shuffled_stats);
+  const double seen = std::count(in_order.observed.begin(), in_order.observed.end(), 1) /
+                      static_cast<double>(in_order.observed.size());
+  EXPECT_GT(seen, 0.1);
+  EXPECT_LT(seen, 0.8);
+  EXPECT_EQ(in_order.observed, out_of_order.observed);
+  EXPECT_EQ(ordered_stats.num_traced, shuffled_stats.num_traced);
+  EXPECT_EQ(ordered_stats.num_rays, shuffled_stats.num_rays);
+}
+
 // The real nuScenes sweep of the fixtures: a firing's returns spread over
 // several azimuth bins and many small shadows per bin (windows of up to two
 // dozen intervals to unite, which the synthetic streets rarely make).
