@@ -162,9 +162,10 @@ std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float f
       const float range2 = dx * dx + dy * dy;
       const FirstRange& r = first.bins[bins[k]];
       const FirstRange& q = first.second[bins[k]];
-      const std::int32_t hidden =
-          -static_cast<std::int32_t>(((range2 >= std::abs(r.start2)) & (range2 < std::abs(r.end2))) |
-                                     ((range2 >= std::abs(q.start2)) & (range2 < std::abs(q.end2))));
+      // Selected with masks, as below (of ints: & of bools reads as a typo to clang).
+      const std::int32_t in_first = std::int32_t{range2 >= std::abs(r.start2)} & std::int32_t{range2 < std::abs(r.end2)};
+      const std::int32_t in_second = std::int32_t{range2 >= std::abs(q.start2)} & std::int32_t{range2 < std::abs(q.end2)};
+      const std::int32_t hidden = -(in_first | in_second);
       const std::int32_t outside =
           (std::signbit(r.start2) ? kSeen : kUndecided) | (std::signbit(q.end2) ? kMoreRanges : 0);
       const std::int32_t state = (outside & ~hidden) | (kHidden & hidden);
@@ -178,8 +179,7 @@ std::int32_t FirstRangeStatesScalar(const FirstRanges& first, float fox, float f
     const float range2 = dx * dx + dy * dy;
     const FirstRange& r = first.bins[bins[k]];
     // Selected with masks: as a branch, it mispredicts at every shadow's edge.
-    const std::int32_t hidden =
-        -static_cast<std::int32_t>((range2 >= std::abs(r.start2)) & (range2 < std::abs(r.end2)));
+    const std::int32_t hidden = -(std::int32_t{range2 >= std::abs(r.start2)} & std::int32_t{range2 < std::abs(r.end2)});
     const std::int32_t state = (OutsideState(r) & ~hidden) | (kHidden & hidden);
     any |= state;
     out[k] = static_cast<std::uint8_t>(state);
@@ -280,8 +280,9 @@ Mask ReadObserved(const ObservationGrid& grid, const GridSpec& spec, const geom:
 // Eight cells a step: their bins' FirstRange loaded as two 4-lane 64-bit
 // vectors (lanes (start2, end2) of cells 0-3 and of 4-7) and split into the
 // starts and the ends (the shuffle works per 128-bit half: 0 1 4 5 | 2 3 6
-// 7, which the permute puts back), the states narrowed to bytes. The loads are scalar: AVX2's gathers are microcoded on AMD, and
-// two of them made the trace 14 % slower there (BM_TraceObservations).
+// 7, which the permute puts back), the states narrowed to bytes. The loads
+// are scalar: AVX2's gathers are microcoded on AMD, and two of them made the
+// trace 14 % slower there (BM_TraceObservations).
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
                               CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
@@ -305,51 +306,45 @@ std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, co
     *ends = _mm256_castpd_ps(
         _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(low, high, _MM_SHUFFLE(3, 1, 3, 1))), 0xd8));
   };
-  for (; second_pairs != nullptr && k + 8 <= n; k += 8) {
-    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + k), origin_x);
+  // Eight cells' squared ranges from the sensor.
+  const auto range2_at = [&](std::size_t at) {
+    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + at), origin_x);
     __m256 dy;
     if constexpr (std::is_same_v<CentreYs, float>)
       dy = _mm256_set1_ps(centre_y - foy);
     else
-      dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
-    const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
-    __m256 start2, end2, second_start2, second_end2;
-    load(pairs, k, &start2, &end2);
-    load(second_pairs, k, &second_start2, &second_end2);
-    const __m256 hidden = _mm256_or_ps(
-        _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
-                      _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ)),
-        _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(second_start2, magnitude), _CMP_GE_OQ),
-                      _mm256_cmp_ps(range2, _mm256_and_ps(second_end2, magnitude), _CMP_LT_OQ)));
+      dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + at), _mm256_set1_ps(foy));
+    return _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+  };
+  const auto inside = [magnitude](__m256 range2, __m256 start2, __m256 end2) {
+    return _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
+                         _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ));
+  };
+  // kHidden where `hidden`, else the state from the two sign flags (the
+  // known flag of `starts`, the more-ranges flag of `ends`), into out.
+  const auto store = [&](std::size_t at, __m256 hidden, __m256 starts, __m256 ends) {
     const __m256i outside =
-        _mm256_or_si256(_mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(start2), 31), seen),
-                        _mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(second_end2), 31), more_ranges));
-    const __m256i state = _mm256_blendv_epi8(outside, hidden_state, _mm256_castps_si256(hidden));
-    any = _mm256_or_si256(any, state);
-    const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(state), _mm256_extracti128_si256(state, 1));
-    _mm_storel_epi64(reinterpret_cast<__m128i*>(out + k), _mm_packus_epi16(words, words));
-  }
-  for (; second_pairs == nullptr && k + 8 <= n; k += 8) {
-    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(centre_x + k), origin_x);
-    __m256 dy;
-    if constexpr (std::is_same_v<CentreYs, float>)
-      dy = _mm256_set1_ps(centre_y - foy);
-    else
-      dy = _mm256_sub_ps(_mm256_loadu_ps(centre_y + k), _mm256_set1_ps(foy));
-    const __m256 range2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
-    __m256 start2, end2;
-    load(pairs, k, &start2, &end2);
-    const __m256 hidden = _mm256_and_ps(_mm256_cmp_ps(range2, _mm256_and_ps(start2, magnitude), _CMP_GE_OQ),
-                                        _mm256_cmp_ps(range2, _mm256_and_ps(end2, magnitude), _CMP_LT_OQ));
-    // OutsideState from the sign bits.
-    const __m256i outside =
-        _mm256_or_si256(_mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(start2), 31), seen),
-                        _mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(end2), 31), more_ranges));
+        _mm256_or_si256(_mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(starts), 31), seen),
+                        _mm256_and_si256(_mm256_srai_epi32(_mm256_castps_si256(ends), 31), more_ranges));
     const __m256i state = _mm256_blendv_epi8(outside, hidden_state, _mm256_castps_si256(hidden));
     any = _mm256_or_si256(any, state);
     // States are 0..7: two unsigned-saturating packs keep them.
     const __m128i words = _mm_packus_epi32(_mm256_castsi256_si128(state), _mm256_extracti128_si256(state, 1));
-    _mm_storel_epi64(reinterpret_cast<__m128i*>(out + k), _mm_packus_epi16(words, words));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(out + at), _mm_packus_epi16(words, words));
+  };
+  for (; second_pairs != nullptr && k + 8 <= n; k += 8) {
+    const __m256 range2 = range2_at(k);
+    __m256 start2, end2, second_start2, second_end2;
+    load(pairs, k, &start2, &end2);
+    load(second_pairs, k, &second_start2, &second_end2);
+    store(k, _mm256_or_ps(inside(range2, start2, end2), inside(range2, second_start2, second_end2)), start2,
+          second_end2);
+  }
+  for (; second_pairs == nullptr && k + 8 <= n; k += 8) {
+    const __m256 range2 = range2_at(k);
+    __m256 start2, end2;
+    load(pairs, k, &start2, &end2);
+    store(k, inside(range2, start2, end2), start2, end2);
   }
   const __m128i any4 = _mm_or_si128(_mm256_castsi256_si128(any), _mm256_extracti128_si256(any, 1));
   const __m128i any2 = _mm_or_si128(any4, _mm_unpackhi_epi64(any4, any4));

@@ -84,10 +84,11 @@ void ForEachRecordOf(od::value value, const char* layer, Cursor* at, F fn) {
   at->layer = nullptr;
 }
 
-// Calls fn(key, value) for each field of `object` in file order, the first
-// of a repeated key only (as a lookup by name would find).
+// Calls fn(k, value) for each field of `object` named keys[k], in file
+// order, the first of a repeated key only (as a lookup by name would find);
+// returns the keys seen, bit k for keys[k].
 template <std::size_t N, typename F>
-void ForEachField(od::object& object, const std::array<std::string_view, N>& keys, F fn) {
+std::uint32_t ForEachField(od::object& object, const std::array<std::string_view, N>& keys, F fn) {
   std::uint32_t seen = 0;
   static_assert(N <= 32);
   for (od::field field : object) {
@@ -101,6 +102,7 @@ void ForEachField(od::object& object, const std::array<std::string_view, N>& key
       break;
     }
   }
+  return seen;
 }
 
 // Fails naming the first of `names` whose bit (k for names[k]) is not in
@@ -386,6 +388,25 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
     return out;
   };
 
+  // A polygon's "holes": {"node_tokens": [...]} objects, each a run of
+  // hole_runs.
+  const auto read_holes = [&](od::value value) {
+    at.field = "holes";
+    od::array holes;
+    if (value.get_array().get(holes)) at.Fail("expected an array of holes");
+    for (od::value hole : holes) {
+      od::object hole_object;
+      if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
+      const auto read = [&](std::size_t, od::value nodes) {
+        at.field = "node_tokens";
+        hole_runs.push_back(AppendTokenArray(nodes, at, &owned_tokens, &tokens));
+      };
+      RequireFields(ForEachField(hole_object, std::array<std::string_view, 1>{"node_tokens"}, read),
+                    {"node_tokens"}, &at);
+      at.field = "holes";
+    }
+  };
+
   std::string top_key;
   try {
     od::parser parser;
@@ -418,18 +439,14 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         ForEachRecordOf(value, "node", &at, [&](od::object& record, std::size_t) {
           std::string_view token;
           double xy[2] = {0, 0};
-          std::uint32_t seen = 0;
-          ForEachField(record, std::array<std::string_view, 3>{"token", "x", "y"},
-                       [&](std::size_t k, od::value v) {
-                         seen |= 1u << k;
-                         if (k == 0) {
-                           at.field = "token";
-                           token = TokenView(v, at, &owned_tokens);
-                         } else {
-                           at.field = k == 1 ? "x" : "y";
-                           xy[k - 1] = RequireDouble(v, at);
-                         }
-                       });
+          const auto read = [&](std::size_t k, od::value v) {
+            at.field = k == 0 ? "token" : k == 1 ? "x" : "y";
+            if (k == 0)
+              token = TokenView(v, at, &owned_tokens);
+            else
+              xy[k - 1] = RequireDouble(v, at);
+          };
+          const std::uint32_t seen = ForEachField(record, std::array<std::string_view, 3>{"token", "x", "y"}, read);
           RequireFields(seen, {"token", "x", "y"}, &at);
           if (!nodes.Insert(token, Point2(xy[0], xy[1]))) {
             at.field = "token";
@@ -441,41 +458,21 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         has_polygon = true;
         ForEachRecordOf(value, "polygon", &at, [&](od::object& record, std::size_t) {
           Shape shape;
-          std::uint32_t seen = 0;
-          ForEachField(record, std::array<std::string_view, 3>{"token", "exterior_node_tokens", "holes"},
-                       [&](std::size_t k, od::value v) {
-                         seen |= 1u << k;
-                         if (k == 0) {
-                           at.field = "token";
-                           shape.token = TokenView(v, at, &owned_tokens);
-                         } else if (k == 1) {
-                           at.field = "exterior_node_tokens";
-                           shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
-                         } else {
-                           at.field = "holes";
-                           od::array holes;
-                           if (v.get_array().get(holes)) at.Fail("expected an array of holes");
-                           shape.first_hole = hole_runs.size();
-                           for (od::value hole : holes) {
-                             od::object hole_object;
-                             if (hole.get_object().get(hole_object)) at.Fail("expected {\"node_tokens\": [...]}");
-                             bool found = false;
-                             ForEachField(hole_object, std::array<std::string_view, 1>{"node_tokens"},
-                                          [&](std::size_t, od::value nodes_value) {
-                                            at.field = "node_tokens";
-                                            hole_runs.push_back(
-                                                AppendTokenArray(nodes_value, at, &owned_tokens, &tokens));
-                                            found = true;
-                                          });
-                             if (!found) {
-                               at.field = "node_tokens";
-                               at.Fail("missing");
-                             }
-                             at.field = "holes";
-                           }
-                           shape.num_holes = hole_runs.size() - shape.first_hole;
-                         }
-                       });
+          const auto read = [&](std::size_t k, od::value v) {
+            if (k == 0) {
+              at.field = "token";
+              shape.token = TokenView(v, at, &owned_tokens);
+            } else if (k == 1) {
+              at.field = "exterior_node_tokens";
+              shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
+            } else {
+              shape.first_hole = hole_runs.size();
+              read_holes(v);
+              shape.num_holes = hole_runs.size() - shape.first_hole;
+            }
+          };
+          const std::uint32_t seen = ForEachField(
+              record, std::array<std::string_view, 3>{"token", "exterior_node_tokens", "holes"}, read);
           RequireFields(seen, {"token", "exterior_node_tokens", "holes"}, &at);
           polygon_shapes.push_back(shape);
         });
@@ -485,16 +482,14 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
         has_line = true;
         ForEachRecordOf(value, "line", &at, [&](od::object& record, std::size_t) {
           Shape shape;
-          std::uint32_t seen = 0;
-          ForEachField(record, std::array<std::string_view, 2>{"token", "node_tokens"},
-                       [&](std::size_t k, od::value v) {
-                         seen |= 1u << k;
-                         at.field = k == 0 ? "token" : "node_tokens";
-                         if (k == 0)
-                           shape.token = TokenView(v, at, &owned_tokens);
-                         else
-                           shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
-                       });
+          const auto read = [&](std::size_t k, od::value v) {
+            at.field = k == 0 ? "token" : "node_tokens";
+            if (k == 0)
+              shape.token = TokenView(v, at, &owned_tokens);
+            else
+              shape.ring = AppendTokenArray(v, at, &owned_tokens, &tokens);
+          };
+          const std::uint32_t seen = ForEachField(record, std::array<std::string_view, 2>{"token", "node_tokens"}, read);
           RequireFields(seen, {"token", "node_tokens"}, &at);
           line_shapes.push_back(shape);
         });

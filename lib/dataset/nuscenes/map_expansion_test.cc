@@ -197,7 +197,7 @@ TEST(MapExpansionTest, MalformedRecordSeenAgainOnWrapAroundIsAnInputError) {
 TEST(MapExpansionTest, ContentAfterTheMapOrACutFileIsAnInputError) {
   const std::string text = HandMap().dump();
   ExpectHandMapPolygons(LoadMapExpansion(WriteText(text)));
-  for (const std::string bad : {text + "{}", text + "}", text + " 1", text.substr(0, text.size() - 1),
+  for (const std::string& bad : {text + "{}", text + "}", text + " 1", text.substr(0, text.size() - 1),
                                 text.substr(0, text.size() / 2)}) {
     try {
       LoadMapExpansion(WriteText(bad));
