@@ -58,6 +58,28 @@ if [ -f "$real_sweep" ]; then
 else
   echo "the real-sweep city: skipped (no $real_sweep)"
 fi
+# The same for Argoverse: the fixture's real sweep (91 k returns of its two
+# lidars) in place of every synthetic .ply.
+real_ply="$fixtures/argoverse-real-sweep/d60558d2-d1aa-34ee-a902-e061e346e02a/lidar/PC_315971347819783000.ply"
+if [ -f "$real_ply" ]; then
+  if [ ! -d "$work/argoverse-real-sweep" ]; then
+    cp -al "$work/argoverse" "$work/argoverse-real-sweep.tmp"
+    cp "$real_ply" "$work/real-sweep.ply"
+    find "$work/argoverse-real-sweep.tmp" -path '*/lidar/*.ply' | while read -r f; do
+      rm "$f" && ln "$work/real-sweep.ply" "$f"
+    done
+    mv "$work/argoverse-real-sweep.tmp" "$work/argoverse-real-sweep"
+  fi
+  echo "the real-sweep Argoverse city, end to end (labels/s):"
+  for preset in pon lss; do
+    rm -rf "$work/out"
+    rate=$("$bin" generate argoverse --root "$work/argoverse-real-sweep" --splits train1,val --out "$work/out" \
+           --quiet --jobs 1 --preset "$preset" | labels_per_second)
+    printf '  argoverse  %-8s --jobs 1  %s\n' "$preset" "$rate"
+  done
+else
+  echo "the real-sweep Argoverse city: skipped (no $real_ply)"
+fi
 
 echo "ego/lidar views, nuScenes, end to end (labels/s):"
 for preset in lss bevfusion-map "bevfusion-map --compat bevfusion"; do
