@@ -277,7 +277,8 @@ void RankSort(std::span<ShadowInterval> w) {
 // same whatever the order of equal starts.
 std::size_t UniteIntervals(std::span<ShadowInterval> w) {
   if (w.empty()) return 0;
-  if (w.size() <= 4 || w.size() > 32) {  // a handful: insertion is cheaper
+  // A handful (insertion is cheaper), or more than the rank sort's slots.
+  if (w.size() <= 4 || w.size() > 32) {
     for (std::size_t p = 1; p < w.size(); ++p)
       for (std::size_t q = p; q > 0 && w[q].start2 < w[q - 1].start2; --q) std::swap(w[q], w[q - 1]);
   } else {
@@ -920,8 +921,8 @@ void ClassifyKeyframe(const KeyframeShadows& key, int quadrant, const float* cen
       bins[k] = AzimuthBins::OfFinite(centre_x[k] - fox, CentreY(centre_y, k) - foy, per_quadrant,
                                       per_quadrant_f);
   }
-  // Against each bin's first hidden range (FirstRangeStates, lidar_trace.cc);
-  // then the few cells outside it whose bin has more.
+  // Against each bin's first hidden range, or first two (FirstRangeStates,
+  // lidar_trace.cc); then the few cells outside them whose bin has more.
   const FirstRanges& first = key.first_ranges;
   if ((FirstRangeStates(first, fox, foy, centre_x, centre_y, n, bins, out) & kMoreRanges) == 0) return;
   const Profile* profiles = key.profiles;
