@@ -540,14 +540,18 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
   }
 
   // The links, in file order within each layer.
-  const auto resolve_ring = [&](TokenRun run) {
-    Ring ring;
-    ring.reserve(run.count);
+  const auto resolve_nodes = [&](TokenRun run) {
+    std::vector<Point2> points;
+    points.reserve(run.count);
     for (std::size_t i = run.first; i < run.first + run.count; ++i) {
       const Point2* node = nodes.Find(tokens[i]);
       if (node == nullptr) at.Fail("token " + std::string(tokens[i]) + " names no record in layer node");
-      ring.push_back(*node);
+      points.push_back(*node);
     }
+    return points;
+  };
+  const auto resolve_ring = [&](TokenRun run) {
+    Ring ring = resolve_nodes(run);
     // Some map rings repeat the first node at the end; our rings are open.
     if (ring.size() > 1 && ring.front() == ring.back()) ring.pop_back();
     return ring;
@@ -598,14 +602,7 @@ MapLayers LoadMapLayers(const std::filesystem::path& path, const MapLayerRequest
       at.layer = "line";
       at.index = i;
       at.field = "node_tokens";
-      std::vector<Point2> points;
-      points.reserve(line_shapes[i].ring.count);
-      for (std::size_t t = line_shapes[i].ring.first; t < line_shapes[i].ring.first + line_shapes[i].ring.count; ++t) {
-        const Point2* found = nodes.Find(tokens[t]);
-        if (found == nullptr) at.Fail("token " + std::string(tokens[t]) + " names no record in layer node");
-        points.push_back(*found);
-      }
-      if (!lines.Insert(line_shapes[i].token, std::move(points))) {
+      if (!lines.Insert(line_shapes[i].token, resolve_nodes(line_shapes[i].ring))) {
         at.field = "token";
         at.Fail("duplicate token");
       }

@@ -1,7 +1,6 @@
 #include "dataset/nuscenes/token.h"
 
 #include <array>
-#include <cstring>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
