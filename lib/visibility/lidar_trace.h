@@ -87,9 +87,20 @@ enum class TraceCode {
 // Whether TraceCode::kFastest runs the AVX2 code on this CPU.
 bool TraceHasAvx2Code();
 
+// kShadow with shadow_spread_bins > 0: how each azimuth bin's window of
+// shadows (its own and its neighbours') is united. Both ways give the same
+// bits; the data chooses (kByData), the others are there for the test that
+// holds them to it and for the benchmarks.
+enum class WindowUnion {
+  kByData,        // kInStartOrder where most windows hold many intervals (real sweeps), else kEachWindow
+  kEachWindow,    // each window's intervals sorted and merged
+  kInStartOrder,  // the sweep's intervals sorted once, each joining the running union of its windows
+};
+
 struct TraceOptions {
   VisibilityRule rule = VisibilityRule::kShadow;
   TraceCode code = TraceCode::kFastest;
+  WindowUnion window_union = WindowUnion::kByData;
   // The grid is centred on the first sweep's origin; 60 m covers the default
   // 50 m x 49 m camera grids of cameras mounted up to ~3 m from the LiDAR.
   double half_extent_m = 60.0;

@@ -517,7 +517,7 @@ class SweepShadows {
               static_cast<int>(intervals_.size()));
 
     profiles_.assign(num_bins, Profile{});
-    ResolveOwnProfiles(options.shadow_spread_bins);
+    ResolveOwnProfiles(options.shadow_spread_bins, options.window_union);
     BorrowProfiles(options.max_azimuth_fill_bins);
   }
 
@@ -553,7 +553,7 @@ class SweepShadows {
   // share a bin (see TraceOptions::shadow_spread_bins), so a bin holding only
   // the lower beams' returns of a column must not call "seen" what its upper
   // beams hid.
-  void ResolveOwnProfiles(int reach) {
+  void ResolveOwnProfiles(int reach, WindowUnion how) {
     const int num_bins = static_cast<int>(profiles_.size());
     reach = std::min(reach, num_bins / 2);  // one wrap at most (coarse bins)
     if (reach <= 0 || intervals_.empty()) {
@@ -561,6 +561,25 @@ class SweepShadows {
       return;
     }
     spread_.clear();
+    if (how == WindowUnion::kByData) {
+      // Where most windows hold many intervals (a real sweep's a dozen; a
+      // synthetic sweep's none to three, whose insertion sorts cost less),
+      // every window is united at once, in start order.
+      std::size_t several = 0, in_several = 0;  // windows of two or more; their intervals
+      for (const int b : filled_) {
+        if (b < reach || b + reach >= num_bins) continue;
+        const int count = first_interval_[b + reach + 1] - first_interval_[b - reach];
+        several += count > 1;
+        in_several += count > 1 ? count : 0;
+      }
+      const bool many = 4 * several >= filled_.size() && in_several >= 5 * several;
+      how = many ? WindowUnion::kInStartOrder : WindowUnion::kEachWindow;
+    }
+    if (how == WindowUnion::kInStartOrder) {
+      UniteWindowsInStartOrder(reach);
+      intervals_.swap(spread_);
+      return;
+    }
     for (const int b : filled_) {
       const int first = static_cast<int>(spread_.size());
       // Away from the wrap the window's intervals are one run of intervals_:
@@ -588,6 +607,97 @@ class SweepShadows {
       SetProfile(b, spread_, first, static_cast<int>(spread_.size()));
     }
     intervals_.swap(spread_);
+  }
+
+  // Every window's union at once (ResolveOwnProfiles' windows, the same
+  // sets): the sweep's intervals sorted by start, each joins or ends the
+  // running union of each window holding it, as UniteIntervals' merge does
+  // window by window. No window is sorted (their sort and merge were a
+  // fifth of a real-sweep label): one radix sort of the sweep's starts, and
+  // a few operations per interval and window without a branch on the data.
+  // An ended union interval is appended to one list (window, interval),
+  // then grouped by window. Appends spread_ and sets the filled bins'
+  // profiles.
+  [[gnu::noinline]] void UniteWindowsInStartOrder(int reach) {
+    const int num_bins = static_cast<int>(profiles_.size());
+    const std::size_t n = intervals_.size();
+    // Sort keys: a start's bits (positive floats order as their bits) over
+    // the interval's index; three 11-bit digits, least significant first.
+    constexpr int kDigitBits = 11, kDigits = 3;
+    constexpr std::uint32_t kDigitMask = (1u << kDigitBits) - 1;
+    sort_keys_.resize(n);
+    sort_scratch_.resize(n);
+    interval_bin_.resize(n);
+    std::array<std::array<std::uint32_t, kDigitMask + 1>, kDigits> counts{};
+    for (int b = 0; b < num_bins; ++b) {
+      for (int i = first_interval_[b]; i < first_interval_[b + 1]; ++i) {
+        const std::uint32_t bits = std::bit_cast<std::uint32_t>(intervals_[i].start2);
+        sort_keys_[i] = std::uint64_t{bits} << 32 | static_cast<std::uint32_t>(i);
+        interval_bin_[i] = b;
+        for (int d = 0; d < kDigits; ++d) ++counts[d][(bits >> (kDigitBits * d)) & kDigitMask];
+      }
+    }
+    std::uint64_t* from = sort_keys_.data();
+    std::uint64_t* to = sort_scratch_.data();
+    for (int d = 0; d < kDigits; ++d) {
+      std::uint32_t total = 0;
+      for (std::uint32_t& c : counts[d]) total += std::exchange(c, total);
+      const int shift = 32 + kDigitBits * d;
+      for (std::size_t i = 0; i < n; ++i) to[counts[d][(from[i] >> shift) & kDigitMask]++] = from[i];
+      std::swap(from, to);
+    }
+    // The running union interval of each window (start -inf: none yet).
+    constexpr float kNone = -std::numeric_limits<float>::infinity();
+    union_start_.assign(num_bins, kNone);
+    union_end_.assign(num_bins, kNone);
+    const std::size_t max_ended = n * static_cast<std::size_t>(2 * reach + 1) + 1;
+    if (ended_capacity_ < max_ended) {
+      ended_.reset(new EndedInterval[max_ended]);  // uninitialised: written before read
+      ended_capacity_ = max_ended;
+    }
+    EndedInterval* ended = ended_.get();
+    float* union_start = union_start_.data();
+    float* union_end = union_end_.data();
+    std::size_t num_ended = 0;
+    auto add = [&](int window, ShadowInterval interval) {
+      const float start = union_start[window], end = union_end[window];
+      const bool join = interval.start2 <= end;
+      ended[num_ended] = {window, start, end};  // kept when the interval ends it
+      num_ended += !join & (start != kNone);
+      union_start[window] = join ? start : interval.start2;
+      union_end[window] = join ? std::max(end, interval.end2) : interval.end2;
+    };
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::uint32_t i = static_cast<std::uint32_t>(from[k]);
+      const ShadowInterval interval = intervals_[i];
+      const int b = interval_bin_[i];
+      if (b >= reach && b + reach < num_bins) {
+        for (int w = b - reach; w <= b + reach; ++w) add(w, interval);
+      } else {
+        for (int d = -reach; d <= reach; ++d) {
+          int w = b + d;
+          if (w < 0) w += num_bins;
+          if (w >= num_bins) w -= num_bins;
+          add(w, interval);
+        }
+      }
+    }
+    // Grouped by window, in order of start within each (a stable counting
+    // sort); each window's last union interval is still running.
+    ended_start_.assign(static_cast<std::size_t>(num_bins) + 1, 0);
+    for (std::size_t e = 0; e < num_ended; ++e) ++ended_start_[ended[e].window + 1];
+    for (int b = 0; b < num_bins; ++b) ended_start_[b + 1] += ended_start_[b];
+    ended_by_window_.resize(num_ended);
+    ended_next_.assign(ended_start_.begin(), ended_start_.end() - 1);
+    for (std::size_t e = 0; e < num_ended; ++e)
+      ended_by_window_[ended_next_[ended[e].window]++] = {ended[e].start2, ended[e].end2};
+    for (const int b : filled_) {
+      const int first = static_cast<int>(spread_.size());
+      spread_.insert(spread_.end(), ended_by_window_.begin() + ended_start_[b],
+                     ended_by_window_.begin() + ended_start_[b + 1]);
+      if (union_start[b] != kNone) spread_.push_back({union_start[b], union_end[b]});
+      SetProfile(b, spread_, first, static_cast<int>(spread_.size()));
+    }
   }
 
   // Bins without returns borrow the profile of the nearest bin with returns
@@ -633,6 +743,18 @@ class SweepShadows {
   std::vector<int> first_interval_;
   std::vector<ShadowInterval> intervals_;
   std::vector<ShadowInterval> spread_, window_;
+  // UniteWindowsInStartOrder's.
+  struct EndedInterval {
+    int window;
+    float start2, end2;
+  };
+  std::vector<std::uint64_t> sort_keys_, sort_scratch_;
+  std::vector<int> interval_bin_;
+  std::vector<float> union_start_, union_end_;  // per window
+  std::unique_ptr<EndedInterval[]> ended_;
+  std::size_t ended_capacity_ = 0;
+  std::vector<int> ended_start_, ended_next_;  // per window
+  std::vector<ShadowInterval> ended_by_window_;
   std::vector<Profile> profiles_;
 };
 

@@ -71,7 +71,9 @@ BENCHMARK(BM_TraceObservations)
 // in the LiDAR frame), whose structure the synthetic sweeps lack: a firing's
 // returns spread over several 1 mrad azimuth bins (1.3 returns per run of one
 // bin, against 24 in the bench city), and trees, poles and parked cars cast
-// many shadows per bin. Skips when the fixtures are absent.
+// many shadows per bin. Skips when the fixtures are absent. Args: 0, the code
+// (CodeArg), then how windows of shadows are united: 0 as the data chooses
+// (in start order here), 1 each window alone (WindowUnion).
 void BM_TraceRealNuScenesSweep(benchmark::State& state) {
   const auto path = testing::FixturePath(
       "nuscenes-real-sample/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
@@ -92,6 +94,7 @@ void BM_TraceRealNuScenesSweep(benchmark::State& state) {
   TraceStats stats;
   TraceOptions options;
   options.code = CodeArg(state);
+  if (state.range(2) == 1) options.window_union = WindowUnion::kEachWindow;
   for (auto _ : state) {
     ObservationGrid grid = TraceObservations({&sweep, 1}, options, &stats);
     benchmark::DoNotOptimize(grid.observed.data());
@@ -99,7 +102,9 @@ void BM_TraceRealNuScenesSweep(benchmark::State& state) {
   state.counters["points"] = stats.num_points;
   state.counters["sweeps/s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_TraceRealNuScenesSweep)->Args({0, 0})->Args({0, 1})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TraceRealNuScenesSweep)
+    ->Args({0, 0, 0})->Args({0, 1, 0})->Args({0, 0, 1})
+    ->Unit(benchmark::kMillisecond);
 
 // An ego label's trace (--preset lss): a 200 x 200 grid at 0.5 m around the
 // sensor, whose corners 70.7 m away grow the trace to 143 m (573 x 573 cells

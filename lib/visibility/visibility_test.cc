@@ -517,6 +517,38 @@ TEST(ShadowRuleTest, BinsWithoutReturnsBorrowTheNearestWithinReach) {
   }
 }
 
+// A shadow spreads to the bins within shadow_spread_bins across the wrap of
+// the azimuth bins too, whichever way the windows are united (WindowUnion).
+// 80 bins of 0.1 rad, spread 2: ground returns every 0.5 m from 2 to 20 m
+// along every bin's centre ray, but bin 79's stop at 7 m and it holds an
+// obstacle return at 8 m, 1 m high, whose shadow runs from 8 m to ~23.5 m
+// (as in the test above). At 12 m bins 77 to 1 are hidden, the rest seen.
+TEST(ShadowRuleTest, AShadowSpreadsAcrossTheWrapOfTheBinsEitherWay) {
+  constexpr int kPerQuadrant = 20, kBins = 80;
+  std::vector<Eigen::Vector3f> points;
+  for (int b = 0; b < kBins; ++b) {
+    const Eigen::Vector2d d = BinCentreDirection(b, kPerQuadrant);
+    for (double r = 2; r <= (b == 79 ? 7 : 20); r += 0.5)
+      points.emplace_back(static_cast<float>(r * d.x()), static_cast<float>(r * d.y()), 0.0f);
+    if (b == 79) points.emplace_back(static_cast<float>(8 * d.x()), static_cast<float>(8 * d.y()), 1.0f);
+  }
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  for (const WindowUnion how : {WindowUnion::kEachWindow, WindowUnion::kInStartOrder}) {
+    TraceOptions options;
+    options.azimuth_bin_rad = 0.1;
+    options.shadow_spread_bins = 2;
+    options.window_union = how;
+    const ObservationGrid grid = TraceObservations({&sweep, 1}, options, nullptr);
+    for (int b = 0; b < kBins; ++b) {
+      const Eigen::Vector2d d = BinCentreDirection(b, kPerQuadrant);
+      const bool hidden = b >= 77 || b <= 1;
+      EXPECT_TRUE(grid.ObservedAt(5 * d.x(), 5 * d.y())) << "bin " << b;
+      EXPECT_EQ(grid.ObservedAt(12 * d.x(), 12 * d.y()), !hidden)
+          << "bin " << b << (how == WindowUnion::kEachWindow ? ", each window" : ", in start order");
+    }
+  }
+}
+
 // Ground returns only, on rings every 0.5 degrees, from `origin`; `behind`
 // also covers the half-plane x < origin.x.
 std::vector<Eigen::Vector3f> GroundFan(const Eigen::Vector3d& origin, bool behind) {
@@ -826,7 +858,9 @@ TEST(SampledGridWalkTest, VisitsExactlyTheCellsOfTheCheckedWalk) {
 // vans and buses around it) and a building front 8 m high whose distance
 // changes every 3 degrees; rays that hit nothing return nothing. Returns in
 // the frame of a sensor yawed by `yaw` (so the sweep's pose is exercised),
-// with 1 cm of range noise.
+// with 1 cm of range noise. firing_spread_rad > 0 turns a column's beams
+// apart by up to that, as a real LiDAR's firing spreads while it spins (the
+// beams in an interleaved order).
 struct StreetBox {
   double cx, cy, yaw, length, width, height;
 };
@@ -847,7 +881,8 @@ std::vector<StreetBox> StreetBoxes(std::mt19937* rng, int n) {
 }
 
 std::vector<Eigen::Vector3f> StreetSweep(const std::vector<StreetBox>& boxes,
-                                         const Eigen::Vector3d& sensor, double yaw, unsigned seed) {
+                                         const Eigen::Vector3d& sensor, double yaw, unsigned seed,
+                                         double firing_spread_rad = 0) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> building(18, 70), noise(-0.01, 0.01);
   std::vector<double> building_at(120);
@@ -857,9 +892,10 @@ std::vector<Eigen::Vector3f> StreetSweep(const std::vector<StreetBox>& boxes,
   std::vector<Eigen::Vector3f> points;
   constexpr int kColumns = 1085;
   for (int c = 0; c < kColumns; ++c) {
-    const double az = 2 * std::numbers::pi * c / kColumns;
+    const double column_az = 2 * std::numbers::pi * c / kColumns;
     const double wall = building_at[static_cast<std::size_t>(c * 120 / kColumns)];
     for (int b = 0; b < 32; ++b) {
+      const double az = column_az + firing_spread_rad * ((5 * b) % 8) / 7;
       const double el = (-30.0 + 40.0 * b / 31) * std::numbers::pi / 180;
       const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
       double t = std::numeric_limits<double>::infinity();
@@ -1137,6 +1173,20 @@ TEST(ShadowRuleTest, ReturnsInAnyOrderGiveTheSameTrace) {
   EXPECT_EQ(ordered_stats.num_rays, shuffled_stats.num_rays);
 }
 
+// A nuScenes .pcd.bin's returns: x, y, z, intensity, ring as float32, the
+// first three kept.
+std::vector<Eigen::Vector3f> PcdBinPoints(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
+  std::vector<Eigen::Vector3f> points;
+  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
+    float xyz[3];
+    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
+    points.emplace_back(xyz[0], xyz[1], xyz[2]);
+  }
+  return points;
+}
+
 // The real nuScenes sweep of the fixtures: a firing's returns spread over
 // several azimuth bins and many small shadows per bin (windows of up to two
 // dozen intervals to unite, which the synthetic streets rarely make).
@@ -1144,17 +1194,69 @@ TEST(TraceCodeTest, Avx2AndBaselineGiveTheSameBitsOnTheRealSweep) {
   if (!TraceHasAvx2Code()) GTEST_SKIP() << "this CPU has no AVX2: the trace has one code path here";
   BEV_REQUIRE_FIXTURE(path, "nuscenes-real-sample/samples/LIDAR_TOP/"
                             "n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
-  std::ifstream in(path, std::ios::binary);
-  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
-  std::vector<Eigen::Vector3f> points;  // .pcd.bin: x, y, z, intensity, ring as float32
-  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
-    float xyz[3];
-    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
-    points.emplace_back(xyz[0], xyz[1], xyz[2]);
-  }
+  const std::vector<Eigen::Vector3f> points = PcdBinPoints(path);
   ASSERT_EQ(points.size(), 34688u);
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
   ExpectSameTrace({&sweep, 1}, TraceOptions{}, "the real sweep, every cell");
+}
+
+// Two ways of uniting each azimuth bin's window of shadows (WindowUnion)
+// must see the same cells. A real sweep's windows hold a dozen intervals (its
+// firings spread over bins, its trees and poles cast many shadows), a
+// synthetic street's none to three: a street with 400 poles and its firings
+// spread over 2.8 mrad makes the first kind, the plain street the second,
+// and the real sweep of the fixtures is the first kind itself. The keyframe's
+// boxes (spilling into the windows' unions) and an earlier sweep too, in
+// both codes.
+TEST(ShadowRuleTest, WindowsUnitedInStartOrderOrEachAloneSeeTheSameCells) {
+  std::mt19937 rng(17);
+  std::vector<StreetBox> street = StreetBoxes(&rng, 120);
+  std::uniform_real_distribution<double> pos(-40, 40);
+  while (street.size() < 520) {
+    const double x = pos(rng), y = pos(rng);
+    if (std::hypot(x, y) > 3) street.push_back({x, y, 0, 0.3, 0.3, 3.0});  // poles
+  }
+  const std::vector<ObstacleBox> annotated = Annotated(street, 80);
+  const auto world_from = [](const Eigen::Vector3d& sensor, double yaw) {
+    geom::Rigid3 pose = geom::Rigid3::Identity();
+    pose.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    pose.translation() = sensor;
+    return pose;
+  };
+  const Eigen::Vector3d sensor(0, 0, 1.84), earlier(-0.5, 0, 1.84);
+  const std::vector<Eigen::Vector3f> spread = StreetSweep(street, sensor, 0.3, 31, 0.0028);
+  const std::vector<Eigen::Vector3f> spread_earlier = StreetSweep(street, earlier, 0.3, 32, 0.0028);
+  const std::vector<Eigen::Vector3f> plain = StreetSweep(street, sensor, 0.3, 33);
+  const std::vector<SweepView> spread_sweeps = {{spread, world_from(sensor, 0.3), Eigen::Vector3d::Zero()},
+                                                {spread_earlier, world_from(earlier, 0.3), Eigen::Vector3d::Zero()}};
+  const SweepView plain_sweep{plain, world_from(sensor, 0.3), Eigen::Vector3d::Zero()};
+
+  const auto expect_same = [&](std::span<const SweepView> sweeps, const char* what) {
+    TraceOptions each, in_start_order;
+    each.keyframe_boxes = in_start_order.keyframe_boxes = annotated;
+    each.window_union = WindowUnion::kEachWindow;
+    in_start_order.window_union = WindowUnion::kInStartOrder;
+    const ObservationGrid a = TraceObservations(sweeps, each, nullptr);
+    const ObservationGrid b = TraceObservations(sweeps, in_start_order, nullptr);
+    const double seen = std::count(a.observed.begin(), a.observed.end(), 1) / static_cast<double>(a.observed.size());
+    EXPECT_GT(seen, 0.05) << what;
+    EXPECT_LT(seen, 0.8) << what;
+    EXPECT_EQ(a.observed, b.observed) << what;
+    if (TraceHasAvx2Code()) {
+      ExpectSameTrace(sweeps, each, what);
+      ExpectSameTrace(sweeps, in_start_order, what);
+    }
+  };
+  expect_same({spread_sweeps.data(), 1}, "spread firings, poles");
+  expect_same(spread_sweeps, "spread firings, poles, two sweeps");
+  expect_same({&plain_sweep, 1}, "the plain street");
+
+  const auto path = testing::FixturePath(
+      "nuscenes-real-sample/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin");
+  if (!path) GTEST_SKIP() << "the real nuScenes fixture is absent: its sweep was not compared";
+  const std::vector<Eigen::Vector3f> points = PcdBinPoints(*path);
+  const SweepView real{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
+  expect_same({&real, 1}, "the real sweep");
 }
 
 }  // namespace
