@@ -195,6 +195,15 @@ namespace baseline {
 namespace {
 // RankSort's lanes: one SSE2 register of floats.
 constexpr std::size_t kRankLanes = 4;
+// Whether a register holds eight floats (UniteWindowsInStartOrder's step of
+// eight windows: in two halves it measured slower than one at a time).
+constexpr bool kEightFloatLanes = false;
+// Bit l set where lane l of `lanes` (0 or -1) is.
+unsigned LaneBits(const std::int32_t (&lanes)[8]) {
+  unsigned bits = 0;
+  for (int l = 0; l < 8; ++l) bits |= static_cast<unsigned>(lanes[l] != 0) << l;
+  return bits;
+}
 template <typename CentreYs>
 std::int32_t FirstRangeStates(const FirstRanges& first, float fox, float foy, const float* centre_x,
                               CentreYs centre_y, std::size_t n, const int* bins, std::uint8_t* out) {
@@ -216,6 +225,12 @@ namespace avx2 {
 namespace {
 // RankSort's lanes: one AVX2 register of floats.
 constexpr std::size_t kRankLanes = 8;
+constexpr bool kEightFloatLanes = true;
+unsigned LaneBits(const std::int32_t (&lanes)[8]) {  // as the baseline's
+  __m256 all;
+  std::memcpy(&all, lanes, sizeof all);
+  return static_cast<unsigned>(_mm256_movemask_ps(all));
+}
 // ReadObserved's four-row step (ForEachSampledGridCell): the four rows'
 // sums side by side in two registers, the same additions and truncations
 // lane by lane, and the cells' indices computed four at a time; only the

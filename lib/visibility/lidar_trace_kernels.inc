@@ -667,11 +667,36 @@ class SweepShadows {
       union_start[window] = join ? start : interval.start2;
       union_end[window] = join ? std::max(end, interval.end2) : interval.end2;
     };
+    // The default reach, 4, where registers hold eight floats: nine windows
+    // side by side, eight of them in one step (GCC vector types) and the
+    // ninth alone. The lanes' arithmetic is add's; the ended intervals are
+    // appended lane by lane.
+    using Floats = float __attribute__((vector_size(32)));
+    using Ints = std::int32_t __attribute__((vector_size(32)));
     for (std::size_t k = 0; k < n; ++k) {
       const std::uint32_t i = static_cast<std::uint32_t>(from[k]);
       const ShadowInterval interval = intervals_[i];
       const int b = interval_bin_[i];
-      if (b >= reach && b + reach < num_bins) {
+      if (kEightFloatLanes && reach == 4 && b >= reach && b + reach < num_bins) {
+        const int first = b - reach;
+        Floats start, end;
+        std::memcpy(&start, union_start + first, sizeof start);
+        std::memcpy(&end, union_end + first, sizeof end);
+        const Floats interval_start = Floats{} + interval.start2, interval_end = Floats{} + interval.end2;
+        const Ints join = interval_start <= end;
+        const Ints ends = ~join & (start != kNone);
+        const Floats new_start = join ? start : interval_start;
+        const Floats new_end = join ? (end < interval_end ? interval_end : end) : interval_end;
+        std::memcpy(union_start + first, &new_start, sizeof new_start);
+        std::memcpy(union_end + first, &new_end, sizeof new_end);
+        std::int32_t lanes[8];
+        std::memcpy(lanes, &ends, sizeof lanes);
+        for (unsigned bits = LaneBits(lanes); bits != 0; bits &= bits - 1) {
+          const int l = std::countr_zero(bits);
+          ended[num_ended++] = {first + l, start[l], end[l]};
+        }
+        add(b + reach, interval);
+      } else if (b >= reach && b + reach < num_bins) {
         for (int w = b - reach; w <= b + reach; ++w) add(w, interval);
       } else {
         for (int d = -reach; d <= reach; ++d) {
