@@ -2,7 +2,7 @@
 real LiDAR, calibration and boxes, no map): every object layer equals the boxes
 projected by an independent numpy implementation of label-semantics.md, and
 visibility is plausible (the ground hidden behind the nearest car ahead is
-INVALID, the open road in front of it is not)."""
+INVALID, the open road in front of it is not, nor the ground around the car)."""
 import json
 import os
 import pathlib
@@ -130,6 +130,31 @@ def check_labels(tables, by_token, out):
     assert in_front.mean() < 0.5, ("open road before it should be visible", in_front.mean())
     print(f"fixture labels ok: 6 cameras, nearest vehicle ahead at rows {near_row}-{far_row}, "
           f"behind it {behind.mean():.0%} invalid")
+    return check_ground_around_the_car(tables, by_token, out / "lss")
+
+
+def check_ground_around_the_car(tables, by_token, out):
+    """The sweep's many returns off the ego vehicle (a quarter of it, from the
+    roof and the LiDAR's mount 0.45 m out) cast no shadow: the ground 1.5-4 m
+    from the LiDAR, around the car, is mostly observed (21 % INVALID; with them
+    it was 64 %, TraceOptions::ego_return_radius_m)."""
+    run("generate", "nuscenes", "--dataroot", FIXTURE, "--version", "v1.0-mini", "--out", out,
+        "--no-map", "--quiet", "--preset", "lss")
+    meta = json.loads((out / "labels.json").read_text())
+    assert "ego-returns-ignored-100cm" in " ".join(meta["options"]), meta["options"]
+    view = meta["view"]
+    lidar = next(sd for sd in tables["sample_data"]
+                 if by_token["sensor"][by_token["calibrated_sensor"][sd["calibrated_sensor_token"]]["sensor_token"]]
+                 ["channel"] == "LIDAR_TOP")
+    lidar_x, lidar_y = by_token["calibrated_sensor"][lidar["calibrated_sensor_token"]]["translation"][:2]
+    label = np.array(Image.open(out / f"{lidar['sample_token']}.png")).astype(np.int64)
+    i, j = np.meshgrid(np.arange(view["nx"]), np.arange(view["ny"]), indexing="ij")
+    x = view["x_min_m"] + (i + 0.5) * view["resolution_m"]
+    y = view["y_min_m"] + (j + 0.5) * view["resolution_m"]
+    ring = (np.hypot(x - lidar_x, y - lidar_y) >= 1.5) & (np.hypot(x - lidar_x, y - lidar_y) < 4)
+    invalid = (label >> meta["invalid_bit"]) & 1 == 1
+    assert invalid[ring].mean() < 0.35, ("the ground around the car should be observed", invalid[ring].mean())
+    print(f"ground 1.5-4 m from the LiDAR: {invalid[ring].mean():.0%} invalid")
     return 0
 
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -185,11 +186,14 @@ labels::LabelContext BaseLabelContext(const LabelRunOptions& options) {
 std::string VisibilityOption(visibility::VisibilityRule rule) {
   // "objects-hit-observed": the footprint of a box the keyframe LiDAR hit is
   // observed; "shadow-spread-N": an obstacle's shadow covers N azimuth bins on
-  // either side (TraceOptions::shadow_spread_bins). Outputs before either rule
-  // differ, so a rerun into one is refused.
+  // either side (TraceOptions::shadow_spread_bins); "ego-returns-ignored-Xcm": returns
+  // within X cm of the LiDAR are not used (TraceOptions::ego_return_radius_m).
+  // Outputs before any of them differ, so a rerun into one is refused.
+  const visibility::TraceOptions defaults;
   return rule == visibility::VisibilityRule::kShadow
              ? "visibility=shadow,objects-hit-observed,shadow-spread-" +
-                   std::to_string(visibility::TraceOptions{}.shadow_spread_bins)
+                   std::to_string(defaults.shadow_spread_bins) + ",ego-returns-ignored-" +
+                   std::to_string(std::lround(defaults.ego_return_radius_m * 100)) + "cm"
              : "visibility=ground-trace,objects-hit-observed";
 }
 

@@ -143,6 +143,14 @@ struct TraceOptions {
   // nuScenes' columns. 0: each bin alone (the rule before, labels.json
   // `visibility=shadow,objects-hit-observed`).
   int shadow_spread_bins = 4;
+  // kShadow: returns within this of their sweep's origin, horizontally,
+  // are not used: they come off the ego vehicle itself. A real nuScenes sweep
+  // holds thousands from the car's roof and the LiDAR's mount (in the
+  // fixtures' a quarter of the sweep, 0.45 m out, 1.4-1.8 m above the
+  // ground), whose shadows hid most of the ground within a few metres of the
+  // car; the devkit drops points within 1 m too when it aggregates sweeps
+  // (remove_close). Argoverse's sweeps come without them (none within 2.3 m).
+  double ego_return_radius_m = 1.0;
   // kShadow: a ground return ends an obstacle's shadow only this far or more
   // beyond the obstacle's nearest return, so that the recessed lower part of
   // a car (sills, tyres) does not cut the shadow at its own face.
@@ -178,8 +186,9 @@ struct TraceStats {
 // by default, so that the ground beside a vehicle's shadow counts for the
 // shadow). Returns outside the grid are not used (their ground is unknown).
 //
-// kShadow (default). Per sweep, returns are binned by azimuth around the
-// sweep's origin (azimuth_bin_rad). A return more than obstacle_min_height_m
+// kShadow (default). Per sweep, returns (but those within ego_return_radius_m
+// of the sweep's origin) are binned by azimuth around the sweep's origin
+// (azimuth_bin_rad). A return more than obstacle_min_height_m
 // above its ground is an obstacle: it hides the ground along its bin from its
 // own horizontal range d out to where the sight line from the sensor over the
 // obstacle's top meets the ground, the top taken obstacle_top_margin_rad of

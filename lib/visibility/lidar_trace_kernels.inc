@@ -357,13 +357,15 @@ class SweepShadows {
       shadow_ends[i] = wz - gz > min_height ? obstacle_end : -1.0f;
     }
     // Each return's bin (AzimuthBins::Of), -1 for one outside the grid (no
-    // ground) or straight above or below the sensor: ax + ay > 0 for the rest.
+    // ground), off the ego vehicle or straight above or below the sensor
+    // (ax + ay > 0 for the rest).
     const int per_quadrant = bins.per_quadrant();
     const float per_quadrant_f = static_cast<float>(per_quadrant);
+    const float nearest = std::max(1e-3f, static_cast<float>(options.ego_return_radius_m / resolution_m));
     int* bin_of = bin_of_.data();
     for (std::size_t i = 0; i < count; ++i) {
       const float dx = xs[i] * inv_res - fox, dy = ys[i] * inv_res - foy;  // as above
-      const bool kept = (ground_z[i] != kInf) & (ranges[i] > 1e-3f);
+      const bool kept = (ground_z[i] != kInf) & (ranges[i] > nearest);
       const int b = AzimuthBins::OfFinite(dx, dy, per_quadrant, per_quadrant_f);
       bin_of[i] = kept ? b : -1;
     }

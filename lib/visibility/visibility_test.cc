@@ -517,6 +517,45 @@ TEST(ShadowRuleTest, BinsWithoutReturnsBorrowTheNearestWithinReach) {
   }
 }
 
+// Returns off the ego vehicle itself (a real nuScenes sweep holds thousands
+// from the car's roof and the LiDAR's mount) are not obstacles. Sensor 1.8 m
+// up, flat ground; in 1085 columns, two roof returns 0.45 m out at 1.4 and
+// 1.75 m (1.4 m and more above the ground: obstacles, were they used; the
+// higher one's sight line meets the ground 20.6 m out) and ground returns
+// from 3.2 m (the lowest beam's ring) to 30 m. Used, they would hide the
+// ground from 0.45 m to that first ring, where a ground return 1 m or more
+// beyond them ends the shadow (ego_return_radius_m = 0, the rule before).
+TEST(ShadowRuleTest, ReturnsOffTheEgoVehicleCastNoShadow) {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<double> azimuths;
+  for (int c = 0; c < 1085; ++c) {
+    const double az = 2 * std::numbers::pi * c / 1085;
+    azimuths.push_back(az);
+    const auto at = [az](double r, double z) {
+      return Eigen::Vector3f(static_cast<float>(r * std::cos(az)), static_cast<float>(r * std::sin(az)),
+                             static_cast<float>(z));
+    };
+    for (const double z : {1.4, 1.75}) points.push_back(at(0.45, z));
+    for (double r = 3.2; r <= 30; r += 0.5) points.push_back(at(r, 0));
+  }
+  const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d(0, 0, 1.8)};
+  TraceOptions with_ego_returns;
+  with_ego_returns.ego_return_radius_m = 0;
+  const ObservationGrid grid = TraceObservations({&sweep, 1}, TraceOptions{}, nullptr);
+  const ObservationGrid before = TraceObservations({&sweep, 1}, with_ego_returns, nullptr);
+  for (std::size_t c = 0; c < azimuths.size(); c += 31) {
+    const double x = std::cos(azimuths[c]), y = std::sin(azimuths[c]);
+    for (const double r : {1.5, 2.0, 2.5}) {
+      EXPECT_TRUE(grid.ObservedAt(r * x, r * y)) << "column " << c << ", " << r << " m";
+      EXPECT_FALSE(before.ObservedAt(r * x, r * y)) << "column " << c << ", " << r << " m";
+    }
+    for (const double r : {5.0, 12.0, 25.0}) {
+      EXPECT_TRUE(grid.ObservedAt(r * x, r * y)) << "column " << c << ", " << r << " m";
+      EXPECT_TRUE(before.ObservedAt(r * x, r * y)) << "column " << c << ", " << r << " m";
+    }
+  }
+}
+
 // A shadow spreads to the bins within shadow_spread_bins across the wrap of
 // the azimuth bins too, whichever way the windows are united (WindowUnion).
 // 80 bins of 0.1 rad, spread 2: ground returns every 0.5 m from 2 to 20 m
