@@ -4,6 +4,9 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 #include <mutex>
 #include <system_error>
 #include <vector>
@@ -60,6 +63,17 @@ std::filesystem::path MakeTempDir(const std::string& prefix) {
   std::filesystem::create_directories(dir);
   Registry().Add(dir);
   return dir;
+}
+
+std::vector<std::array<float, 3>> PcdBinXyz(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
+  std::vector<std::array<float, 3>> points;
+  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
+    std::array<float, 3>& xyz = points.emplace_back();
+    std::memcpy(xyz.data(), bytes.data() + i, sizeof xyz);
+  }
+  return points;
 }
 
 }  // namespace bev::testing

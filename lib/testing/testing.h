@@ -1,8 +1,10 @@
 #pragma once
 
+#include <array>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace bev::testing {
 
@@ -13,6 +15,11 @@ std::optional<std::filesystem::path> FixturePath(const std::string& relative);
 // A fresh, empty directory under the system temp dir, unique per call; removed
 // when the test process exits (kept if BEV_KEEP_TEST_DIRS=1).
 std::filesystem::path MakeTempDir(const std::string& prefix);
+
+// The x, y, z of each return of a nuScenes LiDAR sweep file (.pcd.bin: five
+// float32 a return, x, y, z, intensity, ring): the fixtures' real sweep for
+// the tests and benchmarks of modules below the dataset readers.
+std::vector<std::array<float, 3>> PcdBinXyz(const std::filesystem::path& path);
 
 }  // namespace bev::testing
 

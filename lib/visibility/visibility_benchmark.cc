@@ -1,9 +1,6 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
-#include <cstring>
-#include <fstream>
-#include <iterator>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -81,15 +78,8 @@ void BM_TraceRealNuScenesSweep(benchmark::State& state) {
     state.SkipWithError("the real nuScenes fixture is absent");
     return;
   }
-  // .pcd.bin: five float32 a return (x, y, z, intensity, ring).
-  std::ifstream in(*path, std::ios::binary);
-  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
   std::vector<Eigen::Vector3f> points;
-  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
-    float xyz[3];
-    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
-    points.emplace_back(xyz[0], xyz[1], xyz[2]);
-  }
+  for (const auto& [x, y, z] : testing::PcdBinXyz(*path)) points.emplace_back(x, y, z);
   const SweepView sweep{points, geom::Rigid3::Identity(), Eigen::Vector3d::Zero()};
   TraceStats stats;
   TraceOptions options;

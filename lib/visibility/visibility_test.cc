@@ -5,9 +5,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstring>
-#include <fstream>
-#include <iterator>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -1212,17 +1209,10 @@ TEST(ShadowRuleTest, ReturnsInAnyOrderGiveTheSameTrace) {
   EXPECT_EQ(ordered_stats.num_rays, shuffled_stats.num_rays);
 }
 
-// A nuScenes .pcd.bin's returns: x, y, z, intensity, ring as float32, the
-// first three kept.
+// A nuScenes .pcd.bin's returns as points.
 std::vector<Eigen::Vector3f> PcdBinPoints(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  const std::vector<char> bytes(std::istreambuf_iterator<char>(in), {});
   std::vector<Eigen::Vector3f> points;
-  for (std::size_t i = 0; i + 20 <= bytes.size(); i += 20) {
-    float xyz[3];
-    std::memcpy(xyz, bytes.data() + i, sizeof xyz);
-    points.emplace_back(xyz[0], xyz[1], xyz[2]);
-  }
+  for (const auto& [x, y, z] : testing::PcdBinXyz(path)) points.emplace_back(x, y, z);
   return points;
 }
 
