@@ -196,7 +196,8 @@ namespace {
 // RankSort's lanes: one SSE2 register of floats.
 constexpr std::size_t kRankLanes = 4;
 // Whether a register holds eight floats (UniteWindowsInStartOrder's step of
-// eight windows: in two halves it measured slower than one at a time).
+// eight windows: in two halves it measured slower than one at a time, so here
+// the step is off, and LaneBits, which the shared code names, is not called).
 constexpr bool kEightFloatLanes = false;
 // Bit l set where lane l of `lanes` (0 or -1) is.
 unsigned LaneBits(const std::int32_t (&lanes)[8]) {
